@@ -1,0 +1,76 @@
+//! Particle-steps per second of the CPU backend on the paper's resolutions.
+//! Run: `cargo bench --bench engine` (CHAN_THREADS to change from 2 threads).
+//!
+//! Cases: the 2D plates (dp = 2e-5 m) with Verlet + DBC (the configuration
+//! DualSPHysics' CPU figure is for) and with the default no-slip walls, and
+//! the 3D periodic square duct at dp = 2.98e-5 m (symplectic).
+
+use chan::engine::{cpu::CpuBackend, Backend, Params, State};
+use std::time::Instant;
+
+fn case(
+    path: &str,
+    edit: &dyn Fn(&mut chan::case::Case),
+) -> (chan::case::Case, chan::geometry::ParticleSet) {
+    let mut c = chan::check::load_case(path).expect("example checks");
+    edit(&mut c);
+    let set = chan::geometry::build(&c).expect("example builds");
+    (c, set)
+}
+
+fn bench(
+    label: &str,
+    c: &chan::case::Case,
+    set: &chan::geometry::ParticleSet,
+    steps: usize,
+    threads: usize,
+) {
+    let params = Params::new(c);
+    let mut b = CpuBackend::new(
+        params,
+        set.domain.clone(),
+        State::from_particles(set),
+        threads,
+    );
+    // Warm-up: the first steps sort and fault in memory.
+    for _ in 0..3 {
+        b.step().expect("stable");
+    }
+    let mut best = 0.0f64;
+    for _ in 0..3 {
+        let t = Instant::now();
+        for _ in 0..steps {
+            b.step().expect("stable");
+        }
+        let rate = set.len() as f64 * steps as f64 / t.elapsed().as_secs_f64();
+        best = best.max(rate);
+    }
+    println!(
+        "{label}: {} particles, {threads} threads: {best:.3e} particle-steps/s (best of 3 × {steps} steps)",
+        set.len()
+    );
+}
+
+fn main() {
+    let threads: usize = std::env::var("CHAN_THREADS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2);
+    let only = std::env::var("CHAN_BENCH").unwrap_or_default();
+    use chan::case::{Integrator, WallModel};
+    if only.is_empty() || only == "2d" {
+        let (c, set) = case("examples/plates2d_periodic.chan", &|c| {
+            c.physics.wall = WallModel::Dbc;
+            c.time.integrator = Integrator::Verlet {
+                full_step_every: 40,
+            };
+        });
+        bench("2D plates, Verlet, DBC", &c, &set, 300, threads);
+        let (c, set) = case("examples/plates2d_periodic.chan", &|_| {});
+        bench("2D plates, Verlet, no-slip", &c, &set, 300, threads);
+    }
+    if only.is_empty() || only == "3d" {
+        let (c, set) = case("examples/duct3d_periodic.chan", &|_| {});
+        bench("3D duct, symplectic, no-slip", &c, &set, 5, threads);
+    }
+}

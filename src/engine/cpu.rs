@@ -1,0 +1,627 @@
+//! The CPU backend: every stage of a step parallel over particles with rayon.
+//!
+//! Each particle sums over its neighbours in a fixed order (the cell-sorted
+//! order), and the only reductions are max/min, so the result is
+//! bit-identical for the same input whatever the number of threads.
+
+use super::grid::Grid;
+use super::{
+    inside_wall, nearest_surface, Backend, Failure, FailureReason, Params, State, StepInfo,
+};
+use crate::case::{Integrator, ViscosityModel, WallModel};
+use crate::geometry::{Domain, Kind};
+use crate::physics::{boundary::MirrorFit, continuity, momentum, timestep, viscosity};
+use rayon::prelude::*;
+
+pub struct CpuBackend {
+    params: Params,
+    domain: Domain,
+    pool: rayon::ThreadPool,
+    threads: usize,
+    state: State,
+    grid: Grid,
+    /// Rates of the last evaluation.
+    acc: Vec<[f64; 3]>,
+    ddrho: Vec<f64>,
+    /// Velocity a wall particle shows the viscous term (no-slip model).
+    wall_v: Vec<[f64; 3]>,
+    /// A wall particle's mirror image across the wall surface (no-slip).
+    mirror: Vec<[f64; 3]>,
+    /// Symplectic: the state at the start of the step.
+    pos0: Vec<[f64; 3]>,
+    vel0: Vec<[f64; 3]>,
+    drho0: Vec<f64>,
+    /// Verlet: velocity and density of the previous step.
+    vel_prev: Vec<[f64; 3]>,
+    drho_prev: Vec<f64>,
+    verlet_count: usize,
+    /// Cells are 2h + skin; particles are re-sorted once they may have moved
+    /// skin/2 since the last sort.
+    skin: f64,
+    moved: f64,
+}
+
+/// What a neighbour contributes, gathered once per evaluation.
+#[derive(Clone, Copy)]
+struct Props {
+    v: [f64; 3],
+    /// The velocity the viscous term sees: a no-slip wall's ghost velocity.
+    vv: [f64; 3],
+    rho: f64,
+    inv_rho: f64,
+    vol: f64,
+    p: f64,
+    m: f64,
+    drho: f64,
+    wall: bool,
+}
+
+/// Everything the pair loop reads.
+struct Interaction<'a> {
+    grid: &'a Grid,
+    pos: &'a [[f64; 3]],
+    props: &'a [Props],
+    kernel: crate::physics::kernel::Kernel,
+    nu: f64,
+    eta2: f64,
+    g: [f64; 3],
+    /// δ·h·c0 of the density diffusion (0 = off).
+    dhc: f64,
+    c0: f64,
+    viscous: ViscosityModel,
+    noslip: bool,
+}
+
+impl Interaction<'_> {
+    /// Continuity and momentum for particle i over its neighbours; D is the
+    /// dimension, so the 2D loop does no z arithmetic.
+    #[inline]
+    fn particle<const D: usize>(
+        &self,
+        i: usize,
+        acc_i: &mut [f64; 3],
+        ddrho_i: &mut f64,
+    ) -> Limits {
+        let pi = &self.props[i];
+        if pi.wall && self.noslip {
+            *acc_i = [0.0; 3];
+            *ddrho_i = 0.0;
+            return Limits::default();
+        }
+        let fluid_i = !pi.wall;
+        let xi = self.pos[i];
+        let kernel = self.kernel;
+        let h = kernel.h;
+        let r2max = kernel.support() * kernel.support();
+        let mut a = [0.0f64; 3];
+        let mut visc = [0.0f64; 3];
+        let mut lap_norm = 0.0f64;
+        let mut dr = 0.0f64;
+        let mut diff = 0.0f64;
+        let mut mu_max = 0.0f64;
+        let p_over_i = pi.p * pi.inv_rho;
+        self.grid.for_each_range(xi, |range| {
+            for j in range {
+                let d = self.grid.separation(xi, self.pos[j]);
+                let mut r2 = 0.0;
+                for c in 0..D {
+                    r2 += d[c] * d[c];
+                }
+                if r2 >= r2max || j == i {
+                    continue;
+                }
+                let pj = &self.props[j];
+                // Wall–wall pairs do nothing (walls are at rest).
+                if !fluid_i && pj.wall {
+                    continue;
+                }
+                let f = kernel.grad_factor(r2.sqrt());
+                // The prescribed wall velocity (0) in continuity.
+                let mut vij_d = 0.0;
+                for c in 0..D {
+                    vij_d += (pi.v[c] - pj.v[c]) * d[c];
+                }
+                dr += continuity::rate(pj.vol, vij_d * f);
+                if !fluid_i {
+                    continue;
+                }
+                let r2e = r2 + self.eta2;
+                let inv_r2e = 1.0 / r2e;
+                if self.dhc > 0.0 && !pj.wall {
+                    diff += continuity::diffusion(self.dhc, pj.drho - pi.drho, f * r2, r2e, pj.vol);
+                }
+                let sp = momentum::pressure_split(
+                    pj.m,
+                    p_over_i,
+                    pj.p * pj.inv_rho,
+                    pi.inv_rho,
+                    pj.inv_rho,
+                    f,
+                );
+                let mut vv = [0.0f64; 3];
+                let mut vv_d = 0.0;
+                for c in 0..D {
+                    vv[c] = pi.v[c] - pj.vv[c];
+                    vv_d += vv[c] * d[c];
+                }
+                match self.viscous {
+                    ViscosityModel::Laminar => {
+                        let k = viscosity::laminar(pj.m, self.nu, f * r2, pi.rho, pj.rho, r2e);
+                        lap_norm += viscosity::laplacian_norm(pj.vol, f, r2, r2e);
+                        for c in 0..D {
+                            a[c] += sp * d[c];
+                            visc[c] += k * vv[c];
+                        }
+                    }
+                    ViscosityModel::Artificial { alpha } => {
+                        let sv = viscosity::artificial(
+                            pj.m, alpha, self.c0, h, vv_d, r2e, pi.rho, pj.rho, f,
+                        );
+                        for c in 0..D {
+                            a[c] += (sp + sv) * d[c];
+                        }
+                    }
+                }
+                mu_max = mu_max.max((h * vv_d * inv_r2e).abs());
+            }
+        });
+        *ddrho_i = pi.rho * dr + diff;
+        if !fluid_i {
+            *acc_i = [0.0; 3];
+            return Limits {
+                force: 0.0,
+                mu: mu_max,
+            };
+        }
+        let scale = viscosity::renormalisation(lap_norm, D);
+        for c in 0..3 {
+            a[c] += self.g[c] + visc[c] * scale;
+        }
+        *acc_i = a;
+        Limits {
+            force: (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt(),
+            mu: mu_max,
+        }
+    }
+}
+
+/// Maximum over the rates, for the time step.
+#[derive(Clone, Copy, Default)]
+struct Limits {
+    force: f64,
+    mu: f64,
+}
+
+impl CpuBackend {
+    /// `threads` = 0 uses every core.
+    pub fn new(params: Params, domain: Domain, state: State, threads: usize) -> Self {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool");
+        let threads = pool.current_num_threads();
+        let h = params.h();
+        let skin = 0.1 * h;
+        let (lo, hi) = domain.bounds;
+        let grid = Grid::new(params.dim, lo, hi, 2.0 * h + skin, domain.periodic_x);
+        let n = state.len();
+        let mirror = state
+            .pos
+            .iter()
+            .zip(&state.kind)
+            .map(|(&p, &k)| {
+                if k == Kind::Wall {
+                    let s = nearest_surface(&domain, p);
+                    [2.0 * s[0] - p[0], 2.0 * s[1] - p[1], 2.0 * s[2] - p[2]]
+                } else {
+                    p
+                }
+            })
+            .collect();
+        let mut b = CpuBackend {
+            mirror,
+            params,
+            domain,
+            pool,
+            threads,
+            vel_prev: state.vel.clone(),
+            drho_prev: state.drho.clone(),
+            state,
+            grid,
+            acc: vec![[0.0; 3]; n],
+            ddrho: vec![0.0; n],
+            wall_v: vec![[0.0; 3]; n],
+            pos0: Vec::new(),
+            vel0: Vec::new(),
+            drho0: Vec::new(),
+            verlet_count: 0,
+            skin,
+            moved: 0.0,
+        };
+        b.sort();
+        b
+    }
+
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// Re-sort every per-particle array by cell.
+    fn sort(&mut self) {
+        if let Some((x0, x1)) = self.domain.periodic_x {
+            let l = x1 - x0;
+            for p in &mut self.state.pos {
+                if p[0] < x0 || p[0] >= x1 {
+                    p[0] = x0 + (p[0] - x0).rem_euclid(l);
+                }
+            }
+        }
+        let order = self.grid.sort(&self.state.pos);
+        let identity = order.iter().enumerate().all(|(k, &i)| k == i as usize);
+        self.moved = 0.0;
+        if identity {
+            return;
+        }
+        fn gather<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
+            let sorted: Vec<T> = order.par_iter().map(|&i| v[i as usize]).collect();
+            *v = sorted;
+        }
+        let s = &mut self.state;
+        gather(&mut s.pos, &order);
+        gather(&mut s.vel, &order);
+        gather(&mut s.drho, &order);
+        gather(&mut s.mass, &order);
+        gather(&mut s.kind, &order);
+        gather(&mut s.id, &order);
+        gather(&mut s.pressure, &order);
+        gather(&mut self.vel_prev, &order);
+        gather(&mut self.drho_prev, &order);
+        gather(&mut self.wall_v, &order);
+        gather(&mut self.mirror, &order);
+    }
+
+    /// Pressures, wall extrapolation, then continuity and momentum for every
+    /// particle, at the current state. Returns the time-step limits.
+    fn rates(&mut self) -> Limits {
+        let prm = &self.params;
+        let eos = prm.eos;
+        let noslip = prm.wall == WallModel::NoSlip;
+        let s = &mut self.state;
+        // 1. Pressure from the EOS (fluid; DBC walls too).
+        s.pressure
+            .par_iter_mut()
+            .zip(s.drho.par_iter())
+            .zip(s.kind.par_iter())
+            .for_each(|((p, &d), &k)| {
+                if k != Kind::Wall || !noslip {
+                    *p = eos.pressure(d);
+                }
+            });
+        // 2. No-slip walls: pressure and velocity extrapolated from the fluid.
+        if noslip {
+            let grid = &self.grid;
+            let kernel = prm.kernel;
+            let dim = prm.dim;
+            let rho0 = eos.rho0;
+            let r2max = kernel.support() * kernel.support();
+            let (pos, vel, drho, mass, kind, pressure) =
+                (&s.pos, &s.vel, &s.drho, &s.mass, &s.kind, &s.pressure);
+            let mirror = &self.mirror;
+            let wall: Vec<(usize, f64, [f64; 3])> = self.pool.install(|| {
+                (0..pos.len())
+                    .into_par_iter()
+                    .filter(|&w| kind[w] == Kind::Wall)
+                    .map(|w| {
+                        let m = mirror[w];
+                        let mut fit = MirrorFit::default();
+                        grid.for_each_range(m, |range| {
+                            for f in range {
+                                if kind[f] == Kind::Wall {
+                                    continue;
+                                }
+                                let d = grid.separation(pos[f], m);
+                                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                                if r2 >= r2max {
+                                    continue;
+                                }
+                                let vol = mass[f] / (rho0 + drho[f]);
+                                fit.add(kernel.w(r2.sqrt()) * vol, d, pressure[f], vel[f]);
+                            }
+                        });
+                        let off = grid.separation(pos[w], m);
+                        let (p, v) = fit.finish(dim, off);
+                        (w, p, v)
+                    })
+                    .collect()
+            });
+            for (w, p, v) in wall {
+                s.pressure[w] = p;
+                s.drho[w] = eos.drho(p);
+                self.wall_v[w] = v;
+            }
+        }
+        // 3. Continuity and momentum, with the per-particle quantities every
+        //    neighbour needs gathered once (one division each, not per pair).
+        let props: Vec<Props> = self.pool.install(|| {
+            (0..s.len())
+                .into_par_iter()
+                .map(|j| {
+                    let rho = eos.rho0 + s.drho[j];
+                    let wall = s.kind[j] == Kind::Wall;
+                    Props {
+                        v: s.vel[j],
+                        vv: if wall && noslip {
+                            self.wall_v[j]
+                        } else {
+                            s.vel[j]
+                        },
+                        rho,
+                        inv_rho: 1.0 / rho,
+                        vol: s.mass[j] / rho,
+                        p: s.pressure[j],
+                        m: s.mass[j],
+                        drho: s.drho[j],
+                        wall,
+                    }
+                })
+                .collect()
+        });
+        let cx = Interaction {
+            grid: &self.grid,
+            pos: &s.pos,
+            props: &props,
+            kernel: prm.kernel,
+            nu: prm.nu,
+            eta2: prm.eta2,
+            g: prm.g,
+            dhc: prm.delta * prm.kernel.h * eos.c0,
+            c0: eos.c0,
+            viscous: prm.viscosity,
+            noslip,
+        };
+        let acc = &mut self.acc;
+        let ddrho = &mut self.ddrho;
+        let dim = prm.dim;
+        self.pool.install(|| {
+            acc.par_iter_mut()
+                .zip(ddrho.par_iter_mut())
+                .enumerate()
+                .map(|(i, (acc_i, ddrho_i))| {
+                    if dim == 2 {
+                        cx.particle::<2>(i, acc_i, ddrho_i)
+                    } else {
+                        cx.particle::<3>(i, acc_i, ddrho_i)
+                    }
+                })
+                .reduce(Limits::default, |x, y| Limits {
+                    force: x.force.max(y.force),
+                    mu: x.mu.max(y.mu),
+                })
+        })
+    }
+
+    fn dt(&self, lim: Limits) -> f64 {
+        let p = &self.params;
+        let verlet = match p.integrator {
+            Integrator::Verlet { full_step_every } => Some(full_step_every),
+            Integrator::Symplectic => None,
+        };
+        let visc = timestep::viscous_limit(p.h(), p.nu, verlet);
+        timestep::dt(p.cfl, p.h(), p.eos.c0, visc, lim.force, lim.mu)
+    }
+
+    /// The first (lowest id) particle that is no longer physical, if any.
+    fn check(&self) -> Option<Failure> {
+        let s = &self.state;
+        let rho0 = self.params.rho0();
+        let margin = 0.5 * self.params.dp;
+        let domain = &self.domain;
+        let bad = self.pool.install(|| {
+            (0..s.len())
+                .into_par_iter()
+                .filter_map(|i| {
+                    let p = s.pos[i];
+                    let v = s.vel[i];
+                    let finite =
+                        p.iter().chain(v.iter()).all(|x| x.is_finite()) && s.drho[i].is_finite();
+                    let reason = if !finite {
+                        FailureReason::NotFinite
+                    } else if (s.drho[i] / rho0).abs() > 0.05 {
+                        FailureReason::Density(s.drho[i] / rho0)
+                    } else if s.kind[i] == Kind::Fluid && inside_wall(domain, p, margin) {
+                        FailureReason::InsideWall
+                    } else {
+                        return None;
+                    };
+                    Some((s.id[i], reason, p))
+                })
+                .min_by_key(|(id, _, _)| *id)
+        });
+        bad.map(|(id, reason, pos)| Failure {
+            reason,
+            time: s.time,
+            step: s.step,
+            id,
+            pos,
+        })
+    }
+
+    fn symplectic(&mut self) -> Result<f64, Failure> {
+        let lim = self.rates();
+        let dt = self.dt(lim);
+        let dbc = self.params.wall == WallModel::Dbc;
+        self.pos0.clone_from(&self.state.pos);
+        self.vel0.clone_from(&self.state.vel);
+        self.drho0.clone_from(&self.state.drho);
+        // Predictor: half a step with the rates at n.
+        let half = 0.5 * dt;
+        {
+            let s = &mut self.state;
+            let (acc, ddrho) = (&self.acc, &self.ddrho);
+            self.pool.install(|| {
+                s.pos
+                    .par_iter_mut()
+                    .zip(s.vel.par_iter_mut())
+                    .zip(s.drho.par_iter_mut())
+                    .zip(s.kind.par_iter())
+                    .enumerate()
+                    .for_each(|(i, (((p, v), d), &k))| {
+                        if k == Kind::Wall {
+                            if dbc {
+                                *d += half * ddrho[i];
+                            }
+                            return;
+                        }
+                        *d += half * ddrho[i];
+                        for c in 0..3 {
+                            p[c] += half * v[c];
+                            v[c] += half * acc[i][c];
+                        }
+                    });
+            });
+        }
+        // Corrector with the rates at n + ½.
+        self.rates();
+        let rho0 = self.params.rho0();
+        let vmax = {
+            let s = &mut self.state;
+            let (acc, ddrho, vel0, drho0) = (&self.acc, &self.ddrho, &self.vel0, &self.drho0);
+            self.pool.install(|| {
+                s.pos
+                    .par_iter_mut()
+                    .zip(s.vel.par_iter_mut())
+                    .zip(s.drho.par_iter_mut())
+                    .zip(s.kind.par_iter())
+                    .enumerate()
+                    .map(|(i, (((p, v), d), &k))| {
+                        let wall = k == Kind::Wall;
+                        if !wall || dbc {
+                            // ρ^{n+1} = ρ^n (2 − ε)/(2 + ε), ε = −(dρ/dt / ρ)^{n+½} dt,
+                            // written for the deviation to avoid cancellation.
+                            let rho_half = rho0 + *d;
+                            let eps = -ddrho[i] / rho_half * dt;
+                            let rho_n = rho0 + drho0[i];
+                            *d = drho0[i] - rho_n * 2.0 * eps / (2.0 + eps);
+                        }
+                        if wall {
+                            return 0.0;
+                        }
+                        let mut vm = 0.0f64;
+                        for c in 0..3 {
+                            v[c] = vel0[i][c] + dt * acc[i][c];
+                            p[c] += half * v[c];
+                            vm = vm.max(v[c].abs()).max(vel0[i][c].abs());
+                        }
+                        vm * 3f64.sqrt()
+                    })
+                    .reduce(|| 0.0, f64::max)
+            })
+        };
+        self.moved += vmax * dt;
+        self.state.time += dt;
+        self.state.step += 1;
+        if let Some(f) = self.check() {
+            std::mem::swap(&mut self.state.pos, &mut self.pos0);
+            std::mem::swap(&mut self.state.vel, &mut self.vel0);
+            std::mem::swap(&mut self.state.drho, &mut self.drho0);
+            self.state.time -= dt;
+            self.state.step -= 1;
+            return Err(f);
+        }
+        Ok(dt)
+    }
+
+    fn verlet(&mut self, full_every: usize) -> Result<f64, Failure> {
+        let lim = self.rates();
+        let dt = self.dt(lim);
+        let dbc = self.params.wall == WallModel::Dbc;
+        self.verlet_count += 1;
+        let full = self.verlet_count >= full_every;
+        if full {
+            self.verlet_count = 0;
+        }
+        let s = &self.state;
+        let (acc, ddrho, vel_prev, drho_prev) =
+            (&self.acc, &self.ddrho, &self.vel_prev, &self.drho_prev);
+        // New state into fresh arrays, so a failed step leaves the old one.
+        let next: Vec<([f64; 3], [f64; 3], f64, f64)> = self.pool.install(|| {
+            (0..s.len())
+                .into_par_iter()
+                .map(|i| {
+                    let (p, v, d) = (s.pos[i], s.vel[i], s.drho[i]);
+                    let wall = s.kind[i] == Kind::Wall;
+                    let (base_v, base_d, k) = if full {
+                        (v, d, dt)
+                    } else {
+                        (vel_prev[i], drho_prev[i], 2.0 * dt)
+                    };
+                    let nd = if !wall || dbc {
+                        base_d + k * ddrho[i]
+                    } else {
+                        d
+                    };
+                    if wall {
+                        return (p, v, nd, 0.0);
+                    }
+                    let mut np = p;
+                    let mut nv = v;
+                    let mut vm = 0.0f64;
+                    for c in 0..3 {
+                        np[c] = p[c] + dt * v[c] + 0.5 * dt * dt * acc[i][c];
+                        nv[c] = base_v[c] + k * acc[i][c];
+                        vm = vm.max(nv[c].abs()).max(v[c].abs());
+                    }
+                    (np, nv, nd, vm * 3f64.sqrt())
+                })
+                .collect()
+        });
+        let mut trial = self.state.clone();
+        let mut vmax = 0.0f64;
+        for (i, (p, v, d, vm)) in next.into_iter().enumerate() {
+            trial.pos[i] = p;
+            trial.vel[i] = v;
+            trial.drho[i] = d;
+            vmax = vmax.max(vm);
+        }
+        trial.time += dt;
+        trial.step += 1;
+        let old = std::mem::replace(&mut self.state, trial);
+        if let Some(f) = self.check() {
+            self.state = old;
+            return Err(f);
+        }
+        self.vel_prev = old.vel;
+        self.drho_prev = old.drho;
+        self.moved += vmax * dt;
+        Ok(dt)
+    }
+}
+
+impl Backend for CpuBackend {
+    fn describe(&self) -> String {
+        format!("CPU, {} thread(s)", self.threads)
+    }
+
+    fn step(&mut self) -> Result<StepInfo, Failure> {
+        if self.moved > 0.5 * self.skin {
+            self.sort();
+        }
+        let dt = match self.params.integrator {
+            Integrator::Symplectic => self.symplectic()?,
+            Integrator::Verlet { full_step_every } => self.verlet(full_step_every)?,
+        };
+        Ok(StepInfo { dt })
+    }
+
+    fn state(&mut self) -> &State {
+        let eos = self.params.eos;
+        let noslip = self.params.wall == WallModel::NoSlip;
+        let s = &mut self.state;
+        for i in 0..s.len() {
+            if s.kind[i] != Kind::Wall || !noslip {
+                s.pressure[i] = eos.pressure(s.drho[i]);
+            }
+        }
+        &self.state
+    }
+}

@@ -1,0 +1,140 @@
+//! The SPH engine: run parameters derived from the case, the particle state,
+//! and the backends that advance it (CPU with rayon now; GPU later).
+
+pub mod cpu;
+pub mod grid;
+pub mod params;
+
+pub use params::Params;
+
+use crate::geometry::{Domain, Kind, ParticleSet};
+use std::fmt;
+
+/// Particle state in structure-of-arrays form. Densities are carried as the
+/// deviation ρ − ρ0 (see `physics::eos`); positions in f64 so that a 1e-9 m
+/// step in a 1e-3 m domain is not lost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State {
+    pub pos: Vec<[f64; 3]>,
+    pub vel: Vec<[f64; 3]>,
+    pub drho: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub kind: Vec<Kind>,
+    pub id: Vec<u32>,
+    /// Pressure, Pa (derived; filled by the backend for outputs).
+    pub pressure: Vec<f64>,
+    pub time: f64,
+    pub step: u64,
+}
+
+impl State {
+    pub fn from_particles(set: &ParticleSet) -> Self {
+        let rho0 = set.domain.rho0;
+        State {
+            pos: set.pos.clone(),
+            vel: set.vel.clone(),
+            drho: set.density.iter().map(|r| r - rho0).collect(),
+            mass: set.mass.clone(),
+            kind: set.kind.clone(),
+            id: set.id.clone(),
+            pressure: vec![0.0; set.len()],
+            time: 0.0,
+            step: 0,
+        }
+    }
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+}
+
+/// Why a run stopped early because the solution is no longer physical.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FailureReason {
+    NotFinite,
+    /// ρ/ρ0 − 1 outside ±5%.
+    Density(f64),
+    /// A fluid particle went through the wall surface (by more than dp/2).
+    InsideWall,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct Failure {
+    pub reason: FailureReason,
+    pub time: f64,
+    pub step: u64,
+    pub id: u32,
+    pub pos: [f64; 3],
+}
+
+impl fmt::Display for Failure {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let what = match &self.reason {
+            FailureReason::NotFinite => "a non-finite value (NaN or infinity)".to_string(),
+            FailureReason::Density(d) => {
+                format!("a density {:+.2}% off the reference (limit ±5%)", d * 100.0)
+            }
+            FailureReason::InsideWall => "a fluid particle inside a wall".to_string(),
+        };
+        write!(
+            f,
+            "the simulation blew up at t = {:.6e} s, step {}: {what}, particle {} at ({:.6e}, {:.6e}, {:.6e}) m",
+            self.time, self.step, self.id, self.pos[0], self.pos[1], self.pos[2]
+        )
+    }
+}
+
+/// What a step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInfo {
+    /// The step size used, s.
+    pub dt: f64,
+}
+
+/// A backend advances the state; the time loop, probes and outputs are the
+/// same for all backends.
+pub trait Backend {
+    /// The device it runs on, for the log and the report.
+    fn describe(&self) -> String;
+    /// Advance one step. On failure the state is left at the last good step.
+    fn step(&mut self) -> Result<StepInfo, Failure>;
+    /// The current state, with pressures filled in.
+    fn state(&mut self) -> &State;
+}
+
+/// Whether a mobile particle at `p` has gone through a wall: outside every
+/// fluid box of the domain by more than `margin`.
+pub fn inside_wall(domain: &Domain, p: [f64; 3], margin: f64) -> bool {
+    let x = domain.wrap_x(p[0]);
+    !domain.regions().any(|r| {
+        x >= r.x.0 - margin
+            && x <= r.x.1 + margin
+            && p[1] >= r.y.0 - margin
+            && p[1] <= r.y.1 + margin
+            && (domain.dim == 2 || (p[2] >= r.z.0 - margin && p[2] <= r.z.1 + margin))
+    })
+}
+
+/// The point of the fluid region's surface nearest to `p` (a wall particle
+/// outside it): the closest point of the nearest fluid box.
+pub fn nearest_surface(domain: &Domain, p: [f64; 3]) -> [f64; 3] {
+    let mut best = (f64::INFINITY, p);
+    for r in domain.regions() {
+        let q = [
+            p[0].clamp(r.x.0, r.x.1),
+            p[1].clamp(r.y.0, r.y.1),
+            if domain.dim == 2 {
+                p[2]
+            } else {
+                p[2].clamp(r.z.0, r.z.1)
+            },
+        ];
+        let d2: f64 = (0..3).map(|a| (p[a] - q[a]).powi(2)).sum();
+        if d2 < best.0 {
+            best = (d2, q);
+        }
+    }
+    best.1
+}

@@ -1,0 +1,111 @@
+//! Run parameters derived from the checked case: kernel, equation of state
+//! (with the automatic sound speed), models, limits.
+
+use crate::analytic;
+use crate::case::{Case, Integrator, SoundSpeed, ViscosityModel, WallModel, XBoundary};
+use crate::physics::eos::Eos;
+use crate::physics::kernel::Kernel;
+
+#[derive(Debug, Clone)]
+pub struct Params {
+    pub dim: usize,
+    pub dp: f64,
+    pub kernel: Kernel,
+    pub eos: Eos,
+    pub nu: f64,
+    /// η² = 0.01 h².
+    pub eta2: f64,
+    /// Body force per unit mass, m/s².
+    pub g: [f64; 3],
+    pub cfl: f64,
+    pub integrator: Integrator,
+    pub viscosity: ViscosityModel,
+    pub wall: WallModel,
+    /// δ of the density diffusion; 0 = off.
+    pub delta: f64,
+    /// Why the sound speed is what it is (printed and reported).
+    pub sound_reason: String,
+    /// The velocity scale the sound speed was chosen for, m/s.
+    pub u_ref: f64,
+}
+
+impl Params {
+    pub fn new(case: &Case) -> Self {
+        let h = case.smoothing_length();
+        let (c0, sound_reason, u_ref) = sound_speed(case);
+        Params {
+            dim: case.dim,
+            dp: case.particles.spacing,
+            kernel: Kernel::new(h, case.dim),
+            eos: Eos::new(case.fluid.density, c0),
+            nu: case.fluid.viscosity,
+            eta2: 0.01 * h * h,
+            g: [case.body_force, 0.0, 0.0],
+            cfl: case.time.cfl,
+            integrator: case.time.integrator,
+            viscosity: case.physics.viscosity,
+            wall: case.physics.wall,
+            delta: case.physics.diffusion.unwrap_or(0.0),
+            sound_reason,
+            u_ref,
+        }
+    }
+    pub fn h(&self) -> f64 {
+        self.kernel.h
+    }
+    pub fn rho0(&self) -> f64 {
+        self.eos.rho0
+    }
+}
+
+/// The automatic sound speed: the smallest c0 with Mach ≤ 0.1 at the
+/// expected peak velocity and the expected viscous pressure drop ≤ 1% of
+/// ρ0c0² (so density stays within ~1% of ρ0). The "10 × u_max" rule alone
+/// gives c0 ~ 1e-3 m/s here, far too soft for pressure-driven flow.
+/// Returns (c0, reason, u_ref).
+fn sound_speed(case: &Case) -> (f64, String, f64) {
+    let (q, dp_visc) = analytic::lubrication(case);
+    let a_min = case
+        .channel
+        .segments
+        .iter()
+        .map(|s| s.section.area())
+        .fold(f64::INFINITY, f64::min);
+    // Peak over mean is 1.5 for plates and ~2.1 for a square duct.
+    let peak = if case.dim == 2 { 1.5 } else { 2.1 };
+    let mut u_ref = peak * q / a_min;
+    if let XBoundary::InletOutlet { inlet, .. } = &case.x_boundary {
+        u_ref = u_ref.max(inlet.velocity);
+    }
+    let rho0 = case.fluid.density;
+    let c_mach = 10.0 * u_ref;
+    let c_visc = (dp_visc / (0.01 * rho0)).sqrt();
+    match case.physics.sound {
+        SoundSpeed::Fixed(c) => (
+            c,
+            format!(
+                "sound speed {c:.4e} m/s as given (Mach {:.2e} at u ≈ {u_ref:.3e} m/s; viscous Δp ≈ {dp_visc:.3e} Pa = {:.2e} ρ0c²)",
+                u_ref / c,
+                dp_visc / (rho0 * c * c)
+            ),
+            u_ref,
+        ),
+        SoundSpeed::Auto => {
+            let c = c_mach.max(c_visc);
+            if c <= 0.0 {
+                // Nothing drives the flow: any stiffness holds the fluid at rest.
+                return (1e-3, "sound speed 1e-3 m/s (auto): no flow is expected".into(), 0.0);
+            }
+            let why = if c_visc >= c_mach {
+                format!(
+                    "viscous pressure drop ≈ {dp_visc:.3e} Pa must stay below 1% of ρ0c² (Mach 0.1 would need only {c_mach:.3e} m/s)"
+                )
+            } else {
+                format!(
+                    "Mach 0.1 at the expected peak velocity {u_ref:.3e} m/s (the viscous pressure drop would need only {c_visc:.3e} m/s)"
+                )
+            };
+            (c, format!("sound speed {c:.4e} m/s (auto): {why}"), u_ref)
+        }
+    }
+}

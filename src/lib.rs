@@ -1,0 +1,19 @@
+//! chan: compile micro-channel flow cases to particle sets and run them with
+//! weakly-compressible SPH. Data flows one way:
+//! text → [`syntax`] → [`check`] → [`case::Case`] → [`geometry`] → engine → outputs.
+
+pub mod analytic;
+pub mod case;
+pub mod check;
+pub mod diagnostic;
+pub mod engine;
+pub mod geometry;
+pub mod output;
+pub mod physics;
+pub mod probes;
+pub mod report;
+pub mod run;
+pub mod summary;
+pub mod syntax;
+pub mod units;
+pub mod vtk;

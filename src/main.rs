@@ -1,0 +1,318 @@
+//! The `chan` command line.
+
+use chan::check;
+use chan::diagnostic::{self, Severity};
+use clap::{Parser, Subcommand, ValueEnum};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(
+    name = "chan",
+    version,
+    about = "Compile and run micro-channel SPH flow cases"
+)]
+struct Cli {
+    /// When to colour diagnostics.
+    #[arg(long, value_enum, default_value_t = Color::Auto, global = true)]
+    color: Color,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Color {
+    Auto,
+    Always,
+    Never,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Check cases and print a summary of each (exit 1 if any has errors).
+    Check {
+        /// .chan files to check.
+        #[arg(required = true)]
+        files: Vec<PathBuf>,
+        /// Treat warnings as errors.
+        #[arg(long)]
+        deny_warnings: bool,
+        /// Print only diagnostics, no summary.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+    /// Compile a case into its initial particle set, written as VTK (.vtp).
+    Compile {
+        file: PathBuf,
+        /// Output file (default: <output dir of the case>/particles.vtp).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+    },
+    /// Run a case: VTK frames, probes (CSV), report.json/report.md and plots.
+    Run {
+        file: PathBuf,
+        /// Output directory (default: the case's `output` directory).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// CPU threads (default: every core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        /// Where to run: the CPU (rayon), or `auto` (a GPU when one is
+        /// supported, else the CPU).
+        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+        backend: BackendChoice,
+        /// No progress bar.
+        #[arg(short, long)]
+        quiet: bool,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum BackendChoice {
+    Auto,
+    Cpu,
+}
+
+/// Exit codes: 0 clean, 1 the case has errors, 2 usage or I/O error,
+/// 3 the simulation blew up, 130 interrupted.
+const EXIT_CASE: u8 = 1;
+const EXIT_IO: u8 = 2;
+const EXIT_BLOWUP: u8 = 3;
+const EXIT_INTERRUPTED: u8 = 130;
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => {
+            let _ = e.print();
+            // --help and --version are not errors.
+            return if e.use_stderr() {
+                ExitCode::from(EXIT_IO)
+            } else {
+                ExitCode::SUCCESS
+            };
+        }
+    };
+    let color = match cli.color {
+        Color::Always => true,
+        Color::Never => false,
+        Color::Auto => std::io::stderr().is_terminal(),
+    };
+    match cli.command {
+        Command::Check {
+            files,
+            deny_warnings,
+            quiet,
+        } => check_files(&files, deny_warnings, quiet, color),
+        Command::Compile { file, output } => compile(&file, output, color),
+        Command::Run {
+            file,
+            out,
+            threads,
+            backend,
+            quiet,
+        } => run(&file, out, threads, backend, quiet, color),
+    }
+}
+
+/// Read, check and compile a case; diagnostics go to stderr.
+fn load(path: &Path, color: bool) -> Result<(chan::case::Case, chan::geometry::ParticleSet), u8> {
+    let bytes = std::fs::read(path).map_err(|e| {
+        eprintln!("error: cannot read {}: {e}", path.display());
+        EXIT_IO
+    })?;
+    let (text, checked) = check::check_bytes(&bytes);
+    let name = path.display().to_string();
+    if !checked.diagnostics.is_empty() {
+        eprint!(
+            "{}",
+            diagnostic::render(&checked.diagnostics, &name, &text, color)
+        );
+    }
+    let Some(case) = checked.case else {
+        return Err(EXIT_CASE);
+    };
+    match chan::geometry::build(&case) {
+        Ok(set) => Ok((case, set)),
+        Err(e) => {
+            let d = diagnostic::Diagnostic::error(
+                "chan::geometry",
+                e.message.clone(),
+                e.span.unwrap_or((0, 0)),
+            )
+            .label("cannot be built")
+            .help(e.help.clone());
+            eprint!("{}", diagnostic::render(&[d], &name, &text, color));
+            Err(EXIT_CASE)
+        }
+    }
+}
+
+fn compile(path: &Path, output: Option<PathBuf>, color: bool) -> ExitCode {
+    let (case, set) = match load(path, color) {
+        Ok(x) => x,
+        Err(code) => return ExitCode::from(code),
+    };
+    for n in &set.notes {
+        eprintln!("note: {n}");
+    }
+    let out = output.unwrap_or_else(|| case.output.dir.join("particles.vtp"));
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if let Err(e) = std::fs::create_dir_all(dir) {
+            eprintln!("error: cannot create {}: {e}", dir.display());
+            return ExitCode::from(EXIT_IO);
+        }
+    }
+    let t = std::time::Instant::now();
+    if let Err(e) = chan::vtk::write_particles(&out, &set) {
+        eprintln!("error: {e}");
+        return ExitCode::from(EXIT_IO);
+    }
+    print!("{}", set.summary());
+    println!(
+        "wrote {} ({:.2} s)",
+        out.display(),
+        t.elapsed().as_secs_f64()
+    );
+    ExitCode::SUCCESS
+}
+
+fn run(
+    path: &Path,
+    out: Option<PathBuf>,
+    threads: usize,
+    backend: BackendChoice,
+    quiet: bool,
+    color: bool,
+) -> ExitCode {
+    let (case, set) = match load(path, color) {
+        Ok(x) => x,
+        Err(code) => return ExitCode::from(code),
+    };
+    if let Err(e) = chan::run::supported(&case) {
+        eprintln!("error: {e}");
+        return ExitCode::from(EXIT_CASE);
+    }
+    for n in &set.notes {
+        eprintln!("note: {n}");
+    }
+    let out = out.unwrap_or_else(|| case.output.dir.clone());
+    let _ = ctrlc::set_handler(|| {
+        chan::run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed)
+    });
+    let params = chan::engine::Params::new(&case);
+    if let BackendChoice::Auto = backend {
+        eprintln!("backend: no GPU backend in this build; running on the CPU");
+    }
+    let mut cpu = chan::engine::cpu::CpuBackend::new(
+        params.clone(),
+        set.domain.clone(),
+        chan::engine::State::from_particles(&set),
+        threads,
+    );
+    use chan::engine::Backend;
+    let c = set.counts();
+    eprintln!(
+        "{}: {} particles ({} fluid, {} wall) on {}",
+        case.name,
+        set.len(),
+        c.fluid,
+        c.wall,
+        cpu.describe()
+    );
+    eprintln!("{}", params.sound_reason);
+    let opts = chan::run::RunOptions {
+        out: out.clone(),
+        progress: !quiet && std::io::stderr().is_terminal(),
+    };
+    let result = match chan::run::run(&case, &set, &params, &mut cpu, &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(EXIT_IO);
+        }
+    };
+    let report = match chan::report::write_report(&out, &case, &result) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: cannot write the report in {}: {e}", out.display());
+            return ExitCode::from(EXIT_IO);
+        }
+    };
+    for c in &report.comparisons {
+        match (c.analytic, c.rel_error) {
+            (Some(a), Some(e)) => println!(
+                "  {:<28} {:>12.5e} {} (analytic {:.5e}, {:+.2}%)",
+                c.name,
+                c.measured,
+                c.unit,
+                a,
+                e * 100.0
+            ),
+            _ => println!("  {:<28} {:>12.5e} {}", c.name, c.measured, c.unit),
+        }
+    }
+    println!(
+        "{}: t = {:.4} s in {} steps, {:.1} s wall, {:.3e} particle-steps/s; results in {}",
+        case.name,
+        result.time,
+        result.steps,
+        result.wall_seconds,
+        result.particle_steps_per_second(),
+        out.display()
+    );
+    match &result.outcome {
+        chan::run::Outcome::BlewUp { message, .. } => {
+            eprintln!("error: {message}; the last good state is the last frame");
+            ExitCode::from(EXIT_BLOWUP)
+        }
+        chan::run::Outcome::Interrupted => {
+            eprintln!("interrupted: frames so far, the .pvd and the report are valid");
+            ExitCode::from(EXIT_INTERRUPTED)
+        }
+        chan::run::Outcome::Steady { .. } => {
+            println!("stopped: steady state");
+            ExitCode::SUCCESS
+        }
+        chan::run::Outcome::EndTime => ExitCode::SUCCESS,
+    }
+}
+
+fn check_files(files: &[PathBuf], deny_warnings: bool, quiet: bool, color: bool) -> ExitCode {
+    let mut worst = 0u8;
+    for path in files {
+        let bytes = match std::fs::read(path) {
+            Ok(b) => b,
+            Err(e) => {
+                eprintln!("error: cannot read {}: {e}", path.display());
+                worst = worst.max(EXIT_IO);
+                continue;
+            }
+        };
+        let (text, checked) = check::check_bytes(&bytes);
+        let name = path.display().to_string();
+        if !checked.diagnostics.is_empty() {
+            eprint!(
+                "{}",
+                diagnostic::render(&checked.diagnostics, &name, &text, color)
+            );
+        }
+        let errors = checked
+            .diagnostics
+            .iter()
+            .filter(|d| d.severity == Severity::Error)
+            .count();
+        let warnings = checked.diagnostics.len() - errors;
+        if errors > 0 || (deny_warnings && warnings > 0) {
+            eprintln!("{name}: {errors} error(s), {warnings} warning(s)");
+            worst = worst.max(EXIT_CASE);
+        } else if let Some(case) = &checked.case {
+            if !quiet {
+                print!("{}", chan::summary::case_summary(case));
+            }
+            println!("{name}: ok ({warnings} warning(s))");
+        }
+    }
+    ExitCode::from(worst)
+}

@@ -1,0 +1,126 @@
+//! Wall models.
+//!
+//! - DBC (dynamic boundary conditions, the paper's): wall particles evolve
+//!   their density with the continuity equation like fluid, take their
+//!   pressure from the EOS, and never move. Nothing beyond continuity is
+//!   needed, so there is no function for it here.
+//! - No-slip (generalised wall BC after Adami, Hu & Adams 2012): each wall
+//!   particle w takes a pressure and a velocity extrapolated from the fluid.
+//!   Adami's Shepard averages around the wall particle itself,
+//!     p_w = (Σ_f p_f W_wf + g·Σ_f ρ_f r_wf W_wf) / Σ_f W_wf,
+//!     ṽ_w = Σ_f v_f W_wf / Σ_f W_wf,   v̂_w = 2 v_wall − ṽ_w,
+//!   put the no-slip plane ~0.14 dp outside the wall at 20 particles across
+//!   (u_max +2.8%; measured, see docs/physics.md): the deeper wall layers see
+//!   only slow near-wall fluid and mirror too little of it. So the fit is
+//!   taken at the wall particle's mirror image across the wall surface
+//!   (the ghost-node idea of Marrone et al. 2011 / mDBC) and is first-order:
+//!   a least-squares linear fit of p and v over the fluid around the mirror
+//!   point (`MirrorFit`). Then v̂_w = −v(mirror), exact for a linear profile,
+//!   so the velocity vanishes at the geometric wall; p_w is the fit
+//!   extrapolated to the wall particle, which keeps Adami's hydrostatic term
+//!   (∂p/∂n = ρg·n comes out of the fit). Where the fit is ill-conditioned
+//!   (too few fluid neighbours) it falls back to the Shepard average.
+//!   The prescribed wall velocity (0) is used in the continuity equation.
+
+/// Weighted least-squares sums for a linear fit f(r) ≈ a + b·(r − r_m) of
+/// pressure and velocity around a point r_m.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct MirrorFit {
+    /// Σ w φ φᵀ, φ = (1, dx, dy, dz).
+    m: [[f64; 4]; 4],
+    /// Σ w φ f for f = p, u, v, w.
+    rhs: [[f64; 4]; 4],
+}
+
+impl MirrorFit {
+    /// Add a fluid particle at offset d = r_f − r_m with weight w = W·V.
+    #[inline]
+    pub fn add(&mut self, w: f64, d: [f64; 3], p: f64, v: [f64; 3]) {
+        let phi = [1.0, d[0], d[1], d[2]];
+        let f = [p, v[0], v[1], v[2]];
+        for a in 0..4 {
+            let wa = w * phi[a];
+            for b in 0..4 {
+                self.m[a][b] += wa * phi[b];
+            }
+            for (k, fk) in f.iter().enumerate() {
+                self.rhs[k][a] += wa * fk;
+            }
+        }
+    }
+
+    /// (p at `offset` from r_m, −v at r_m): the wall particle's pressure and
+    /// the ghost velocity for a wall at rest. `dim` is 2 or 3.
+    pub fn finish(&self, dim: usize, offset: [f64; 3]) -> (f64, [f64; 3]) {
+        let w0 = self.m[0][0];
+        if w0 <= 0.0 {
+            return (0.0, [0.0; 3]);
+        }
+        let n = dim + 1;
+        let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            for j in 0..n {
+                a[(i, j)] = self.m[i][j];
+            }
+        }
+        // Relative conditioning: the spatial block scaled by the mean square
+        // offset; a line or a single point of neighbours cannot carry a slope.
+        let spread: f64 = (1..n).map(|i| self.m[i][i]).sum::<f64>() / w0;
+        let solved = (spread > 0.0).then(|| a.clone().lu()).and_then(|lu| {
+            let det = lu.determinant() / (w0 * spread.powi(dim as i32) * w0.powi(dim as i32));
+            (det.abs() > 1e-6).then_some(lu)
+        });
+        let mut out = [0.0f64; 4];
+        match solved {
+            Some(lu) => {
+                for (k, o) in out.iter_mut().enumerate() {
+                    let b = nalgebra::DVector::from_iterator(n, self.rhs[k][..n].iter().copied());
+                    let x = lu.solve(&b).unwrap_or_else(|| {
+                        let mut z = nalgebra::DVector::zeros(n);
+                        z[0] = self.rhs[k][0] / w0;
+                        z
+                    });
+                    *o = if k == 0 {
+                        // Pressure: extrapolate to the wall particle.
+                        x[0] + (1..n).map(|i| x[i] * offset[i - 1]).sum::<f64>()
+                    } else {
+                        x[0]
+                    };
+                }
+            }
+            None => {
+                for (k, o) in out.iter_mut().enumerate() {
+                    *o = self.rhs[k][0] / w0;
+                }
+            }
+        }
+        (out[0], [-out[1], -out[2], -out[3]])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mirror_fit_is_exact_for_linear_fields() {
+        // Fluid on a lattice above y = 0, u = 3y, p = 10 − 2y; mirror point at
+        // y = 1.5 of a wall particle at y = −1.5.
+        let mut fit = MirrorFit::default();
+        for i in -3..=3 {
+            for j in 0..4 {
+                let r = [i as f64, j as f64 + 0.5, 0.0];
+                let d = [r[0], r[1] - 1.5, 0.0];
+                let w = 1.0 / (1.0 + d[0] * d[0] + d[1] * d[1]);
+                fit.add(w, d, 10.0 - 2.0 * r[1], [3.0 * r[1], 0.0, 0.0]);
+            }
+        }
+        let (p, v) = fit.finish(2, [0.0, -3.0, 0.0]);
+        assert!((p - 13.0).abs() < 1e-9, "{p}");
+        assert!((v[0] + 4.5).abs() < 1e-9, "{v:?}");
+        // One neighbour: no slope can be fitted, the Shepard value is used.
+        let mut one = MirrorFit::default();
+        one.add(2.0, [0.1, 0.2, 0.0], 5.0, [1.0, 0.0, 0.0]);
+        assert_eq!(one.finish(2, [0.0, -1.0, 0.0]), (5.0, [-1.0, 0.0, 0.0]));
+    }
+}

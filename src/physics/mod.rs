@@ -1,0 +1,11 @@
+//! The SPH formulas of the paper's eqs. (4)–(11), each in its own small module,
+//! written once for the CPU backend (the GPU backend mirrors them in WGSL and
+//! is tested against these).
+
+pub mod boundary;
+pub mod continuity;
+pub mod eos;
+pub mod kernel;
+pub mod momentum;
+pub mod timestep;
+pub mod viscosity;

@@ -1,0 +1,199 @@
+//! Measurements on the particle state: velocity profiles, flow rates and wall
+//! shear at stations along x.
+//!
+//! Method: slab averages. A station x takes the fluid particles with
+//! |x_i − x| < dp/2 (one lattice column at the start; the minimum image in a
+//! periodic domain). A profile bins them by their coordinate across the
+//! channel in bins one dp wide, centred on the lattice rows, and averages u in
+//! each bin (in 3D only particles within dp/2 of the line's other coordinate).
+//! The flow rate is Σ uᵢVᵢ / dp over the slab (Vᵢ = mᵢ/ρᵢ), per unit depth in
+//! 2D. Slab averages, unlike SPH interpolation, have no kernel truncation bias
+//! next to the walls, which is where the wall shear is read. Every probe is
+//! accumulated over many samples and averaged over the output interval.
+
+use crate::case::Axis;
+use crate::engine::State;
+use crate::geometry::{Domain, Kind};
+
+fn axis_index(a: Axis) -> usize {
+    match a {
+        Axis::Y => 1,
+        Axis::Z => 2,
+    }
+}
+
+/// Signed x-distance from the station, minimum image when periodic.
+fn dx(domain: &Domain, x: f64, station: f64) -> f64 {
+    let mut d = x - station;
+    if let Some((a, b)) = domain.periodic_x {
+        let l = b - a;
+        d -= l * (d / l).round();
+    }
+    d
+}
+
+/// A velocity profile line: station x, along an axis, through a fixed
+/// position of the other axis in 3D.
+#[derive(Debug, Clone)]
+pub struct ProfileProbe {
+    pub x: f64,
+    pub along: Axis,
+    pub through: Option<(Axis, f64)>,
+    /// Bin k covers [k·dp, (k+1)·dp) along the axis.
+    nbins: usize,
+    sum_u: Vec<f64>,
+    count: Vec<u64>,
+}
+
+/// An averaged profile: bin centres (m), mean u (m/s) and samples per bin.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Profile {
+    pub coord: Vec<f64>,
+    pub u: Vec<f64>,
+    pub samples: Vec<u64>,
+}
+
+impl ProfileProbe {
+    pub fn new(domain: &Domain, x: f64, along: Axis, through: Option<(Axis, f64)>) -> Self {
+        let a = axis_index(along);
+        let extent = domain
+            .regions()
+            .map(|r| if a == 1 { r.y.1 } else { r.z.1 })
+            .fold(0.0, f64::max);
+        let nbins = (extent / domain.dp).ceil() as usize + 1;
+        ProfileProbe {
+            x,
+            along,
+            through,
+            nbins,
+            sum_u: vec![0.0; nbins],
+            count: vec![0; nbins],
+        }
+    }
+
+    pub fn sample(&mut self, domain: &Domain, s: &State) {
+        let dp = domain.dp;
+        let a = axis_index(self.along);
+        for i in 0..s.len() {
+            if s.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let p = s.pos[i];
+            if dx(domain, p[0], self.x).abs() >= 0.5 * dp {
+                continue;
+            }
+            if let Some((b, at)) = self.through {
+                if (p[axis_index(b)] - at).abs() >= 0.5 * dp {
+                    continue;
+                }
+            }
+            let k = (p[a] / dp).floor();
+            if k >= 0.0 && (k as usize) < self.nbins {
+                self.sum_u[k as usize] += s.vel[i][0];
+                self.count[k as usize] += 1;
+            }
+        }
+    }
+
+    /// The average since the last `take`, then reset.
+    pub fn take(&mut self, domain: &Domain) -> Profile {
+        let dp = domain.dp;
+        let mut out = Profile {
+            coord: Vec::new(),
+            u: Vec::new(),
+            samples: Vec::new(),
+        };
+        for k in 0..self.nbins {
+            if self.count[k] > 0 {
+                out.coord.push((k as f64 + 0.5) * dp);
+                out.u.push(self.sum_u[k] / self.count[k] as f64);
+                out.samples.push(self.count[k]);
+            }
+        }
+        self.sum_u.iter_mut().for_each(|v| *v = 0.0);
+        self.count.iter_mut().for_each(|v| *v = 0);
+        out
+    }
+}
+
+/// Flow rate through the section at x: Σ uᵢVᵢ / dp over the slab.
+pub fn flow_rate(domain: &Domain, s: &State, x: f64) -> f64 {
+    let dp = domain.dp;
+    let rho0 = domain.rho0;
+    let mut q = 0.0;
+    for i in 0..s.len() {
+        if s.kind[i] != Kind::Fluid || dx(domain, s.pos[i][0], x).abs() >= 0.5 * dp {
+            continue;
+        }
+        q += s.vel[i][0] * s.mass[i] / (rho0 + s.drho[i]);
+    }
+    q / dp
+}
+
+/// The walls bounding the profile's line at its station: (low, high) along
+/// its axis.
+pub fn walls_at(domain: &Domain, x: f64, along: Axis) -> Option<(f64, f64)> {
+    let r = domain.region_at(x)?;
+    Some(match along {
+        Axis::Y => r.y,
+        Axis::Z => r.z,
+    })
+}
+
+/// |du/dn| at each wall of a profile, from a least-squares fit
+/// u = c1·η + c2·η² (η = distance from the wall, u = 0 on it) over the bins
+/// within a quarter of the gap. For a parabolic profile this is exact.
+/// Returns (low wall, high wall).
+pub fn wall_shear_rate(p: &Profile, walls: (f64, f64)) -> Option<(f64, f64)> {
+    let gap = walls.1 - walls.0;
+    let fit = |etas: Vec<(f64, f64)>| -> Option<f64> {
+        if etas.len() < 3 {
+            return None;
+        }
+        // Normal equations for [c1, c2] with basis (η, η²).
+        let (mut s11, mut s12, mut s22, mut b1, mut b2) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for (e, u) in etas {
+            s11 += e * e;
+            s12 += e * e * e;
+            s22 += e * e * e * e;
+            b1 += e * u;
+            b2 += e * e * u;
+        }
+        let det = s11 * s22 - s12 * s12;
+        (det != 0.0).then(|| (b1 * s22 - b2 * s12) / det)
+    };
+    let near = |from_low: bool| {
+        p.coord
+            .iter()
+            .zip(&p.u)
+            .filter_map(|(&c, &u)| {
+                let eta = if from_low { c - walls.0 } else { walls.1 - c };
+                (eta > 0.0 && eta <= 0.25 * gap).then_some((eta, u))
+            })
+            .collect::<Vec<_>>()
+    };
+    Some((fit(near(true))?.abs(), fit(near(false))?.abs()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn wall_shear_of_a_parabola_is_exact() {
+        let gap = 1e-3;
+        let g = 1e-3 / 1e-6;
+        let coord: Vec<f64> = (0..50).map(|k| (k as f64 + 0.5) * gap / 50.0).collect();
+        let u: Vec<f64> = coord.iter().map(|y| 0.5 * g * y * (gap - y)).collect();
+        let n = coord.len();
+        let p = Profile {
+            coord,
+            u,
+            samples: vec![1; n],
+        };
+        let (lo, hi) = wall_shear_rate(&p, (0.0, gap)).unwrap();
+        let exact = 0.5 * g * gap;
+        assert!((lo / exact - 1.0).abs() < 1e-9, "{lo} vs {exact}");
+        assert!((hi / exact - 1.0).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,163 @@
+//! The short human summary `chan check` prints for a clean case.
+
+use crate::case::*;
+use std::fmt::Write;
+
+fn mm(x: f64) -> String {
+    format!("{} mm", trim(x * 1e3))
+}
+
+/// A number with at most 6 significant digits and no trailing zeros.
+fn trim(x: f64) -> String {
+    let s = format!("{:.6}", x);
+    let s = if x.abs() >= 1e-3 || x == 0.0 {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{x:.4e}")
+    };
+    if s == "-0" {
+        "0".into()
+    } else {
+        s
+    }
+}
+
+fn section(s: &Section) -> String {
+    match *s {
+        Section::Gap(h) => format!("gap {}", mm(h)),
+        Section::Rect { width, height } if width == height => format!("square {}", mm(width)),
+        Section::Rect { width, height } => format!("{} × {}", mm(width), mm(height)),
+    }
+}
+
+pub fn case_summary(case: &Case) -> String {
+    let mut o = String::new();
+    let dp = case.particles.spacing;
+    let h = case.smoothing_length();
+    let _ = writeln!(o, "case {} ({}D)", case.name, case.dim);
+    let _ = writeln!(
+        o,
+        "  fluid      {}: ρ0 = {} kg/m3, ν = {:e} m2/s",
+        case.fluid.name,
+        trim(case.fluid.density),
+        case.fluid.viscosity
+    );
+    let ranges = case.segment_ranges();
+    let _ = writeln!(
+        o,
+        "  channel    x = {} .. {} ({}), align {}",
+        mm(case.channel.start),
+        mm(case.x_end()),
+        mm(case.length()),
+        match case.channel.align {
+            Align::Centre => "centre",
+            Align::Bottom => "bottom",
+        }
+    );
+    let mut prev: Option<&Section> = None;
+    for (seg, (a, b)) in case.channel.segments.iter().zip(&ranges) {
+        let change = match prev {
+            Some(p) if p.area() < seg.section.area() => "  (sudden expansion)",
+            Some(p) if p.area() > seg.section.area() => "  (sudden contraction)",
+            _ => "",
+        };
+        let across = (seg.section.narrowest() / dp).round();
+        let _ = writeln!(
+            o,
+            "    {:<12} x = {} .. {}  {}, {} particles across{}",
+            seg.name,
+            mm(*a),
+            mm(*b),
+            section(&seg.section),
+            across,
+            change
+        );
+        prev = Some(&seg.section);
+    }
+    let _ = writeln!(
+        o,
+        "  particles  dp = {:e} m, h = {} × √{} × dp = {:.4e} m (2h = {:.3} dp), {} across the narrowest section",
+        dp,
+        trim(case.particles.smoothing),
+        case.dim,
+        h,
+        2.0 * h / dp,
+        case.particles_across()
+    );
+    let _ = writeln!(
+        o,
+        "  walls      {} layers given, {} needed (layers·dp ≥ 2h)",
+        case.channel.wall_layers,
+        case.wall_layers_needed()
+    );
+    let bc = match &case.x_boundary {
+        XBoundary::Periodic => "periodic in x".to_string(),
+        XBoundary::InletOutlet { inlet, outlet } => format!(
+            "inlet {:e} m/s ({} buffer layers), outlet {} Pa ({} buffer layers)",
+            inlet.velocity,
+            inlet.buffer_layers,
+            trim(outlet.pressure),
+            outlet.buffer_layers
+        ),
+    };
+    let _ = writeln!(o, "  x bounds   {bc}");
+    if case.body_force != 0.0 {
+        let _ = writeln!(o, "  force      gx = {:e} m/s2", case.body_force);
+    }
+    let ph = &case.physics;
+    let _ = writeln!(
+        o,
+        "  physics    viscosity {}, walls {}, sound {}, diffusion {}",
+        match ph.viscosity {
+            ViscosityModel::Laminar => "laminar".to_string(),
+            ViscosityModel::Artificial { alpha } => format!("artificial α = {alpha}"),
+        },
+        match ph.wall {
+            WallModel::NoSlip => "noslip",
+            WallModel::Dbc => "dbc",
+        },
+        match ph.sound {
+            SoundSpeed::Auto => "auto".to_string(),
+            SoundSpeed::Fixed(c) => format!("{c} m/s"),
+        },
+        match ph.diffusion {
+            None => "off".to_string(),
+            Some(d) => format!("δ = {d}"),
+        }
+    );
+    let t = &case.time;
+    let _ = writeln!(
+        o,
+        "  time       {}, CFL {}, end {} s{}",
+        match t.integrator {
+            Integrator::Verlet { full_step_every } =>
+                format!("verlet (full step every {full_step_every})"),
+            Integrator::Symplectic => "symplectic".to_string(),
+        },
+        trim(t.cfl),
+        trim(t.end),
+        match t.steady {
+            Some(s) => format!(", stop when steady to {:e}", s.tolerance),
+            None => String::new(),
+        }
+    );
+    let _ = writeln!(
+        o,
+        "  output     {} ({} probes{})",
+        case.output.dir.display(),
+        case.output.probes.len(),
+        match case.output.vtk_every {
+            Some(dt) => format!(", VTK every {} s", trim(dt)),
+            None => ", no VTK".to_string(),
+        }
+    );
+    if let Some(sw) = &case.sweep {
+        let _ = writeln!(
+            o,
+            "  sweep      {:?} over {} values",
+            sw.param,
+            sw.values.len()
+        );
+    }
+    o
+}

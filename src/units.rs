@@ -1,0 +1,116 @@
+//! Units of the language: each spelling maps to a physical dimension and a
+//! factor to SI. The checker rejects a unit of the wrong dimension by name.
+
+use std::fmt;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Dimension {
+    Length,
+    Time,
+    Velocity,
+    Acceleration,
+    Density,
+    KinematicViscosity,
+    Pressure,
+    /// A plain number (smoothing coefficient, CFL, ...).
+    None,
+}
+
+impl Dimension {
+    /// The SI unit, as written in a .chan file.
+    pub fn si_unit(self) -> &'static str {
+        match self {
+            Dimension::Length => "m",
+            Dimension::Time => "s",
+            Dimension::Velocity => "m/s",
+            Dimension::Acceleration => "m/s2",
+            Dimension::Density => "kg/m3",
+            Dimension::KinematicViscosity => "m2/s",
+            Dimension::Pressure => "Pa",
+            Dimension::None => "",
+        }
+    }
+    /// Units of this dimension, for a help text.
+    pub fn examples(self) -> &'static str {
+        match self {
+            Dimension::Length => "m, mm, um",
+            Dimension::Time => "s, ms",
+            Dimension::Velocity => "m/s, mm/s, um/s",
+            Dimension::Acceleration => "m/s2, mm/s2",
+            Dimension::Density => "kg/m3, g/cm3",
+            Dimension::KinematicViscosity => "m2/s, mm2/s",
+            Dimension::Pressure => "Pa, kPa",
+            Dimension::None => "no unit",
+        }
+    }
+}
+
+impl fmt::Display for Dimension {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Dimension::Length => "length",
+            Dimension::Time => "time",
+            Dimension::Velocity => "velocity",
+            Dimension::Acceleration => "acceleration",
+            Dimension::Density => "density",
+            Dimension::KinematicViscosity => "kinematic viscosity",
+            Dimension::Pressure => "pressure",
+            Dimension::None => "a plain number",
+        })
+    }
+}
+
+/// Dimension and factor to SI of a unit spelling; None if unknown.
+pub fn lookup(unit: &str) -> Option<(Dimension, f64)> {
+    use Dimension::*;
+    Some(match unit {
+        "m" => (Length, 1.0),
+        "cm" => (Length, 1e-2),
+        "mm" => (Length, 1e-3),
+        "um" | "µm" | "μm" => (Length, 1e-6),
+        "nm" => (Length, 1e-9),
+        "s" => (Time, 1.0),
+        "ms" => (Time, 1e-3),
+        "us" | "µs" | "μs" => (Time, 1e-6),
+        "min" => (Time, 60.0),
+        "m/s" => (Velocity, 1.0),
+        "mm/s" => (Velocity, 1e-3),
+        "um/s" | "µm/s" | "μm/s" => (Velocity, 1e-6),
+        "m/s2" => (Acceleration, 1.0),
+        "mm/s2" => (Acceleration, 1e-3),
+        "kg/m3" => (Density, 1.0),
+        "g/cm3" => (Density, 1e3),
+        "m2/s" => (KinematicViscosity, 1.0),
+        "mm2/s" | "cSt" => (KinematicViscosity, 1e-6),
+        "Pa" => (Pressure, 1.0),
+        "kPa" => (Pressure, 1e3),
+        "MPa" => (Pressure, 1e6),
+        _ => return Option::None,
+    })
+}
+
+/// Every known spelling, for "did you mean" suggestions.
+pub const ALL: &[&str] = &[
+    "m", "cm", "mm", "um", "nm", "s", "ms", "us", "min", "m/s", "mm/s", "um/s", "m/s2", "mm/s2",
+    "kg/m3", "g/cm3", "m2/s", "mm2/s", "cSt", "Pa", "kPa", "MPa",
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_listed_unit_is_known() {
+        for u in ALL {
+            assert!(lookup(u).is_some(), "{u}");
+        }
+    }
+
+    #[test]
+    fn factors() {
+        assert_eq!(lookup("mm"), Some((Dimension::Length, 1e-3)));
+        assert_eq!(lookup("um/s"), Some((Dimension::Velocity, 1e-6)));
+        assert_eq!(lookup("g/cm3"), Some((Dimension::Density, 1e3)));
+        assert_eq!(lookup("furlong"), None);
+    }
+}

@@ -1,0 +1,274 @@
+//! The CPU engine against analytic solutions, at CI-sized resolutions.
+
+use chan::analytic::{Duct, Plates};
+use chan::case::{Axis, Case};
+use chan::engine::{cpu::CpuBackend, Backend, Params, State};
+use chan::geometry::{self, Kind};
+use chan::probes::{self, ProfileProbe};
+use chan::run::{self, Outcome, RunOptions};
+
+const GAP: f64 = 0.985e-3;
+const NU: f64 = 1e-6;
+
+fn case(src: &str) -> Case {
+    let c = chan::check::check_source(src);
+    assert!(!c.has_errors(), "{:#?}", c.diagnostics);
+    c.case.unwrap()
+}
+
+/// 2D plates, `n` particles across the 0.985 mm gap, `cols` columns long.
+fn plates(n: usize, cols: usize, g: f64, extra: &str) -> Case {
+    let dp = GAP / n as f64;
+    case(&format!(
+        "case plates\ndimensions 2\nfluid {{ density 1000 kg/m3 viscosity {NU} m2/s }}\n\
+         channel {{ segment {{ length {} m gap {GAP} m }} walls 4 layers }}\nperiodic\nforce {g} m/s2\n\
+         particles {{ spacing {dp} m }}\n{extra}\n",
+        dp * cols as f64
+    ))
+}
+
+fn backend(c: &Case, threads: usize) -> (CpuBackend, chan::geometry::ParticleSet) {
+    let set = geometry::build(c).expect("builds");
+    let b = CpuBackend::new(
+        Params::new(c),
+        set.domain.clone(),
+        State::from_particles(&set),
+        threads,
+    );
+    (b, set)
+}
+
+fn run_to(b: &mut CpuBackend, t: f64) {
+    while b.state().time < t {
+        b.step().unwrap_or_else(|f| panic!("{f}"));
+    }
+}
+
+/// Start-up (Morris et al. 1997) and steady state of 2D Poiseuille flow with
+/// the default (no-slip) walls, 20 particles across.
+#[test]
+fn plates_startup_and_steady_state() {
+    let g = 1e-3;
+    let c = plates(20, 30, g, "time { integrator symplectic end 2 s }");
+    let (mut b, set) = backend(&c, 0);
+    let d = &set.domain;
+    let an = Plates {
+        gap: GAP,
+        g,
+        nu: NU,
+    };
+    let y0 = d.segments[0].y.0;
+    for t_check in [0.02, 0.05, 0.2] {
+        run_to(&mut b, t_check);
+        let t = b.state().time;
+        // Every column is a sample of the same profile: average them all.
+        let mut probe = ProfileProbe::new(d, 0.0, Axis::Y, None);
+        for k in 0..30 {
+            probe.x = d.segments[0].x.0 + (k as f64 + 0.5) * d.dp;
+            probe.sample(d, b.state());
+        }
+        let p = probe.take(d);
+        assert_eq!(p.coord.len(), 20);
+        let err = p
+            .coord
+            .iter()
+            .zip(&p.u)
+            .map(|(y, u)| (u - an.u_startup(y - y0, t)).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            err < 0.02 * an.u_max(),
+            "t = {t}: max error {:.3}% of u_max",
+            100.0 * err / an.u_max()
+        );
+    }
+    run_to(&mut b, 1.5);
+    let s = b.state();
+    let mut probe = ProfileProbe::new(d, d.segments[0].x.0 + 0.5 * d.dp, Axis::Y, None);
+    probe.sample(d, s);
+    let p = probe.take(d);
+    // The bins nearest the centre are half a spacing off it.
+    let umax = p.u.iter().cloned().fold(0.0, f64::max);
+    let centre = p.coord.iter().map(|y| an.u(y - y0)).fold(0.0, f64::max);
+    assert!(
+        (umax / centre - 1.0).abs() < 0.01,
+        "u_max {umax} vs {centre}"
+    );
+    let q = probes::flow_rate(d, s, d.segments[0].x.0 + 10.5 * d.dp);
+    let v = q / GAP;
+    let dh = 2.0 * GAP;
+    let f_re = 2.0 * g * dh * dh / (v * NU);
+    assert!((f_re / 96.0 - 1.0).abs() < 0.015, "f·Re = {f_re}");
+}
+
+/// 3D square duct: flow rate against eq. (15b) and f·Re. The error is second
+/// order in dp with a large constant (measured +6.2%, +3.4%, +2.2% at 12,
+/// 16, 20 across), so 24 across is the coarsest that meets 2% with margin.
+#[test]
+fn square_duct_flow_rate_and_f_re() {
+    let n = 24;
+    let dp = GAP / n as f64;
+    let g = 1e-3;
+    let c = case(&format!(
+        "case duct\ndimensions 3\nfluid {{ density 1000 kg/m3 viscosity {NU} m2/s }}\n\
+         channel {{ segment {{ length {} m square {GAP} m }} walls 4 layers }}\nperiodic\nforce {g} m/s2\n\
+         particles {{ spacing {dp} m }}\ntime {{ end 1 s }}\n",
+        12.0 * dp
+    ));
+    let (mut b, set) = backend(&c, 0);
+    run_to(&mut b, 0.5);
+    let d = &set.domain;
+    let s = b.state();
+    let q: f64 = (0..12)
+        .map(|k| probes::flow_rate(d, s, d.segments[0].x.0 + (k as f64 + 0.5) * dp))
+        .sum::<f64>()
+        / 12.0;
+    let an = Duct {
+        width: GAP,
+        height: GAP,
+        g,
+        nu: NU,
+    };
+    assert!(
+        (q / an.flow_rate() - 1.0).abs() < 0.02,
+        "Q = {q:e} vs {:e}",
+        an.flow_rate()
+    );
+    let v = q / (GAP * GAP);
+    let f_re = 2.0 * g * GAP * GAP / (v * NU);
+    assert!((f_re / 56.908 - 1.0).abs() < 0.02, "f·Re = {f_re}");
+}
+
+/// Doubling the body force doubles the flow rate (Stokes flow is linear).
+#[test]
+fn flow_rate_is_linear_in_the_body_force() {
+    let q = |g: f64| {
+        let c = plates(20, 12, g, "time { integrator symplectic end 1 s }");
+        let (mut b, set) = backend(&c, 0);
+        run_to(&mut b, 1.0);
+        let d = &set.domain;
+        (0..12)
+            .map(|k| probes::flow_rate(d, b.state(), d.segments[0].x.0 + (k as f64 + 0.5) * d.dp))
+            .sum::<f64>()
+    };
+    let (q1, q2) = (q(1e-3), q(2e-3));
+    assert!(
+        (q2 / q1 / 2.0 - 1.0).abs() < 0.005,
+        "Q(2g)/Q(g) = {}",
+        q2 / q1
+    );
+}
+
+/// Same input, same result, bit for bit: also across thread counts.
+#[test]
+fn deterministic_across_runs_and_threads() {
+    let c = plates(20, 12, 1e-3, "time { integrator verlet every 5 end 1 s }");
+    let states: Vec<State> = [2, 2, 1]
+        .iter()
+        .map(|&threads| {
+            let (mut b, _) = backend(&c, threads);
+            for _ in 0..60 {
+                b.step().unwrap();
+            }
+            b.state().clone()
+        })
+        .collect();
+    assert_eq!(states[0], states[1], "two runs on 2 threads differ");
+    assert_eq!(states[0], states[2], "1 and 2 threads differ");
+    assert!(states[0].vel.iter().any(|v| v[0] != 0.0), "nothing moved");
+}
+
+/// A particle at 1e-5 m/s in a 4 mm domain moves ~1e-9 m a step: in f32
+/// coordinates that is a couple of ulps and motion would stall or jump.
+#[test]
+fn slow_particle_advances_at_the_right_rate() {
+    let c = plates(20, 80, 0.0, "time { integrator symplectic end 1 s }");
+    let set = geometry::build(&c).unwrap();
+    let d = set.domain.clone();
+    // One fluid particle, no neighbours: no force acts on it.
+    let i = set.kind.iter().position(|&k| k == Kind::Fluid).unwrap();
+    let mut state = State::from_particles(&set);
+    state.pos = vec![[d.segments[0].x.0 + 3.9e-3, set.pos[i][1] + 10.0 * d.dp, 0.0]];
+    state.vel = vec![[1e-5, 0.0, 0.0]];
+    state.drho = vec![0.0];
+    state.mass = vec![set.mass[i]];
+    state.kind = vec![Kind::Fluid];
+    state.id = vec![0];
+    state.pressure = vec![0.0];
+    let x0 = state.pos[0][0];
+    let mut b = CpuBackend::new(Params::new(&c), d.clone(), state, 1);
+    let mut t = 0.0;
+    for _ in 0..1000 {
+        t += b.step().unwrap().dt;
+    }
+    let s = b.state();
+    let (a, bnd) = d.periodic_x.unwrap();
+    // Unwrap the periodic seam.
+    let mut moved = s.pos[0][0] - x0;
+    if moved < 0.0 {
+        moved += bnd - a;
+    }
+    assert!(t > 0.05, "steps too small to test: t = {t}");
+    assert!(
+        (moved / (1e-5 * t) - 1.0).abs() < 1e-9,
+        "moved {moved:e} m in {t} s"
+    );
+}
+
+/// The whole loop: steady-state stop, CSV, frames and .pvd.
+#[test]
+fn run_stops_at_steady_state_and_writes_outputs() {
+    let c = plates(
+        20,
+        12,
+        1e-3,
+        "time { integrator symplectic end 5 s steady 1e-3 over 0.1 s }\n\
+         output { vtk every 0.5 s  profile at x = 0.2 mm along y  flowrate at x = 0.1 mm, 0.3 mm  shear at x = 0.2 mm }",
+    );
+    let set = geometry::build(&c).unwrap();
+    let params = Params::new(&c);
+    let mut b = CpuBackend::new(
+        params.clone(),
+        set.domain.clone(),
+        State::from_particles(&set),
+        0,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let opts = RunOptions {
+        out: dir.path().to_path_buf(),
+        progress: false,
+    };
+    let r = run::run(&c, &set, &params, &mut b, &opts).unwrap();
+    assert!(
+        matches!(r.outcome, Outcome::Steady { .. }),
+        "{:?}",
+        r.outcome
+    );
+    assert!(r.time < 2.0 && r.time > 0.3, "steady at t = {}", r.time);
+    let pvd = chan::vtk::read_pvd(&dir.path().join("plates.pvd")).unwrap();
+    assert_eq!(pvd.len(), r.frames.len());
+    assert!(pvd.len() >= 2);
+    for (_, f) in &pvd {
+        assert!(dir.path().join(f).exists(), "{f}");
+    }
+    let csv = std::fs::read_to_string(dir.path().join("flowrate.csv")).unwrap();
+    assert!(csv.lines().count() > 2, "{csv}");
+    let an = Plates {
+        gap: GAP,
+        g: 1e-3,
+        nu: NU,
+    };
+    let last = r.flow_rates.values.last().unwrap();
+    for q in last {
+        assert!(
+            (q / an.flow_rate() - 1.0).abs() < 0.01,
+            "Q = {q:e} vs {:e}",
+            an.flow_rate()
+        );
+    }
+    let (lo, hi) = r.shear[0].rate.unwrap();
+    let exact = an.wall_shear_rate();
+    assert!(
+        ((lo + hi) / 2.0 / exact - 1.0).abs() < 0.02,
+        "shear {lo} {hi} vs {exact}"
+    );
+}

@@ -1,0 +1,368 @@
+//! The report against synthetic run results whose answers are known: an exact
+//! profile and flow rate must give the analytic values, and a perturbed one
+//! must show up as the right error.
+
+use chan::analytic::{Duct, Plates};
+use chan::case::Case;
+use chan::probes::{wall_shear_rate, Profile};
+use chan::report::{comparisons, write_report, Comparison};
+use chan::run::{FlowRates, Outcome, ProfileSeries, RunResult, SeriesProfile, ShearResult};
+
+fn case(src: &str) -> Case {
+    let checked = chan::check::check_source(src);
+    assert!(!checked.has_errors(), "{:#?}", checked.diagnostics);
+    checked.case.expect("a case")
+}
+
+const PLATES: &str = "case plates_test
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel {
+    segment plates { length 0.4 mm  gap 1 mm }
+    walls 4 layers
+}
+periodic
+force 0.001 m/s2
+particles { spacing 2e-5 m  smoothing 1.0 }
+physics   { viscosity laminar  boundary noslip  sound auto  diffusion off }
+time      { integrator verlet every 40  cfl 0.2  end 1 s  steady 1e-4 over 0.1 s }
+output \"out/plates_test\" {
+    profile at x = 0.2 mm along y
+    flowrate at x = 0.1 mm, 0.3 mm
+    shear at x = 0.2 mm
+}
+";
+
+const DUCT: &str = "case duct_test
+dimensions 3
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel {
+    segment duct { length 0.5 mm  square 1 mm }
+    walls 4 layers
+}
+periodic
+force 0.001 m/s2
+particles { spacing 5e-5 m  smoothing 1.0 }
+physics   { viscosity laminar  boundary noslip  sound auto  diffusion off }
+time      { integrator symplectic  cfl 0.2  end 1 s }
+output \"out/duct_test\" {
+    profile at x = 0.25 mm along z at y = 0.5 mm
+    flowrate at x = 0.25 mm
+    shear at x = 0.25 mm
+}
+";
+
+fn result(
+    name: &str,
+    stations: Vec<f64>,
+    q: f64,
+    profiles: Vec<ProfileSeries>,
+    shear: Vec<ShearResult>,
+) -> RunResult {
+    let n = stations.len();
+    RunResult {
+        case: name.into(),
+        backend: "synthetic".into(),
+        sound_speed: 0.05,
+        sound_reason: "chosen for the test".into(),
+        particles: 1000,
+        fluid: 800,
+        walls: 200,
+        steps: 500,
+        time: 0.5,
+        last_dt: 1e-3,
+        wall_seconds: 2.0,
+        outcome: Outcome::Steady {
+            tolerance: 1e-4,
+            window: 0.1,
+        },
+        // A start-up ramp, then the exact value.
+        flow_rates: FlowRates {
+            stations,
+            times: vec![0.1, 0.2, 0.3, 0.4, 0.5],
+            values: [0.4, 0.7, 0.9, 0.98, 1.0]
+                .iter()
+                .map(|f| vec![f * q; n])
+                .collect(),
+        },
+        profiles,
+        shear,
+        frames: vec![],
+    }
+}
+
+fn bins(n: usize, dp: f64) -> Vec<f64> {
+    (0..n).map(|k| (k as f64 + 0.5) * dp).collect()
+}
+
+fn find<'a>(c: &'a [Comparison], prefix: &str) -> &'a Comparison {
+    c.iter()
+        .find(|c| c.name.starts_with(prefix))
+        .unwrap_or_else(|| panic!("no `{prefix}` in {c:#?}"))
+}
+
+fn plates_result(case: &Case, q_factor: f64) -> RunResult {
+    let (gap, dp) = (1e-3, 2e-5);
+    let p = Plates {
+        gap,
+        g: case.body_force,
+        nu: case.fluid.viscosity,
+    };
+    let coord = bins(50, dp);
+    let u: Vec<f64> = coord.iter().map(|&y| p.u(y)).collect();
+    let prof = Profile {
+        coord: coord.clone(),
+        u: u.clone(),
+        samples: vec![1; 50],
+    };
+    let series = ProfileSeries {
+        x: 2e-4,
+        along: "y".into(),
+        through: None,
+        walls: Some((0.0, gap)),
+        times: vec![0.5],
+        profiles: vec![SeriesProfile { coord, u }],
+    };
+    let shear = ShearResult {
+        x: 2e-4,
+        rate: wall_shear_rate(&prof, (0.0, gap)),
+    };
+    result(
+        &case.name,
+        vec![1e-4, 3e-4],
+        p.flow_rate() * q_factor,
+        // run.rs lists the shear probe's line after the profiles.
+        vec![series.clone(), series],
+        vec![shear],
+    )
+}
+
+#[test]
+fn plates_exact_and_perturbed() {
+    let case = case(PLATES);
+    let exact = comparisons(&case, &plates_result(&case, 1.0));
+    let fre = find(&exact, "f·Re");
+    assert_eq!(fre.analytic, Some(96.0));
+    assert!((fre.measured - 96.0).abs() < 1e-9, "{fre:?}");
+    let err = find(&exact, "profile error");
+    assert!(err.measured.abs() < 1e-12, "{err:?}");
+    let umax = find(&exact, "u_max");
+    // 50 bins: the two middle ones sit dp/2 off the centre, in both.
+    assert!(umax.rel_error.unwrap().abs() < 1e-12, "{umax:?}");
+    let shear = find(&exact, "wall shear");
+    assert!((shear.analytic.unwrap() - 0.5).abs() < 1e-12, "{shear:?}");
+    assert!(shear.rel_error.unwrap().abs() < 1e-9, "{shear:?}");
+    for c in exact
+        .iter()
+        .filter(|c| c.name.starts_with("flow rate Q at"))
+    {
+        assert!(c.rel_error.unwrap().abs() < 1e-12, "{c:?}");
+    }
+    assert!(find(&exact, "spread").measured.abs() < 1e-15);
+
+    // +1% flow rate: f·Re ∝ 1/V̄ drops by ~1%, f ∝ 1/V̄² by ~2%.
+    let off = comparisons(&case, &plates_result(&case, 1.01));
+    let q = find(&off, "flow rate Q, mean");
+    assert!((q.rel_error.unwrap() - 0.01).abs() < 1e-9, "{q:?}");
+    let fre = find(&off, "f·Re");
+    assert!((fre.measured / 96.0 - 1.0 / 1.01).abs() < 1e-9, "{fre:?}");
+    assert!((fre.rel_error.unwrap() + 0.0099).abs() < 1e-4, "{fre:?}");
+    let f = find(&off, "friction factor");
+    assert!((f.rel_error.unwrap() + 0.0197).abs() < 1e-4, "{f:?}");
+    let re = find(&off, "Reynolds");
+    assert!((re.rel_error.unwrap() - 0.01).abs() < 1e-9, "{re:?}");
+}
+
+#[test]
+fn plates_reference_uses_the_built_gap() {
+    // 0.985 mm at dp = 2e-5 m builds 49 layers = 0.98 mm.
+    let case = case(&PLATES.replace("gap 1 mm", "gap 0.985 mm"));
+    let built = Plates {
+        gap: 0.98e-3,
+        g: 1e-3,
+        nu: 1e-6,
+    };
+    let mut r = plates_result(&case, 1.0);
+    r.profiles[0].walls = Some((0.0, 0.98e-3));
+    r.flow_rates
+        .values
+        .last_mut()
+        .unwrap()
+        .fill(built.flow_rate());
+    let c = comparisons(&case, &r);
+    assert!(
+        (find(&c, "flow rate Q, mean").analytic.unwrap() / built.flow_rate() - 1.0).abs() < 1e-12
+    );
+    assert!((find(&c, "f·Re").measured - 96.0).abs() < 1e-9);
+}
+
+fn duct_result(case: &Case, q_factor: f64) -> (RunResult, Duct) {
+    let (side, dp) = (1e-3, 5e-5);
+    let d = Duct {
+        width: side,
+        height: side,
+        g: case.body_force,
+        nu: case.fluid.viscosity,
+    };
+    let coord = bins(20, dp);
+    // The line along z through y = 0.5 mm, the duct's axis.
+    let u: Vec<f64> = coord.iter().map(|&z| d.u(0.0, z - side / 2.0)).collect();
+    let series = ProfileSeries {
+        x: 2.5e-4,
+        along: "z".into(),
+        through: Some(("y".into(), side / 2.0)),
+        walls: Some((0.0, side)),
+        times: vec![0.5],
+        profiles: vec![SeriesProfile { coord, u }],
+    };
+    // The measured wall shear: a second-order one-sided difference of eq. (15a).
+    let e = 1e-3 * side;
+    let b = side / 2.0;
+    let fd = (4.0 * d.u(0.0, b - e) - d.u(0.0, b - 2.0 * e)) / (2.0 * e);
+    let shear = ShearResult {
+        x: 2.5e-4,
+        rate: Some((fd, fd)),
+    };
+    let r = result(
+        &case.name,
+        vec![2.5e-4],
+        d.flow_rate() * q_factor,
+        vec![series],
+        vec![shear],
+    );
+    (r, d)
+}
+
+#[test]
+fn square_duct_exact_and_perturbed() {
+    let case = case(DUCT);
+    let (r, d) = duct_result(&case, 1.0);
+    let exact = comparisons(&case, &r);
+    let fre = find(&exact, "f·Re");
+    assert!((fre.analytic.unwrap() - 56.908).abs() < 1e-3, "{fre:?}");
+    assert!((fre.measured - 56.908).abs() < 1e-3, "{fre:?}");
+    let q = find(&exact, "flow rate Q");
+    assert!((q.analytic.unwrap() / d.flow_rate() - 1.0).abs() < 1e-12);
+    assert!(find(&exact, "profile error").measured.abs() < 1e-12);
+    assert!(find(&exact, "centre-line u").rel_error.unwrap().abs() < 1e-12);
+    // The differentiated series against a finite difference of eq. (15a).
+    let shear = find(&exact, "wall shear");
+    assert!(shear.rel_error.unwrap().abs() < 1e-5, "{shear:?}");
+    // No spread with a single station.
+    assert!(exact.iter().all(|c| !c.name.starts_with("spread")));
+
+    let (r, _) = duct_result(&case, 1.01);
+    let off = comparisons(&case, &r);
+    let fre = find(&off, "f·Re");
+    assert!((fre.rel_error.unwrap() + 0.0099).abs() < 1e-4, "{fre:?}");
+    let v = find(&off, "mean velocity");
+    assert!((v.rel_error.unwrap() - 0.01).abs() < 1e-9, "{v:?}");
+}
+
+#[test]
+fn several_segments_get_the_lubrication_estimate() {
+    let src = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/examples/expansion_contraction2d.chan"
+    ))
+    .unwrap();
+    let case = case(&src);
+    let (q_lub, _) = chan::analytic::lubrication(&case);
+    let mut r = result(&case.name, vec![-2e-3, 2e-3, 6e-3], q_lub, vec![], vec![]);
+    r.flow_rates.values.last_mut().unwrap()[1] *= 1.02;
+    let c = comparisons(&case, &r);
+    let at = find(&c, "flow rate Q at x = 2 mm");
+    assert!(at.name.contains("lubrication estimate"), "{at:?}");
+    assert!((at.rel_error.unwrap() - 0.02).abs() < 1e-9);
+    let spread = find(&c, "spread");
+    assert!(
+        (spread.measured - 0.02 / (1.0 + 0.02 / 3.0)).abs() < 1e-9,
+        "{spread:?}"
+    );
+    assert!(c.iter().all(|c| !c.name.starts_with("f·Re")));
+}
+
+#[test]
+fn write_report_writes_json_markdown_and_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = case(PLATES);
+    let r = plates_result(&case, 1.0);
+    let report = write_report(dir.path(), &case, &r).unwrap();
+    assert_eq!(report.comparisons, comparisons(&case, &r));
+    assert_eq!(
+        report.plots,
+        ["profile_1.svg", "profile_2.svg", "flowrate.svg"]
+    );
+
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["case"]["name"], "plates_test");
+    assert_eq!(json["outcome"]["kind"], "steady");
+    let fre = json["comparisons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"] == "f·Re")
+        .unwrap();
+    assert!((fre["measured"].as_f64().unwrap() - 96.0).abs() < 1e-9);
+    assert_eq!(
+        json["final_flow_rates"]["values"].as_array().unwrap().len(),
+        2
+    );
+    assert_eq!(json["final_profiles"][0]["u"].as_array().unwrap().len(), 50);
+
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(
+        md.contains("**Stopped because** the flow was steady at t = 0.5 s"),
+        "{md}"
+    );
+    assert!(md.contains("| f·Re | 96 | 96 |  | 0.000 % |"), "{md}");
+    assert!(md.contains("](flowrate.svg)") && md.contains("](profile_1.svg)"));
+    assert!(md.contains("chosen for the test"));
+    // Names with |…| must not split table cells: 5 columns, 6 bars a row.
+    let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| ")).collect();
+    assert_eq!(rows.len(), report.comparisons.len() + 1);
+    for row in rows {
+        assert_eq!(row.replace("\\|", "").matches('|').count(), 6, "{row}");
+    }
+
+    for name in &report.plots {
+        let svg = std::fs::read_to_string(dir.path().join(name)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{name}"
+        );
+        assert!(svg.contains("<text"), "{name} has no labels");
+    }
+    let prof = std::fs::read_to_string(dir.path().join("profile_1.svg")).unwrap();
+    assert!(prof.contains("u (10⁻⁶ m/s)") && prof.contains("y (mm)") && prof.contains("analytic"));
+    let flow = std::fs::read_to_string(dir.path().join("flowrate.svg")).unwrap();
+    assert!(flow.contains("t (s)") && flow.contains("x = 0.1 mm") && flow.contains("analytic"));
+}
+
+#[test]
+fn a_blown_up_run_still_gets_a_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = case(PLATES);
+    let mut r = plates_result(&case, 1.0);
+    r.outcome = Outcome::BlewUp {
+        message: "density out of range".into(),
+        step: 17,
+        id: 42,
+    };
+    r.flow_rates.values.last_mut().unwrap()[0] = f64::NAN;
+    r.profiles[0].profiles[0].u[3] = f64::INFINITY;
+    let report = write_report(dir.path(), &case, &r).unwrap();
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(
+        md.contains("blew up at step 17 (particle 42): density out of range"),
+        "{md}"
+    );
+    assert_eq!(report.plots.len(), 3);
+    // NaN becomes null in JSON rather than failing.
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    assert!(json["final_flow_rates"]["values"][0].is_null());
+}

@@ -1,0 +1,122 @@
+//! Builds `Case` values directly in Rust for the geometry tests and the fill
+//! benchmark (no `.chan` text involved).
+
+use chan::case::*;
+use std::path::PathBuf;
+
+/// A segment: length along x, width (y), height (z; ignored in 2D), in m.
+#[derive(Debug, Clone, Copy)]
+pub struct Seg {
+    pub len: f64,
+    pub w: f64,
+    pub h: f64,
+}
+
+pub fn seg(len: f64, w: f64, h: f64) -> Seg {
+    Seg { len, w, h }
+}
+
+/// The span given to segment `s`: distinct per segment so tests can tell
+/// which one an error points at.
+pub fn seg_span(s: usize) -> Span {
+    (1000 + 100 * s, 1000 + 100 * s + 40)
+}
+
+pub fn periodic() -> XBoundary {
+    XBoundary::Periodic
+}
+
+pub fn inlet_outlet(velocity: f64, inlet_layers: usize, outlet_layers: usize) -> XBoundary {
+    XBoundary::InletOutlet {
+        inlet: Inlet {
+            velocity,
+            buffer_layers: inlet_layers,
+        },
+        outlet: Outlet {
+            pressure: 0.0,
+            buffer_layers: outlet_layers,
+        },
+    }
+}
+
+/// A water case with the given channel; everything not geometric is a
+/// plausible default.
+pub fn case(
+    dim: usize,
+    dp: f64,
+    segs: &[Seg],
+    align: Align,
+    wall_layers: usize,
+    x_boundary: XBoundary,
+) -> Case {
+    let segments = segs
+        .iter()
+        .enumerate()
+        .map(|(s, g)| Segment {
+            name: format!("s{s}"),
+            length: g.len,
+            section: if dim == 2 {
+                Section::Gap(g.w)
+            } else {
+                Section::Rect {
+                    width: g.w,
+                    height: g.h,
+                }
+            },
+            span: seg_span(s),
+        })
+        .collect();
+    Case {
+        name: "test".into(),
+        dim,
+        fluid: Fluid {
+            name: "water".into(),
+            density: 1000.0,
+            viscosity: 1e-6,
+        },
+        channel: Channel {
+            start: 0.0,
+            segments,
+            align,
+            wall_layers,
+        },
+        x_boundary,
+        body_force: 0.001,
+        particles: Particles {
+            spacing: dp,
+            smoothing: 1.2,
+        },
+        physics: Physics {
+            viscosity: ViscosityModel::Laminar,
+            wall: WallModel::NoSlip,
+            sound: SoundSpeed::Auto,
+            diffusion: None,
+        },
+        time: Time {
+            integrator: Integrator::Symplectic,
+            cfl: 0.2,
+            end: 1.0,
+            steady: None,
+        },
+        output: Output {
+            dir: PathBuf::from("out/test"),
+            vtk_every: None,
+            probes: Vec::new(),
+        },
+        sweep: None,
+    }
+}
+
+/// The paper's 3D periodic expansion/contraction module (section 3.2.4):
+/// 0.4925 mm square (x = 0–4 mm), 0.985 mm square (4–8 mm), 0.4925 mm
+/// (8–12 mm), 5 wall layers, dp = 2.98e-5 m. Each part is 134 dp (3.9932 mm)
+/// so the periodic module is a whole number of dp (402 dp = 11.98 mm).
+/// `modules` repeats it along x.
+pub fn expansion_contraction_3d(modules: usize) -> Case {
+    let dp = 2.98e-5;
+    let part = 134.0 * dp;
+    let narrow = seg(part, 0.4925e-3, 0.4925e-3);
+    let wide = seg(part, 0.985e-3, 0.985e-3);
+    let segs: Vec<Seg> = (0..modules).flat_map(|_| [narrow, wide, narrow]).collect();
+    case(3, dp, &segs, Align::Centre, 5, periodic())
+}
