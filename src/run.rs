@@ -286,6 +286,7 @@ pub fn run(
     };
     let mut q_acc = vec![0.0; stations.len()];
     let mut q_n = 0usize;
+    let mut prof_n = 0usize;
     let steady_window = case.time.steady.map(|s| {
         let w = s.window.unwrap_or_else(|| {
             let h = case.narrowest_section();
@@ -307,6 +308,9 @@ pub fn run(
     let bar = progress_bar(opts.progress, end);
     let started = Instant::now();
     let mut next_output = interval;
+    // Flow rates are averaged and recorded ten times per output interval.
+    let flow_interval = interval / 10.0;
+    let mut next_flow = flow_interval;
     // Probes sample about 50 times per output interval.
     let sample_dt = interval / 50.0;
     let mut next_sample = sample_dt;
@@ -345,25 +349,23 @@ pub fn run(
                 *a += v;
             }
             q_n += 1;
+            prof_n += 1;
             if let Some(st) = steady.as_mut() {
                 let monitored = if q.is_empty() { vec![mean_u(s)] } else { q };
                 is_steady = st.sample(t, &monitored);
             }
+        }
+        if q_n > 0 && (t >= next_flow * (1.0 - 1e-12) || is_steady) {
+            next_flow += flow_interval;
+            flush_flow(&mut flow, &mut q_acc, &mut q_n, t);
         }
         if t >= next_output * (1.0 - 1e-12) || is_steady {
             next_output += interval;
             if want_vtk {
                 frames.emit(backend.state())?;
             }
-            record(
-                &mut series,
-                &mut profile_probes,
-                &mut flow,
-                &mut q_acc,
-                &mut q_n,
-                domain,
-                t,
-            );
+            record_profiles(&mut series, &mut profile_probes, domain, t);
+            prof_n = 0;
             write_series(out, &case.name, &series, &flow)?;
         }
         if let Some(b) = &bar {
@@ -390,15 +392,10 @@ pub fn run(
         frames.emit(backend.state())?;
     }
     if q_n > 0 {
-        record(
-            &mut series,
-            &mut profile_probes,
-            &mut flow,
-            &mut q_acc,
-            &mut q_n,
-            domain,
-            t,
-        );
+        flush_flow(&mut flow, &mut q_acc, &mut q_n, t);
+    }
+    if prof_n > 0 {
+        record_profiles(&mut series, &mut profile_probes, domain, t);
     }
     write_series(out, &case.name, &series, &flow)?;
     let described = backend.describe();
@@ -475,13 +472,10 @@ fn axis_name(a: crate::case::Axis) -> &'static str {
     }
 }
 
-/// Close an averaging interval ending at t.
-fn record(
+/// Close a profile averaging interval ending at t.
+fn record_profiles(
     series: &mut [ProfileSeries],
     probes_: &mut [(ProfileProbe, bool)],
-    flow: &mut FlowRates,
-    q_acc: &mut [f64],
-    q_n: &mut usize,
     domain: &Domain,
     t: f64,
 ) {
@@ -495,6 +489,10 @@ fn record(
             });
         }
     }
+}
+
+/// Close a flow-rate averaging interval ending at t.
+fn flush_flow(flow: &mut FlowRates, q_acc: &mut [f64], q_n: &mut usize, t: f64) {
     if *q_n > 0 && !flow.stations.is_empty() {
         flow.times.push(t);
         flow.values

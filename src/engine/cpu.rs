@@ -35,10 +35,21 @@ pub struct CpuBackend {
     vel_prev: Vec<[f64; 3]>,
     drho_prev: Vec<f64>,
     verlet_count: usize,
-    /// Cells are 2h + skin; particles are re-sorted once they may have moved
-    /// skin/2 since the last sort.
+    /// Cells are 2h + skin; particles are re-sorted, and the neighbour lists
+    /// rebuilt, once they may have moved skin/2 since the last sort.
     skin: f64,
     moved: f64,
+    /// Neighbours within 2h + skin of each particle (CSR: `nbr_start[i]..
+    /// nbr_start[i+1]` in `nbr`), in sorted order, self excluded. The motion
+    /// in these flows is ~1e-9 m a step, so a list lasts thousands of steps.
+    nbr_start: Vec<u32>,
+    nbr: Vec<u32>,
+    /// Wall particles with fluid within 2h + skin: only these act on the
+    /// fluid (with 2h = 2.83 dp the outer of 4 layers never do).
+    active_wall: Vec<bool>,
+    /// Fluid particles within 2h + skin of each wall particle's mirror point.
+    mirror_start: Vec<u32>,
+    mirror_nbr: Vec<u32>,
 }
 
 /// What a neighbour contributes, gathered once per evaluation.
@@ -59,6 +70,9 @@ struct Props {
 /// Everything the pair loop reads.
 struct Interaction<'a> {
     grid: &'a Grid,
+    nbr_start: &'a [u32],
+    nbr: &'a [u32],
+    active_wall: &'a [bool],
     pos: &'a [[f64; 3]],
     props: &'a [Props],
     kernel: crate::physics::kernel::Kernel,
@@ -83,7 +97,7 @@ impl Interaction<'_> {
         ddrho_i: &mut f64,
     ) -> Limits {
         let pi = &self.props[i];
-        if pi.wall && self.noslip {
+        if pi.wall && (self.noslip || !self.active_wall[i]) {
             *acc_i = [0.0; 3];
             *ddrho_i = 0.0;
             return Limits::default();
@@ -100,14 +114,16 @@ impl Interaction<'_> {
         let mut diff = 0.0f64;
         let mut mu_max = 0.0f64;
         let p_over_i = pi.p * pi.inv_rho;
-        self.grid.for_each_range(xi, |range| {
-            for j in range {
+        let list = &self.nbr[self.nbr_start[i] as usize..self.nbr_start[i + 1] as usize];
+        {
+            for &j in list {
+                let j = j as usize;
                 let d = self.grid.separation(xi, self.pos[j]);
                 let mut r2 = 0.0;
                 for c in 0..D {
                     r2 += d[c] * d[c];
                 }
-                if r2 >= r2max || j == i {
+                if r2 >= r2max {
                     continue;
                 }
                 let pj = &self.props[j];
@@ -126,7 +142,9 @@ impl Interaction<'_> {
                     continue;
                 }
                 let r2e = r2 + self.eta2;
-                let inv_r2e = 1.0 / r2e;
+                let rho_sum = pi.rho + pj.rho;
+                let inv_den = 1.0 / (rho_sum * r2e);
+                let inv_r2e = inv_den * rho_sum;
                 if self.dhc > 0.0 && !pj.wall {
                     diff += continuity::diffusion(self.dhc, pj.drho - pi.drho, f * r2, r2e, pj.vol);
                 }
@@ -146,8 +164,8 @@ impl Interaction<'_> {
                 }
                 match self.viscous {
                     ViscosityModel::Laminar => {
-                        let k = viscosity::laminar(pj.m, self.nu, f * r2, pi.rho, pj.rho, r2e);
-                        lap_norm += viscosity::laplacian_norm(pj.vol, f, r2, r2e);
+                        let k = viscosity::laminar(pj.m, self.nu, f * r2, inv_den);
+                        lap_norm += viscosity::laplacian_norm(pj.vol, f, r2, inv_r2e);
                         for c in 0..D {
                             a[c] += sp * d[c];
                             visc[c] += k * vv[c];
@@ -164,7 +182,7 @@ impl Interaction<'_> {
                 }
                 mu_max = mu_max.max((h * vv_d * inv_r2e).abs());
             }
-        });
+        }
         *ddrho_i = pi.rho * dr + diff;
         if !fluid_i {
             *acc_i = [0.0; 3];
@@ -237,6 +255,11 @@ impl CpuBackend {
             verlet_count: 0,
             skin,
             moved: 0.0,
+            nbr_start: Vec::new(),
+            nbr: Vec::new(),
+            active_wall: Vec::new(),
+            mirror_start: Vec::new(),
+            mirror_nbr: Vec::new(),
         };
         b.sort();
         b
@@ -259,25 +282,88 @@ impl CpuBackend {
         let order = self.grid.sort(&self.state.pos);
         let identity = order.iter().enumerate().all(|(k, &i)| k == i as usize);
         self.moved = 0.0;
-        if identity {
-            return;
+        if !identity {
+            self.permute(&order);
         }
+        self.build_lists();
+    }
+
+    /// Neighbour lists from the (freshly sorted) cell grid.
+    fn build_lists(&mut self) {
+        let r = 2.0 * self.params.h() + self.skin;
+        let r2 = r * r;
+        let grid = &self.grid;
+        let pos = &self.state.pos;
+        let kind = &self.state.kind;
+        let near = |p: [f64; 3], skip: usize, fluid_only: bool| -> Vec<u32> {
+            let mut v = Vec::new();
+            grid.for_each_range(p, |range| {
+                for j in range {
+                    if j == skip || (fluid_only && kind[j] == Kind::Wall) {
+                        continue;
+                    }
+                    let d = grid.separation(p, pos[j]);
+                    if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2 {
+                        v.push(j as u32);
+                    }
+                }
+            });
+            v
+        };
+        let (start, list) = self.pool.install(|| {
+            csr((0..pos.len())
+                .into_par_iter()
+                .map(|i| near(pos[i], i, false))
+                .collect())
+        });
+        self.active_wall = (0..pos.len())
+            .map(|w| {
+                kind[w] == Kind::Wall
+                    && list[start[w] as usize..start[w + 1] as usize]
+                        .iter()
+                        .any(|&j| kind[j as usize] != Kind::Wall)
+            })
+            .collect();
+        self.nbr_start = start;
+        self.nbr = list;
+        if self.params.wall == WallModel::NoSlip {
+            let mirror = &self.mirror;
+            let active = &self.active_wall;
+            let (start, list) = self.pool.install(|| {
+                csr((0..pos.len())
+                    .into_par_iter()
+                    .map(|w| {
+                        if active[w] {
+                            near(mirror[w], usize::MAX, true)
+                        } else {
+                            Vec::new()
+                        }
+                    })
+                    .collect())
+            });
+            self.mirror_start = start;
+            self.mirror_nbr = list;
+        }
+    }
+
+    /// Reorder every per-particle array.
+    fn permute(&mut self, order: &[u32]) {
         fn gather<T: Copy + Send + Sync>(v: &mut Vec<T>, order: &[u32]) {
             let sorted: Vec<T> = order.par_iter().map(|&i| v[i as usize]).collect();
             *v = sorted;
         }
         let s = &mut self.state;
-        gather(&mut s.pos, &order);
-        gather(&mut s.vel, &order);
-        gather(&mut s.drho, &order);
-        gather(&mut s.mass, &order);
-        gather(&mut s.kind, &order);
-        gather(&mut s.id, &order);
-        gather(&mut s.pressure, &order);
-        gather(&mut self.vel_prev, &order);
-        gather(&mut self.drho_prev, &order);
-        gather(&mut self.wall_v, &order);
-        gather(&mut self.mirror, &order);
+        gather(&mut s.pos, order);
+        gather(&mut s.vel, order);
+        gather(&mut s.drho, order);
+        gather(&mut s.mass, order);
+        gather(&mut s.kind, order);
+        gather(&mut s.id, order);
+        gather(&mut s.pressure, order);
+        gather(&mut self.vel_prev, order);
+        gather(&mut self.drho_prev, order);
+        gather(&mut self.wall_v, order);
+        gather(&mut self.mirror, order);
     }
 
     /// Pressures, wall extrapolation, then continuity and momentum for every
@@ -304,21 +390,21 @@ impl CpuBackend {
             let dim = prm.dim;
             let rho0 = eos.rho0;
             let r2max = kernel.support() * kernel.support();
-            let (pos, vel, drho, mass, kind, pressure) =
-                (&s.pos, &s.vel, &s.drho, &s.mass, &s.kind, &s.pressure);
+            let (pos, vel, drho, mass, pressure) = (&s.pos, &s.vel, &s.drho, &s.mass, &s.pressure);
             let mirror = &self.mirror;
+            let (mstart, mlist) = (&self.mirror_start, &self.mirror_nbr);
+            let active = &self.active_wall;
             let wall: Vec<(usize, f64, [f64; 3])> = self.pool.install(|| {
                 (0..pos.len())
                     .into_par_iter()
-                    .filter(|&w| kind[w] == Kind::Wall)
+                    .filter(|&w| active[w])
                     .map(|w| {
                         let m = mirror[w];
                         let mut fit = MirrorFit::default();
-                        grid.for_each_range(m, |range| {
-                            for f in range {
-                                if kind[f] == Kind::Wall {
-                                    continue;
-                                }
+                        {
+                            let range = mstart[w] as usize..mstart[w + 1] as usize;
+                            for &f in &mlist[range] {
+                                let f = f as usize;
                                 let d = grid.separation(pos[f], m);
                                 let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
                                 if r2 >= r2max {
@@ -327,7 +413,7 @@ impl CpuBackend {
                                 let vol = mass[f] / (rho0 + drho[f]);
                                 fit.add(kernel.w(r2.sqrt()) * vol, d, pressure[f], vel[f]);
                             }
-                        });
+                        }
                         let off = grid.separation(pos[w], m);
                         let (p, v) = fit.finish(dim, off);
                         (w, p, v)
@@ -368,6 +454,9 @@ impl CpuBackend {
         });
         let cx = Interaction {
             grid: &self.grid,
+            nbr_start: &self.nbr_start,
+            nbr: &self.nbr,
+            active_wall: &self.active_wall,
             pos: &s.pos,
             props: &props,
             kernel: prm.kernel,
@@ -624,4 +713,20 @@ impl Backend for CpuBackend {
         }
         &self.state
     }
+}
+
+/// Compressed rows from per-particle lists.
+fn csr(lists: Vec<Vec<u32>>) -> (Vec<u32>, Vec<u32>) {
+    let mut start = Vec::with_capacity(lists.len() + 1);
+    let mut total = 0u32;
+    start.push(0);
+    for l in &lists {
+        total += l.len() as u32;
+        start.push(total);
+    }
+    let mut flat = Vec::with_capacity(total as usize);
+    for l in lists {
+        flat.extend_from_slice(&l);
+    }
+    (start, flat)
 }

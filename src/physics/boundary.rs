@@ -56,43 +56,33 @@ impl MirrorFit {
         if w0 <= 0.0 {
             return (0.0, [0.0; 3]);
         }
-        let n = dim + 1;
-        let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
-        for i in 0..n {
-            for j in 0..n {
-                a[(i, j)] = self.m[i][j];
+        let mut a = nalgebra::Matrix4::<f64>::from_fn(|i, j| self.m[i][j]);
+        if dim == 2 {
+            // No z: pad with an identity row and column.
+            for k in 0..3 {
+                a[(3, k)] = 0.0;
+                a[(k, 3)] = 0.0;
             }
+            a[(3, 3)] = 1.0;
         }
-        // Relative conditioning: the spatial block scaled by the mean square
-        // offset; a line or a single point of neighbours cannot carry a slope.
-        let spread: f64 = (1..n).map(|i| self.m[i][i]).sum::<f64>() / w0;
-        let solved = (spread > 0.0).then(|| a.clone().lu()).and_then(|lu| {
-            let det = lu.determinant() / (w0 * spread.powi(dim as i32) * w0.powi(dim as i32));
-            (det.abs() > 1e-6).then_some(lu)
-        });
+        // Hadamard ratio det/Π diag: 1 for independent directions, → 0 when
+        // the neighbours lie on a line (or a point) and carry no slope.
+        let diag: f64 = (0..4).map(|i| a[(i, i)]).product();
+        let lu = a.lu();
+        let ok = diag > 0.0 && (lu.determinant() / diag) > 1e-6;
         let mut out = [0.0f64; 4];
-        match solved {
-            Some(lu) => {
-                for (k, o) in out.iter_mut().enumerate() {
-                    let b = nalgebra::DVector::from_iterator(n, self.rhs[k][..n].iter().copied());
-                    let x = lu.solve(&b).unwrap_or_else(|| {
-                        let mut z = nalgebra::DVector::zeros(n);
-                        z[0] = self.rhs[k][0] / w0;
-                        z
-                    });
-                    *o = if k == 0 {
-                        // Pressure: extrapolate to the wall particle.
-                        x[0] + (1..n).map(|i| x[i] * offset[i - 1]).sum::<f64>()
-                    } else {
-                        x[0]
-                    };
-                }
+        for (k, o) in out.iter_mut().enumerate() {
+            let shepard = self.rhs[k][0] / w0;
+            let mut b = nalgebra::Vector4::from(self.rhs[k]);
+            if dim == 2 {
+                b[3] = 0.0;
             }
-            None => {
-                for (k, o) in out.iter_mut().enumerate() {
-                    *o = self.rhs[k][0] / w0;
-                }
-            }
+            *o = match ok.then(|| lu.solve(&b)).flatten() {
+                // Pressure: extrapolate to the wall particle; velocity: at the mirror.
+                Some(x) if k == 0 => x[0] + x[1] * offset[0] + x[2] * offset[1] + x[3] * offset[2],
+                Some(x) => x[0],
+                None => shepard,
+            };
         }
         (out[0], [-out[1], -out[2], -out[3]])
     }

@@ -1,19 +1,21 @@
 //! Viscous terms of the momentum equation.
 
 /// Laminar viscosity (eq. 5, Morris/Lo–Shao form): the coefficient k of
-/// mⱼ 4ν0 (rᵢⱼ·∇ᵢWᵢⱼ)/((ρᵢ+ρⱼ)(rᵢⱼ²+η²)) vᵢⱼ = k · vᵢⱼ.
+/// mⱼ 4ν0 (rᵢⱼ·∇ᵢWᵢⱼ)/((ρᵢ+ρⱼ)(rᵢⱼ²+η²)) vᵢⱼ = k · vᵢⱼ, given
+/// `inv_den` = 1/((ρᵢ+ρⱼ)(rᵢⱼ²+η²)) (the pair loop's one division).
 #[inline]
-pub fn laminar(m_j: f64, nu0: f64, rij_dot_grad: f64, rho_i: f64, rho_j: f64, r2_eta2: f64) -> f64 {
-    m_j * 4.0 * nu0 * rij_dot_grad / ((rho_i + rho_j) * r2_eta2)
+pub fn laminar(m_j: f64, nu0: f64, rij_dot_grad: f64, inv_den: f64) -> f64 {
+    m_j * 4.0 * nu0 * rij_dot_grad * inv_den
 }
 
 /// One neighbour's share of the laminar operator's normalisation:
 /// −Vⱼ F rᵢⱼ² · rᵢⱼ²/(rᵢⱼ²+η²). Summed over the neighbours and divided by the
 /// dimension it is the factor by which eq. (5) reproduces ∇²u for a
 /// quadratic u; exactly 1 only in the continuum limit without η.
+/// `inv_r2e` = 1/(rᵢⱼ²+η²).
 #[inline]
-pub fn laplacian_norm(volume_j: f64, grad_f: f64, r2: f64, r2_eta2: f64) -> f64 {
-    -volume_j * grad_f * r2 * (r2 / r2_eta2)
+pub fn laplacian_norm(volume_j: f64, grad_f: f64, r2: f64, inv_r2e: f64) -> f64 {
+    -volume_j * grad_f * r2 * r2 * inv_r2e
 }
 
 /// The factor that makes the laminar term exact for quadratic velocity
@@ -82,7 +84,7 @@ mod tests {
                 // 2 Σ V F r²/(r²+η²) (u_i − u_j).
                 let uij = -0.5 * d[1] * d[1];
                 raw += 2.0 * dp * dp * f * r2 / (r2 + eta2) * uij;
-                norm += laplacian_norm(dp * dp, f, r2, r2 + eta2);
+                norm += laplacian_norm(dp * dp, f, r2, 1.0 / (r2 + eta2));
             }
         }
         assert!((raw - 0.9802).abs() < 1e-3, "raw operator {raw}");

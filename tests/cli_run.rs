@@ -1,0 +1,144 @@
+//! `chan compile` and `chan run` as a user calls them.
+
+use std::path::Path;
+use std::process::Command;
+
+fn chan(args: &[&str], dir: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_chan"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("chan runs")
+}
+
+const PLATES: &str = "case small
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel { segment { length 0.5 mm  gap 0.4 mm }  walls 3 layers }
+periodic
+force 0.01 m/s2
+particles { spacing 2e-5 m }
+time { end 0.05 s }
+output \"res\" { vtk every 0.01 s  profile at x = 0.25 mm along y  flowrate at x = 0.25 mm }
+";
+
+#[test]
+fn compile_writes_a_vtp_that_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("c.chan"), PLATES).unwrap();
+    let out = chan(&["compile", "c.chan", "-o", "p.vtp"], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("fluid"), "{stdout}");
+    let back = chan::vtk::read_particles(&dir.path().join("p.vtp")).unwrap();
+    // 25 columns × 20 rows of fluid, 2 walls × 3 layers × 25 columns.
+    assert_eq!(back.pos.len(), 25 * 20 + 2 * 3 * 25);
+}
+
+#[test]
+fn run_writes_frames_series_and_report() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("c.chan"), PLATES).unwrap();
+    let out = chan(&["run", "c.chan", "--quiet"], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let res = dir.path().join("res");
+    let pvd = chan::vtk::read_pvd(&res.join("small.pvd")).unwrap();
+    assert_eq!(pvd.len(), 6, "frames at 0, 0.01, ..., 0.05 s: {pvd:?}");
+    for f in [
+        "report.json",
+        "report.md",
+        "flowrate.csv",
+        "flowrate.svg",
+        "profile_1.svg",
+    ] {
+        assert!(res.join(f).exists(), "{f} missing");
+    }
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(res.join("report.json")).unwrap()).unwrap();
+    assert!(json["steps"].as_u64().unwrap() > 10);
+}
+
+/// An absurdly low sound speed in a channel that must compress: the run stops
+/// with exit code 3, names time, step and particle, and keeps valid outputs.
+#[test]
+fn blow_up_stops_with_exit_code_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = "case blowup
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel {
+    segment narrow { length 0.6 mm  gap 0.2 mm }
+    segment wide   { length 0.6 mm  gap 0.4 mm }
+    walls 4 layers
+}
+periodic
+force 0.1 m/s2
+particles { spacing 2e-5 m }
+physics { sound 1e-5 m/s }
+time { end 1 s }
+output \"res\" { vtk every 0.1 s  flowrate at x = 0.3 mm }
+";
+    std::fs::write(dir.path().join("b.chan"), src).unwrap();
+    let out = chan(&["run", "b.chan", "--quiet"], dir.path());
+    assert_eq!(
+        out.status.code(),
+        Some(3),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("blew up") && err.contains("step") && err.contains("particle"),
+        "{err}"
+    );
+    let res = dir.path().join("res");
+    let pvd = chan::vtk::read_pvd(&res.join("blowup.pvd")).unwrap();
+    let last = &pvd.last().unwrap().1;
+    let frame = chan::vtk::read_points(&res.join(last)).unwrap();
+    assert!(!frame.points.is_empty());
+    assert!(frame.array("pressure").is_some() && frame.array("velocity").is_some());
+    let report = std::fs::read_to_string(res.join("report.md")).unwrap();
+    assert!(report.contains("blew up"), "{report}");
+}
+
+#[test]
+fn bad_case_writes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("c.chan"),
+        PLATES.replace("walls 3 layers", "walls 1 layers"),
+    )
+    .unwrap();
+    let out = chan(&["run", "c.chan"], dir.path());
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        !dir.path().join("res").exists(),
+        "no output for a case with errors"
+    );
+}
+
+#[test]
+fn inlet_outlet_cases_say_they_cannot_run_yet() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let out = chan(
+        &[
+            "run",
+            &format!("{root}/examples/plates2d_developing.chan"),
+            "--out",
+            "o",
+        ],
+        dir.path(),
+    );
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("inlet"));
+    assert!(!dir.path().join("o").exists());
+}
