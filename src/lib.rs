@@ -14,6 +14,7 @@ pub mod probes;
 pub mod report;
 pub mod run;
 pub mod summary;
+pub mod sweep;
 pub mod syntax;
 pub mod units;
 pub mod vtk;

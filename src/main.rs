@@ -201,17 +201,79 @@ fn run(
     let _ = ctrlc::set_handler(|| {
         chan::run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed)
     });
-    let params = chan::engine::Params::new(&case);
     if let BackendChoice::Auto = backend {
         eprintln!("backend: no GPU backend in this build; running on the CPU");
     }
+    let Some(sweep) = case.sweep.clone() else {
+        return match run_one(&case, &set, &out, threads, quiet) {
+            Ok(r) => exit_for(&r.outcome),
+            Err(code) => ExitCode::from(code),
+        };
+    };
+    // A sweep: one run per value, each in its own directory, then the fit.
+    let name = chan::sweep::param_name(sweep.param);
+    let mut points = Vec::new();
+    for (k, &v) in sweep.values.iter().enumerate() {
+        let mut pc = chan::sweep::apply(&case, sweep.param, v);
+        pc.name = format!("{}_{name}{}", case.name, k + 1);
+        let pset = match chan::geometry::build(&pc) {
+            Ok(s) => s,
+            Err(e) => {
+                eprintln!("error: sweep point {name} = {v:e}: {e} ({})", e.help);
+                return ExitCode::from(EXIT_CASE);
+            }
+        };
+        eprintln!(
+            "sweep point {}/{}: {name} = {v:e}",
+            k + 1,
+            sweep.values.len()
+        );
+        let dir = out.join(format!("{name}_{}", k + 1));
+        let r = match run_one(&pc, &pset, &dir, threads, quiet) {
+            Ok(r) => r,
+            Err(code) => return ExitCode::from(code),
+        };
+        points.push(chan::sweep::point(v, &pc, &pset.domain, &r));
+        if !matches!(
+            r.outcome,
+            chan::run::Outcome::EndTime | chan::run::Outcome::Steady { .. }
+        ) {
+            return exit_for(&r.outcome);
+        }
+    }
+    match chan::sweep::write_summary(&out, &case, sweep.param, &points) {
+        Ok(Some(c)) => println!(
+            "sweep of {name}: f = {c:.3}/Re; see {}",
+            out.join("sweep.md").display()
+        ),
+        Ok(None) => println!("sweep of {name}: see {}", out.join("sweep.md").display()),
+        Err(e) => {
+            eprintln!(
+                "error: cannot write the sweep summary in {}: {e}",
+                out.display()
+            );
+            return ExitCode::from(EXIT_IO);
+        }
+    }
+    ExitCode::SUCCESS
+}
+
+/// Run one case into `out` and print its comparisons.
+fn run_one(
+    case: &chan::case::Case,
+    set: &chan::geometry::ParticleSet,
+    out: &Path,
+    threads: usize,
+    quiet: bool,
+) -> Result<chan::run::RunResult, u8> {
+    use chan::engine::Backend;
+    let params = chan::engine::Params::new(case);
     let mut cpu = chan::engine::cpu::CpuBackend::new(
         params.clone(),
         set.domain.clone(),
-        chan::engine::State::from_particles(&set),
+        chan::engine::State::from_particles(set),
         threads,
     );
-    use chan::engine::Backend;
     let c = set.counts();
     eprintln!(
         "{}: {} particles ({} fluid, {} wall) on {}",
@@ -223,23 +285,17 @@ fn run(
     );
     eprintln!("{}", params.sound_reason);
     let opts = chan::run::RunOptions {
-        out: out.clone(),
+        out: out.to_path_buf(),
         progress: !quiet && std::io::stderr().is_terminal(),
     };
-    let result = match chan::run::run(&case, &set, &params, &mut cpu, &opts) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(EXIT_IO);
-        }
-    };
-    let report = match chan::report::write_report(&out, &case, &result) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("error: cannot write the report in {}: {e}", out.display());
-            return ExitCode::from(EXIT_IO);
-        }
-    };
+    let result = chan::run::run(case, set, &params, &mut cpu, &opts).map_err(|e| {
+        eprintln!("error: {e}");
+        EXIT_IO
+    })?;
+    let report = chan::report::write_report(out, case, &result).map_err(|e| {
+        eprintln!("error: cannot write the report in {}: {e}", out.display());
+        EXIT_IO
+    })?;
     for c in &report.comparisons {
         match (c.analytic, c.rel_error) {
             (Some(a), Some(e)) => println!(
@@ -262,7 +318,11 @@ fn run(
         result.particle_steps_per_second(),
         out.display()
     );
-    match &result.outcome {
+    Ok(result)
+}
+
+fn exit_for(outcome: &chan::run::Outcome) -> ExitCode {
+    match outcome {
         chan::run::Outcome::BlewUp { message, .. } => {
             eprintln!("error: {message}; the last good state is the last frame");
             ExitCode::from(EXIT_BLOWUP)

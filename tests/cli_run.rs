@@ -142,3 +142,35 @@ fn inlet_outlet_cases_say_they_cannot_run_yet() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("inlet"));
     assert!(!dir.path().join("o").exists());
 }
+
+/// A sweep runs each point into its own directory and fits f = C/Re.
+#[test]
+fn sweep_runs_every_point_and_fits_f_re() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = PLATES.replace("end 0.05 s", "end 0.15 s") + "sweep force 0.01 m/s2, 0.03 m/s2\n";
+    std::fs::write(dir.path().join("s.chan"), src).unwrap();
+    let out = chan(&["run", "s.chan", "--quiet"], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let res = dir.path().join("res");
+    for k in 1..=2 {
+        assert!(res.join(format!("force_{k}/report.json")).exists());
+    }
+    let csv = std::fs::read_to_string(res.join("sweep.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(res.join("sweep.json")).unwrap()).unwrap();
+    let fit = json["f_re_fit"].as_f64().unwrap();
+    assert!((fit / 96.0 - 1.0).abs() < 0.015, "f·Re fit {fit}");
+    // Stokes flow: tripling the force triples the flow rate.
+    let q: Vec<f64> = json["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["flow_rate"].as_f64().unwrap())
+        .collect();
+    assert!((q[1] / q[0] / 3.0 - 1.0).abs() < 0.005, "{q:?}");
+}
