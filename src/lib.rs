@@ -1,6 +1,12 @@
 //! chan: compile micro-channel flow cases to particle sets and run them with
 //! weakly-compressible SPH. Data flows one way:
-//! text → [`syntax`] → [`check`] → [`case::Case`] → [`geometry`] → engine → outputs.
+//! text → [`syntax`] → [`check`] → [`case::Case`] → [`geometry`] → [`engine`] →
+//! [`run`] → outputs ([`vtk`], [`report`]).
+
+// Vector components are indexed by axis (0..dim) throughout the numerics.
+#![allow(clippy::needless_range_loop)]
+// Diagnostics are returned by value; they are rare and not on a hot path.
+#![allow(clippy::result_large_err)]
 
 pub mod analytic;
 pub mod case;

@@ -117,11 +117,7 @@ fn unbalanced_brace(source: &str) -> Option<Unbalanced> {
             _ if in_string => {}
             '#' => in_comment = true,
             '{' => open.push(i),
-            '}' => {
-                if open.pop().is_none() {
-                    return Some(Unbalanced::Unopened(i));
-                }
-            }
+            '}' if open.pop().is_none() => return Some(Unbalanced::Unopened(i)),
             _ => {}
         }
     }

@@ -7,8 +7,8 @@
 //! - No-slip (generalised wall BC after Adami, Hu & Adams 2012): each wall
 //!   particle w takes a pressure and a velocity extrapolated from the fluid.
 //!   Adami's Shepard averages around the wall particle itself,
-//!     p_w = (Σ_f p_f W_wf + g·Σ_f ρ_f r_wf W_wf) / Σ_f W_wf,
-//!     ṽ_w = Σ_f v_f W_wf / Σ_f W_wf,   v̂_w = 2 v_wall − ṽ_w,
+//!   `p_w = (Σ_f p_f W_wf + g·Σ_f ρ_f r_wf W_wf) / Σ_f W_wf`,
+//!   `ṽ_w = Σ_f v_f W_wf / Σ_f W_wf`, `v̂_w = 2 v_wall − ṽ_w`,
 //!   put the no-slip plane ~0.14 dp outside the wall at 20 particles across
 //!   (u_max +2.8%; measured, see docs/physics.md): the deeper wall layers see
 //!   only slow near-wall fluid and mirror too little of it. So the fit is

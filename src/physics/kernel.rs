@@ -116,8 +116,8 @@ mod tests {
             );
         }
         // ∇ᵢWᵢⱼ = F(|rᵢⱼ|) rᵢⱼ = −∇ⱼWⱼᵢ since rⱼᵢ = −rᵢⱼ and F depends on |r| only.
-        let rij = [1.3e-5, -0.7e-5];
-        let r = (rij[0] * rij[0] + rij[1] * rij[1] as f64).sqrt();
+        let rij: [f64; 2] = [1.3e-5, -0.7e-5];
+        let r = (rij[0] * rij[0] + rij[1] * rij[1]).sqrt();
         let gi = [k.grad_factor(r) * rij[0], k.grad_factor(r) * rij[1]];
         let gj = [k.grad_factor(r) * -rij[0], k.grad_factor(r) * -rij[1]];
         assert_eq!(gi[0], -gj[0]);
