@@ -66,9 +66,12 @@ impl Duct {
     fn ab(&self) -> (f64, f64) {
         (self.width / 2.0, self.height / 2.0)
     }
-    /// Eq. (15a): u at (y, z) measured from the duct's axis.
+    /// Eq. (15a): u at (y, z) measured from the duct's axis. The series runs
+    /// in cos(iπy/2a) and converges fast only for a ≤ b, so a wide duct is
+    /// evaluated turned by 90° (the solution is symmetric under y ↔ z).
     pub fn u(&self, y: f64, z: f64) -> f64 {
         let (a, b) = self.ab();
+        let (a, b, y, z) = if a > b { (b, a, z, y) } else { (a, b, y, z) };
         let mut s = 0.0;
         for n in 0..200 {
             let i = (2 * n + 1) as f64;
@@ -83,9 +86,10 @@ impl Duct {
         // −∂P/∂x / μ = g/ν for a body force.
         16.0 * a * a / PI.powi(3) * self.g / self.nu * s
     }
-    /// Eq. (15b): the flow rate, m³/s.
+    /// Eq. (15b): the flow rate, m³/s (turned so that a ≤ b, as in `u`).
     pub fn flow_rate(&self) -> f64 {
         let (a, b) = self.ab();
+        let (a, b) = (a.min(b), a.max(b));
         let mut s = 0.0;
         for n in 0..200 {
             let i = (2 * n + 1) as f64;

@@ -113,6 +113,11 @@ impl miette::Diagnostic for Sourced<'_> {
     }
 }
 
+/// At most this many diagnostics are rendered; the rest are counted. Each
+/// rendering walks its source line, so thousands on one long line would take
+/// seconds and gigabytes, and nobody reads past the first screens anyway.
+pub const MAX_RENDERED: usize = 50;
+
 /// Render diagnostics rustc-style against the source text they point into.
 pub fn render(diags: &[Diagnostic], file_name: &str, source: &str, color: bool) -> String {
     let theme = if color {
@@ -122,13 +127,22 @@ pub fn render(diags: &[Diagnostic], file_name: &str, source: &str, color: bool) 
     };
     let handler = GraphicalReportHandler::new_themed(theme).with_width(100);
     let mut out = String::new();
-    for d in diags {
+    for d in diags.iter().take(MAX_RENDERED) {
         let sourced = Sourced {
             diag: d,
             src: NamedSource::new(file_name, source.to_string()),
         };
         // Writing into a String cannot fail.
         let _ = handler.render_report(&mut out, &sourced);
+    }
+    if diags.len() > MAX_RENDERED {
+        let rest = &diags[MAX_RENDERED..];
+        let errors = rest.iter().filter(|d| d.is_error()).count();
+        out.push_str(&format!(
+            "... and {} more ({errors} errors, {} warnings) not shown\n",
+            rest.len(),
+            rest.len() - errors
+        ));
     }
     out
 }

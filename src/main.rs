@@ -190,10 +190,6 @@ fn run(
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };
-    if let Err(e) = chan::run::supported(&case) {
-        eprintln!("error: {e}");
-        return ExitCode::from(EXIT_CASE);
-    }
     for n in &set.notes {
         eprintln!("note: {n}");
     }
@@ -308,6 +304,12 @@ fn run_one(
             ),
             _ => println!("  {:<28} {:>12.5e} {}", c.name, c.measured, c.unit),
         }
+    }
+    if let (Some(e), Some(b)) = (result.exchange, result.mass_balance()) {
+        println!(
+            "  buffers: {} created, {} entered the fluid, {} left it, {} removed; fluid {} → {}; balance {b} particles",
+            e.created, e.entered, e.left, e.removed, result.fluid, result.fluid_final
+        );
     }
     println!(
         "{}: t = {:.4} s in {} steps, {:.1} s wall, {:.3e} particle-steps/s; results in {}",

@@ -1,15 +1,19 @@
 //! Measurements on the particle state: velocity profiles, flow rates and wall
 //! shear at stations along x.
 //!
-//! Method: slab averages. A station x takes the fluid particles with
-//! |x_i − x| < dp/2 (one lattice column at the start; the minimum image in a
-//! periodic domain). A profile bins them by their coordinate across the
-//! channel in bins one dp wide, centred on the lattice rows, and averages u in
-//! each bin (in 3D only particles within dp/2 of the line's other coordinate).
-//! The flow rate is Σ uᵢVᵢ / dp over the slab (Vᵢ = mᵢ/ρᵢ), per unit depth in
-//! 2D. Slab averages, unlike SPH interpolation, have no kernel truncation bias
-//! next to the walls, which is where the wall shear is read. Every probe is
-//! accumulated over many samples and averaged over the output interval.
+//! Method: weighted slab averages. A station x weighs the fluid particles by
+//! the hat function w(Δx) = max(0, 1 − |Δx|/dp) (the minimum image in a
+//! periodic domain): on a lattice row the weights of the particles sum to 1
+//! wherever the row stands, so particles streaming through the station add no
+//! sampling noise, and a station on a lattice column sees that column alone.
+//! A profile bins them by their coordinate across the channel in bins one dp
+//! wide, centred on the lattice rows, and takes the weighted mean of u in each
+//! bin (in 3D also weighted by the hat of the distance to the line's other
+//! coordinate). The flow rate is Σ uᵢVᵢ w(Δxᵢ) / dp (Vᵢ = mᵢ/ρᵢ), per unit
+//! depth in 2D. Slab averages, unlike SPH interpolation, have no kernel
+//! truncation bias next to the walls, which is where the wall shear is read.
+//! Every probe is accumulated over many samples and averaged over the output
+//! interval.
 
 use crate::case::Axis;
 use crate::engine::State;
@@ -20,6 +24,12 @@ fn axis_index(a: Axis) -> usize {
         Axis::Y => 1,
         Axis::Z => 2,
     }
+}
+
+/// The hat weight of a distance, in units of dp.
+#[inline]
+fn hat(d: f64, dp: f64) -> f64 {
+    (1.0 - d.abs() / dp).max(0.0)
 }
 
 /// Signed x-distance from the station, minimum image when periodic.
@@ -42,6 +52,7 @@ pub struct ProfileProbe {
     /// Bin k covers [k·dp, (k+1)·dp) along the axis.
     nbins: usize,
     sum_u: Vec<f64>,
+    sum_w: Vec<f64>,
     count: Vec<u64>,
 }
 
@@ -67,6 +78,7 @@ impl ProfileProbe {
             through,
             nbins,
             sum_u: vec![0.0; nbins],
+            sum_w: vec![0.0; nbins],
             count: vec![0; nbins],
         }
     }
@@ -79,17 +91,17 @@ impl ProfileProbe {
                 continue;
             }
             let p = s.pos[i];
-            if dx(domain, p[0], self.x).abs() >= 0.5 * dp {
-                continue;
-            }
+            let mut w = hat(dx(domain, p[0], self.x), dp);
             if let Some((b, at)) = self.through {
-                if (p[axis_index(b)] - at).abs() >= 0.5 * dp {
-                    continue;
-                }
+                w *= hat(p[axis_index(b)] - at, dp);
+            }
+            if w <= 0.0 {
+                continue;
             }
             let k = (p[a] / dp).floor();
             if k >= 0.0 && (k as usize) < self.nbins {
-                self.sum_u[k as usize] += s.vel[i][0];
+                self.sum_u[k as usize] += w * s.vel[i][0];
+                self.sum_w[k as usize] += w;
                 self.count[k as usize] += 1;
             }
         }
@@ -104,28 +116,32 @@ impl ProfileProbe {
             samples: Vec::new(),
         };
         for k in 0..self.nbins {
-            if self.count[k] > 0 {
+            if self.sum_w[k] > 0.0 {
                 out.coord.push((k as f64 + 0.5) * dp);
-                out.u.push(self.sum_u[k] / self.count[k] as f64);
+                out.u.push(self.sum_u[k] / self.sum_w[k]);
                 out.samples.push(self.count[k]);
             }
         }
         self.sum_u.iter_mut().for_each(|v| *v = 0.0);
+        self.sum_w.iter_mut().for_each(|v| *v = 0.0);
         self.count.iter_mut().for_each(|v| *v = 0);
         out
     }
 }
 
-/// Flow rate through the section at x: Σ uᵢVᵢ / dp over the slab.
+/// Flow rate through the section at x: Σ uᵢVᵢ w(Δxᵢ) / dp.
 pub fn flow_rate(domain: &Domain, s: &State, x: f64) -> f64 {
     let dp = domain.dp;
     let rho0 = domain.rho0;
     let mut q = 0.0;
     for i in 0..s.len() {
-        if s.kind[i] != Kind::Fluid || dx(domain, s.pos[i][0], x).abs() >= 0.5 * dp {
+        if s.kind[i] != Kind::Fluid {
             continue;
         }
-        q += s.vel[i][0] * s.mass[i] / (rho0 + s.drho[i]);
+        let w = hat(dx(domain, s.pos[i][0], x), dp);
+        if w > 0.0 {
+            q += w * s.vel[i][0] * s.mass[i] / (rho0 + s.drho[i]);
+        }
     }
     q / dp
 }

@@ -314,7 +314,12 @@ fn analyse(case: &Case, result: &RunResult) -> Analysis {
         notes.push(
             "with an inlet, every station should carry the inflow u·A (mass conservation)".into(),
         );
-        Some((analytic::lubrication(case).0, "inflow u·A".into()))
+        Some((
+            result
+                .inflow
+                .unwrap_or_else(|| analytic::lubrication(case).0),
+            "inflow u·A".into(),
+        ))
     } else if case.body_force != 0.0 {
         notes.push(
             "the lubrication estimate treats each segment as fully developed and ignores the \
@@ -330,6 +335,14 @@ fn analyse(case: &Case, result: &RunResult) -> Analysis {
         _ => String::new(),
     };
 
+    if let Some(b) = result.mass_balance() {
+        out.push(Comparison::new(
+            "mass balance: entered − left − change of fluid (particles)".to_string(),
+            b as f64,
+            Some(0.0),
+            "",
+        ));
+    }
     let last = fr.values.last();
     if let Some(row) = last {
         for (x, q) in fr.stations.iter().zip(row) {

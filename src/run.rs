@@ -2,7 +2,7 @@
 //! samples the probes, writes VTK frames, CSV series and the report, and
 //! stops cleanly on a blow-up or an interrupt.
 
-use crate::case::{Case, Probe, XBoundary};
+use crate::case::{Case, Probe};
 use crate::engine::{Backend, Failure, Params, State};
 use crate::geometry::{Domain, Kind, ParticleSet};
 use crate::output::write_atomic;
@@ -97,6 +97,23 @@ pub struct RunResult {
     pub profiles: Vec<ProfileSeries>,
     pub shear: Vec<ShearResult>,
     pub frames: Vec<(f64, String)>,
+    /// Inlet/outlet cases: particles created, converted and removed, and the
+    /// fluid count at the end.
+    pub exchange: Option<crate::engine::cpu::Exchange>,
+    pub fluid_final: usize,
+    /// Inlet velocity × the inlet section as built: the flow rate every
+    /// station must carry (inlet/outlet cases).
+    pub inflow: Option<f64>,
+}
+
+impl RunResult {
+    /// Particles in − out − change of the fluid count: exactly 0 when no
+    /// particle is lost or made outside the buffers.
+    pub fn mass_balance(&self) -> Option<i64> {
+        self.exchange.map(|e| {
+            e.entered as i64 - e.left as i64 - (self.fluid_final as i64 - self.fluid as i64)
+        })
+    }
 }
 
 impl RunResult {
@@ -108,8 +125,6 @@ impl RunResult {
 
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    #[error("{0}")]
-    Unsupported(String),
     #[error("cannot write {}: {source}", path.display())]
     Io {
         path: PathBuf,
@@ -124,17 +139,6 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
         path: path.to_path_buf(),
         source,
     }
-}
-
-/// What this loop can run now; inlet/outlet buffers come with their own issue.
-pub fn supported(case: &Case) -> Result<(), RunError> {
-    if let XBoundary::InletOutlet { .. } = case.x_boundary {
-        return Err(RunError::Unsupported(format!(
-            "case `{}` has an inlet and an outlet: running inlet/outlet buffer zones is not implemented yet; periodic cases run",
-            case.name
-        )));
-    }
-    Ok(())
 }
 
 /// Frame arrays of a state.
@@ -399,7 +403,9 @@ pub fn run(
     }
     write_series(out, &case.name, &series, &flow)?;
     let described = backend.describe();
+    let exchange = backend.exchange();
     let s = backend.state();
+    let fluid_final = s.kind.iter().filter(|&&k| k == Kind::Fluid).count();
     let shear = series
         .iter()
         .zip(&profile_probes)
@@ -434,6 +440,17 @@ pub fn run(
         profiles: series,
         shear,
         frames: frames.written,
+        exchange,
+        fluid_final,
+        inflow: params.inflow.map(|v| {
+            let r = &domain.segments[0];
+            let across = if case.dim == 2 {
+                r.y.1 - r.y.0
+            } else {
+                (r.y.1 - r.y.0) * (r.z.1 - r.z.0)
+            };
+            v * across
+        }),
     })
 }
 

@@ -125,24 +125,6 @@ fn bad_case_writes_nothing() {
     );
 }
 
-#[test]
-fn inlet_outlet_cases_say_they_cannot_run_yet() {
-    let dir = tempfile::tempdir().unwrap();
-    let root = env!("CARGO_MANIFEST_DIR");
-    let out = chan(
-        &[
-            "run",
-            &format!("{root}/examples/plates2d_developing.chan"),
-            "--out",
-            "o",
-        ],
-        dir.path(),
-    );
-    assert_eq!(out.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("inlet"));
-    assert!(!dir.path().join("o").exists());
-}
-
 /// A sweep runs each point into its own directory and fits f = C/Re.
 #[test]
 fn sweep_runs_every_point_and_fits_f_re() {

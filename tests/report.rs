@@ -88,6 +88,9 @@ fn result(
         profiles,
         shear,
         frames: vec![],
+        exchange: None,
+        fluid_final: 800,
+        inflow: None,
     }
 }
 

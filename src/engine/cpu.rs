@@ -47,9 +47,53 @@ pub struct CpuBackend {
     /// Wall particles with fluid within 2h + skin: only these act on the
     /// fluid (with 2h = 2.83 dp the outer of 4 layers never do).
     active_wall: Vec<bool>,
-    /// Fluid particles within 2h + skin of each wall particle's mirror point.
+    /// Fluid particles within 2h + skin of each wall particle's mirror point
+    /// (no-slip) and of each buffer particle's mirror across its plane.
     mirror_start: Vec<u32>,
     mirror_nbr: Vec<u32>,
+    /// Inlet/outlet buffers, when the case has them.
+    buffers: Option<Buffers>,
+    /// A role change created or removed particles: re-sort before the next step.
+    dirty: bool,
+}
+
+/// Inlet/outlet buffer zones: where the planes are and what crossed them.
+#[derive(Debug, Clone)]
+struct Buffers {
+    inlet_x: f64,
+    /// Depth of the inlet buffer (its layers × dp): a particle entering the
+    /// fluid is replaced this far upstream, one lattice spacing behind the
+    /// rearmost buffer particle.
+    inlet_depth: f64,
+    velocity: f64,
+    outlet_x: f64,
+    outlet_end: f64,
+    pressure: f64,
+    next_id: u32,
+    counts: Exchange,
+}
+
+/// Particles created, converted and removed by the buffers.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Exchange {
+    /// New inlet buffer particles.
+    pub created: u64,
+    /// Inlet buffer → fluid.
+    pub entered: u64,
+    /// Fluid → outlet buffer.
+    pub left: u64,
+    /// Outlet buffer particles past the buffer's end.
+    pub removed: u64,
+}
+
+/// The mirror image of a buffer particle across its plane.
+#[inline]
+fn plane_mirror(p: [f64; 3], plane: f64) -> [f64; 3] {
+    [2.0 * plane - p[0], p[1], p[2]]
+}
+
+fn is_buffer(k: Kind) -> bool {
+    matches!(k, Kind::InletBuffer | Kind::OutletBuffer)
 }
 
 /// What a neighbour contributes, gathered once per evaluation.
@@ -65,6 +109,7 @@ struct Props {
     m: f64,
     drho: f64,
     wall: bool,
+    buffer: bool,
 }
 
 /// Everything the pair loop reads.
@@ -97,7 +142,7 @@ impl Interaction<'_> {
         ddrho_i: &mut f64,
     ) -> Limits {
         let pi = &self.props[i];
-        if pi.wall && (self.noslip || !self.active_wall[i]) {
+        if pi.buffer || (pi.wall && (self.noslip || !self.active_wall[i])) {
             *acc_i = [0.0; 3];
             *ddrho_i = 0.0;
             return Limits::default();
@@ -260,9 +305,102 @@ impl CpuBackend {
             active_wall: Vec::new(),
             mirror_start: Vec::new(),
             mirror_nbr: Vec::new(),
+            buffers: None,
+            dirty: false,
         };
+        if let (Some(inlet_x), Some(outlet_x), Some(ib), Some(ob)) = (
+            b.domain.inlet_x,
+            b.domain.outlet_x,
+            b.domain.inlet_buffer.as_ref(),
+            b.domain.outlet_buffer.as_ref(),
+        ) {
+            b.buffers = Some(Buffers {
+                inlet_x,
+                inlet_depth: inlet_x - ib.x.0,
+                velocity: b.params.inflow.unwrap_or(0.0),
+                outlet_x,
+                outlet_end: ob.x.1,
+                pressure: b.params.outlet_pressure,
+                next_id: b.state.id.iter().max().map_or(0, |m| m + 1),
+                counts: Exchange::default(),
+            });
+        }
         b.sort();
         b
+    }
+
+    /// Particles created, converted and removed so far (inlet/outlet cases).
+    pub fn exchange(&self) -> Option<Exchange> {
+        self.buffers.as_ref().map(|b| b.counts)
+    }
+
+    /// Role changes at the planes, after a step: inlet buffer → fluid (and a
+    /// new buffer particle upstream), fluid → outlet buffer, outlet buffer
+    /// past its end → removed.
+    fn cross_planes(&mut self) {
+        let Some(buf) = self.buffers.as_mut() else {
+            return;
+        };
+        let s = &mut self.state;
+        let mut remove = Vec::new();
+        let mut created: Vec<[f64; 3]> = Vec::new();
+        for i in 0..s.len() {
+            let x = s.pos[i][0];
+            match s.kind[i] {
+                Kind::InletBuffer if x >= buf.inlet_x => {
+                    s.kind[i] = Kind::Fluid;
+                    buf.counts.entered += 1;
+                    let mut p = s.pos[i];
+                    p[0] -= buf.inlet_depth;
+                    created.push(p);
+                }
+                Kind::Fluid if x >= buf.outlet_x => {
+                    s.kind[i] = Kind::OutletBuffer;
+                    buf.counts.left += 1;
+                    self.dirty = true;
+                }
+                Kind::OutletBuffer if x >= buf.outlet_end => remove.push(i),
+                _ => {}
+            }
+        }
+        if !created.is_empty() {
+            self.dirty = true;
+        }
+        if !remove.is_empty() {
+            buf.counts.removed += remove.len() as u64;
+            let mut keep = Vec::with_capacity(s.len() - remove.len());
+            let mut r = remove.iter().peekable();
+            for i in 0..s.len() {
+                if r.peek() == Some(&&i) {
+                    r.next();
+                } else {
+                    keep.push(i as u32);
+                }
+            }
+            self.permute(&keep);
+            self.dirty = true;
+        }
+        let buf = self.buffers.as_mut().unwrap();
+        let m0 = self.params.rho0() * self.params.dp.powi(self.params.dim as i32);
+        let s = &mut self.state;
+        for p in created {
+            s.pos.push(p);
+            s.vel.push([buf.velocity, 0.0, 0.0]);
+            s.drho.push(0.0);
+            s.mass.push(m0);
+            s.kind.push(Kind::InletBuffer);
+            s.id.push(buf.next_id);
+            s.pressure.push(0.0);
+            self.vel_prev.push([buf.velocity, 0.0, 0.0]);
+            self.drho_prev.push(0.0);
+            self.wall_v.push([0.0; 3]);
+            self.mirror.push(p);
+            buf.next_id += 1;
+            buf.counts.created += 1;
+        }
+        let n = s.len();
+        self.acc.resize(n, [0.0; 3]);
+        self.ddrho.resize(n, 0.0);
     }
 
     pub fn params(&self) -> &Params {
@@ -326,18 +464,23 @@ impl CpuBackend {
             .collect();
         self.nbr_start = start;
         self.nbr = list;
-        if self.params.wall == WallModel::NoSlip {
+        let noslip = self.params.wall == WallModel::NoSlip;
+        let planes = self.buffers.as_ref().map(|b| (b.inlet_x, b.outlet_x));
+        if noslip || planes.is_some() {
             let mirror = &self.mirror;
             let active = &self.active_wall;
             let (start, list) = self.pool.install(|| {
                 csr((0..pos.len())
                     .into_par_iter()
-                    .map(|w| {
-                        if active[w] {
-                            near(mirror[w], usize::MAX, true)
-                        } else {
-                            Vec::new()
+                    .map(|w| match (kind[w], planes) {
+                        (Kind::Wall, _) if noslip && active[w] => near(mirror[w], usize::MAX, true),
+                        (Kind::InletBuffer, Some((xi, _))) => {
+                            near(plane_mirror(pos[w], xi), usize::MAX, true)
                         }
+                        (Kind::OutletBuffer, Some((_, xo))) => {
+                            near(plane_mirror(pos[w], xo), usize::MAX, true)
+                        }
+                        _ => Vec::new(),
                     })
                     .collect())
             });
@@ -379,11 +522,60 @@ impl CpuBackend {
             .zip(s.drho.par_iter())
             .zip(s.kind.par_iter())
             .for_each(|((p, &d), &k)| {
-                if k != Kind::Wall || !noslip {
+                if k == Kind::Fluid || (k == Kind::Wall && !noslip) {
                     *p = eos.pressure(d);
                 }
             });
-        // 2. No-slip walls: pressure and velocity extrapolated from the fluid.
+        // 2a. Buffers: the inlet imposes the velocity and takes the pressure of
+        //     the fluid at its mirror point (zero gradient across the plane, so
+        //     no pressure jump at the interface); the outlet imposes the
+        //     pressure and takes the velocity of the fluid at its mirror point.
+        if let Some(buf) = &self.buffers {
+            let grid = &self.grid;
+            let kernel = prm.kernel;
+            let dim = prm.dim;
+            let rho0 = eos.rho0;
+            let r2max = kernel.support() * kernel.support();
+            let (pos, vel, drho, mass, kind, pressure) =
+                (&s.pos, &s.vel, &s.drho, &s.mass, &s.kind, &s.pressure);
+            let (mstart, mlist) = (&self.mirror_start, &self.mirror_nbr);
+            let out: Vec<(usize, f64, [f64; 3])> = self.pool.install(|| {
+                (0..pos.len())
+                    .into_par_iter()
+                    .filter(|&b| is_buffer(kind[b]))
+                    .map(|b| {
+                        let inlet = kind[b] == Kind::InletBuffer;
+                        let m =
+                            plane_mirror(pos[b], if inlet { buf.inlet_x } else { buf.outlet_x });
+                        let mut fit = MirrorFit::default();
+                        for &f in &mlist[mstart[b] as usize..mstart[b + 1] as usize] {
+                            let f = f as usize;
+                            if kind[f] != Kind::Fluid {
+                                continue;
+                            }
+                            let d = grid.separation(pos[f], m);
+                            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                            if r2 < r2max {
+                                let vol = mass[f] / (rho0 + drho[f]);
+                                fit.add(kernel.w(r2.sqrt()) * vol, d, pressure[f], vel[f]);
+                            }
+                        }
+                        let (p_m, minus_v) = fit.finish(dim, [0.0; 3]);
+                        if inlet {
+                            (b, p_m, [buf.velocity, 0.0, 0.0])
+                        } else {
+                            (b, buf.pressure, [-minus_v[0], -minus_v[1], -minus_v[2]])
+                        }
+                    })
+                    .collect()
+            });
+            for (b, p, v) in out {
+                s.pressure[b] = p;
+                s.drho[b] = eos.drho(p);
+                s.vel[b] = v;
+            }
+        }
+        // 2b. No-slip walls: pressure and velocity extrapolated from the fluid.
         if noslip {
             let grid = &self.grid;
             let kernel = prm.kernel;
@@ -448,6 +640,7 @@ impl CpuBackend {
                         m: s.mass[j],
                         drho: s.drho[j],
                         wall,
+                        buffer: is_buffer(s.kind[j]),
                     }
                 })
                 .collect()
@@ -561,6 +754,13 @@ impl CpuBackend {
                             }
                             return;
                         }
+                        if is_buffer(k) {
+                            // Prescribed motion; density set by the extrapolation.
+                            for c in 0..3 {
+                                p[c] += half * v[c];
+                            }
+                            return;
+                        }
                         *d += half * ddrho[i];
                         for c in 0..3 {
                             p[c] += half * v[c];
@@ -584,6 +784,12 @@ impl CpuBackend {
                     .enumerate()
                     .map(|(i, (((p, v), d), &k))| {
                         let wall = k == Kind::Wall;
+                        if is_buffer(k) {
+                            for c in 0..3 {
+                                p[c] += half * v[c];
+                            }
+                            return v.iter().fold(0.0f64, |m, x| m.max(x.abs())) * 3f64.sqrt();
+                        }
                         if !wall || dbc {
                             // ρ^{n+1} = ρ^n (2 − ε)/(2 + ε), ε = −(dρ/dt / ρ)^{n+½} dt,
                             // written for the deviation to avoid cancellation.
@@ -639,6 +845,15 @@ impl CpuBackend {
                 .map(|i| {
                     let (p, v, d) = (s.pos[i], s.vel[i], s.drho[i]);
                     let wall = s.kind[i] == Kind::Wall;
+                    if is_buffer(s.kind[i]) {
+                        let np = [p[0] + dt * v[0], p[1] + dt * v[1], p[2] + dt * v[2]];
+                        return (
+                            np,
+                            v,
+                            d,
+                            v.iter().fold(0.0f64, |m, x| m.max(x.abs())) * 3f64.sqrt(),
+                        );
+                    }
                     let (base_v, base_d, k) = if full {
                         (v, d, dt)
                     } else {
@@ -692,14 +907,20 @@ impl Backend for CpuBackend {
     }
 
     fn step(&mut self) -> Result<StepInfo, Failure> {
-        if self.moved > 0.5 * self.skin {
+        if self.dirty || self.moved > 0.5 * self.skin {
+            self.dirty = false;
             self.sort();
         }
         let dt = match self.params.integrator {
             Integrator::Symplectic => self.symplectic()?,
             Integrator::Verlet { full_step_every } => self.verlet(full_step_every)?,
         };
+        self.cross_planes();
         Ok(StepInfo { dt })
+    }
+
+    fn exchange(&self) -> Option<Exchange> {
+        CpuBackend::exchange(self)
     }
 
     fn state(&mut self) -> &State {
@@ -707,7 +928,7 @@ impl Backend for CpuBackend {
         let noslip = self.params.wall == WallModel::NoSlip;
         let s = &mut self.state;
         for i in 0..s.len() {
-            if s.kind[i] != Kind::Wall || !noslip {
+            if s.kind[i] == Kind::Fluid || (s.kind[i] == Kind::Wall && !noslip) {
                 s.pressure[i] = eos.pressure(s.drho[i]);
             }
         }

@@ -102,6 +102,10 @@ pub trait Backend {
     fn step(&mut self) -> Result<StepInfo, Failure>;
     /// The current state, with pressures filled in.
     fn state(&mut self) -> &State;
+    /// What the inlet/outlet buffers created, converted and removed.
+    fn exchange(&self) -> Option<cpu::Exchange> {
+        None
+    }
 }
 
 /// Whether a mobile particle at `p` has gone through a wall: outside every

@@ -27,6 +27,9 @@ pub struct Params {
     pub sound_reason: String,
     /// The velocity scale the sound speed was chosen for, m/s.
     pub u_ref: f64,
+    /// Inlet velocity and outlet pressure of an inlet/outlet case.
+    pub inflow: Option<f64>,
+    pub outlet_pressure: f64,
 }
 
 impl Params {
@@ -48,6 +51,14 @@ impl Params {
             delta: case.physics.diffusion.unwrap_or(0.0),
             sound_reason,
             u_ref,
+            inflow: match &case.x_boundary {
+                XBoundary::InletOutlet { inlet, .. } => Some(inlet.velocity),
+                XBoundary::Periodic => None,
+            },
+            outlet_pressure: match &case.x_boundary {
+                XBoundary::InletOutlet { outlet, .. } => outlet.pressure,
+                XBoundary::Periodic => 0.0,
+            },
         }
     }
     pub fn h(&self) -> f64 {
@@ -61,7 +72,11 @@ impl Params {
 /// The automatic sound speed: the smallest c0 with Mach ≤ 0.1 at the
 /// expected peak velocity and the expected viscous pressure drop ≤ 1% of
 /// ρ0c0² (so density stays within ~1% of ρ0). The "10 × u_max" rule alone
-/// gives c0 ~ 1e-3 m/s here, far too soft for pressure-driven flow.
+/// gives c0 ~ 1e-3 m/s here, far too soft for pressure-driven flow. With an
+/// inlet and an outlet the whole drop stands as a static pressure at the
+/// inlet (a periodic case balances its body force by shear instead), so
+/// there it must stay below 0.25% to keep the density next to the inlet
+/// within 0.5% of ρ0.
 /// Returns (c0, reason, u_ref).
 fn sound_speed(case: &Case) -> (f64, String, f64) {
     let (q, dp_visc) = analytic::lubrication(case);
@@ -79,7 +94,8 @@ fn sound_speed(case: &Case) -> (f64, String, f64) {
     }
     let rho0 = case.fluid.density;
     let c_mach = 10.0 * u_ref;
-    let c_visc = (dp_visc / (0.01 * rho0)).sqrt();
+    let fraction = if case.is_periodic() { 0.01 } else { 0.0025 };
+    let c_visc = (dp_visc / (fraction * rho0)).sqrt();
     match case.physics.sound {
         SoundSpeed::Fixed(c) => (
             c,
@@ -98,7 +114,8 @@ fn sound_speed(case: &Case) -> (f64, String, f64) {
             }
             let why = if c_visc >= c_mach {
                 format!(
-                    "viscous pressure drop ≈ {dp_visc:.3e} Pa must stay below 1% of ρ0c² (Mach 0.1 would need only {c_mach:.3e} m/s)"
+                    "viscous pressure drop ≈ {dp_visc:.3e} Pa must stay below {}% of ρ0c² (Mach 0.1 would need only {c_mach:.3e} m/s)",
+                    fraction * 100.0
                 )
             } else {
                 format!(

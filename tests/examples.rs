@@ -1,0 +1,222 @@
+//! The shipped examples check clean, and `chan check` keeps its promises:
+//! exit codes, the summary on stdout, diagnostics on stderr with file and line.
+
+use chan::check::{check_bytes, check_source};
+use chan::diagnostic::Severity;
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+const PAPER_CASES: &[&str] = &[
+    "plates2d_periodic",
+    "plates2d_developing",
+    "expansion2d",
+    "expansion_contraction2d",
+    "duct3d_periodic",
+    "duct3d_developing",
+    "expansion3d",
+    "expansion_contraction3d",
+];
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn examples() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(root().join("examples"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "chan"))
+        .collect();
+    v.sort();
+    v
+}
+
+fn chan(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_chan"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("run chan")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+#[test]
+fn every_example_checks_without_errors() {
+    let files = examples();
+    for name in PAPER_CASES {
+        assert!(
+            files.iter().any(|f| f.file_stem().unwrap() == *name),
+            "examples/{name}.chan is missing"
+        );
+    }
+    for f in &files {
+        let (_, checked) = check_bytes(&std::fs::read(f).unwrap());
+        let errors: Vec<_> = checked
+            .diagnostics
+            .iter()
+            .filter(|d| d.is_error())
+            .collect();
+        assert!(errors.is_empty(), "{}: {errors:#?}", f.display());
+        let case = checked
+            .case
+            .unwrap_or_else(|| panic!("{}: no case", f.display()));
+        assert_eq!(
+            case.name,
+            f.file_stem().unwrap().to_str().unwrap(),
+            "{}: the case is named after its file",
+            f.display()
+        );
+    }
+}
+
+#[test]
+fn check_exits_0_on_an_example_and_prints_the_summary() {
+    let out = chan(&[
+        "check",
+        "--color",
+        "never",
+        "examples/plates2d_periodic.chan",
+    ]);
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", text(&out.stderr));
+    // h = coefh·√dim·dp, particles across the narrowest section, wall layers
+    // given vs needed.
+    for want in [
+        "h = 1 × √2 × dp",
+        "49 across the narrowest section",
+        "4 layers given, 3 needed",
+        "periodic in x",
+        "examples/plates2d_periodic.chan: ok",
+    ] {
+        assert!(stdout.contains(want), "summary lacks {want:?}:\n{stdout}");
+    }
+    // Every example passes through the CLI too, all in one call.
+    let files = examples();
+    let mut args = vec!["check", "--quiet", "--color", "never"];
+    args.extend(files.iter().map(|f| f.to_str().unwrap()));
+    let out = chan(&args);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(
+        !text(&out.stdout).contains("particles  dp"),
+        "--quiet printed a summary"
+    );
+}
+
+#[test]
+fn check_exits_1_on_a_bad_file_with_file_and_line_on_stderr() {
+    let out = chan(&["check", "--color", "never", "tests/bad/unknown_fluid.chan"]);
+    let stderr = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    // `densty` is on line 6, column 15 of that file.
+    for want in [
+        "chan::unknown_keyword",
+        "tests/bad/unknown_fluid.chan:6:15",
+        "did you mean `density`?",
+        "1 error(s)",
+    ] {
+        assert!(stderr.contains(want), "stderr lacks {want:?}:\n{stderr}");
+    }
+    assert!(
+        !text(&out.stdout).contains("chan::"),
+        "diagnostics went to stdout"
+    );
+    // Non-UTF-8 input is a case error too, not an I/O error.
+    let out = chan(&["check", "--color", "never", "tests/bad/garbage_png.bin"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("garbage_png.bin:1:1"));
+}
+
+#[test]
+fn check_exits_2_on_a_missing_file_and_on_bad_usage() {
+    let out = chan(&["check", "no/such/case.chan"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("no/such/case.chan"));
+    // A missing file outranks a bad one and a good one.
+    let out = chan(&[
+        "check",
+        "examples/plates2d_periodic.chan",
+        "tests/bad/unknown_fluid.chan",
+        "no/such/case.chan",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    for usage in [
+        &[][..],
+        &["check"][..],
+        &["check", "--bogus", "examples/plates2d_periodic.chan"][..],
+        &["frobnicate"][..],
+        &[
+            "check",
+            "--color",
+            "sometimes",
+            "examples/plates2d_periodic.chan",
+        ][..],
+    ] {
+        let out = chan(usage);
+        assert_eq!(out.status.code(), Some(2), "chan {usage:?}");
+    }
+    assert_eq!(chan(&["--help"]).status.code(), Some(0));
+}
+
+/// The plates case with dp = 60 µm: 0.985 mm / 60 µm = 16 particles across.
+fn coarse_case() -> String {
+    let src = std::fs::read_to_string(root().join("examples/plates2d_periodic.chan")).unwrap();
+    assert!(src.contains("spacing 2e-5 m"));
+    src.replace("spacing 2e-5 m", "spacing 6e-5 m")
+}
+
+#[test]
+fn ten_to_nineteen_particles_across_is_a_warning() {
+    let checked = check_source(&coarse_case());
+    let coarse: Vec<_> = checked
+        .diagnostics
+        .iter()
+        .filter(|d| d.code == "chan::coarse")
+        .collect();
+    assert_eq!(coarse.len(), 1, "{:#?}", checked.diagnostics);
+    assert_eq!(coarse[0].severity, Severity::Warning);
+    assert!(coarse[0].message.contains("only 16 particles across"));
+    assert!(!checked.has_errors(), "{:#?}", checked.diagnostics);
+    assert_eq!(
+        checked
+            .case
+            .expect("a warning keeps the case")
+            .particles_across(),
+        16
+    );
+
+    // 9.85 rounds to 10: still a warning; 0.985 mm / 0.11 mm = 9: an error.
+    let ten = coarse_case().replace("spacing 6e-5 m", "spacing 9.85e-5 m");
+    assert!(check_source(&ten).case.is_some());
+    let nine = coarse_case().replace("spacing 6e-5 m", "spacing 1.1e-4 m");
+    let checked = check_source(&nine);
+    assert!(checked.case.is_none());
+    assert!(checked
+        .diagnostics
+        .iter()
+        .any(|d| d.code == "chan::too_coarse" && d.is_error()));
+}
+
+#[test]
+fn deny_warnings_turns_a_warning_into_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("coarse.chan");
+    std::fs::write(&path, coarse_case()).unwrap();
+    let p = path.to_str().unwrap();
+    let out = chan(&["check", "--color", "never", p]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("chan::coarse"));
+    assert!(text(&out.stdout).contains("ok (1 warning(s))"));
+    let out = chan(&["check", "--deny-warnings", "--color", "never", p]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(text(&out.stderr).contains("0 error(s), 1 warning(s)"));
+    // A clean case is unaffected.
+    let out = chan(&[
+        "check",
+        "--deny-warnings",
+        "examples/plates2d_periodic.chan",
+    ]);
+    assert_eq!(out.status.code(), Some(0));
+}
