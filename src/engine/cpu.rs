@@ -191,7 +191,7 @@ impl Interaction<'_> {
                 let inv_den = 1.0 / (rho_sum * r2e);
                 let inv_r2e = inv_den * rho_sum;
                 if self.dhc > 0.0 && !pj.wall {
-                    diff += continuity::diffusion(self.dhc, pj.drho - pi.drho, f * r2, r2e, pj.vol);
+                    diff += continuity::diffusion(self.dhc, pi.drho - pj.drho, f * r2, r2e, pj.vol);
                 }
                 let sp = momentum::pressure_split(
                     pj.m,
