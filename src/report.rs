@@ -343,7 +343,13 @@ fn analyse(case: &Case, result: &RunResult) -> Analysis {
             "",
         ));
     }
-    let last = fr.values.last();
+    if fr.final_mean.is_some() {
+        notes.push(format!(
+            "flow rates are the mean over the last {} s of simulated time",
+            num(fr.final_window)
+        ));
+    }
+    let last = fr.final_mean.as_ref().or(fr.values.last());
     if let Some(row) = last {
         for (x, q) in fr.stations.iter().zip(row) {
             out.push(Comparison::new(
@@ -578,11 +584,15 @@ pub fn write_report(dir: &Path, case: &Case, result: &RunResult) -> Result<Repor
         })
         .collect();
     let fr = &result.flow_rates;
-    let final_flow_rates = fr.values.last().map(|v| FinalFlowRates {
-        time: fr.times.last().copied().unwrap_or(result.time),
-        stations: fr.stations.clone(),
-        values: v.clone(),
-    });
+    let final_flow_rates = fr
+        .final_mean
+        .as_ref()
+        .or(fr.values.last())
+        .map(|v| FinalFlowRates {
+            time: fr.times.last().copied().unwrap_or(result.time),
+            stations: fr.stations.clone(),
+            values: v.clone(),
+        });
 
     // Plots first, so that the report lists only those written.
     let mut plots = Vec::new();

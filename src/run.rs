@@ -69,6 +69,40 @@ pub struct FlowRates {
     pub times: Vec<f64>,
     /// values[k][s]: average over the interval ending at times[k], station s.
     pub values: Vec<Vec<f64>>,
+    /// Per station, the mean over the last output interval: what the report
+    /// compares (a single short interval carries the noise of lattice
+    /// columns streaming through the stations in inlet/outlet cases).
+    pub final_mean: Option<Vec<f64>>,
+    /// Length of simulated time `final_mean` averages over, s.
+    pub final_window: f64,
+}
+
+impl FlowRates {
+    /// Mean of the recorded rows with times in (t_end − window, t_end].
+    fn mean_over_last(&self, window: f64) -> Option<(Vec<f64>, f64)> {
+        let t_end = *self.times.last()?;
+        let rows: Vec<(f64, &Vec<f64>)> = self
+            .times
+            .iter()
+            .zip(&self.values)
+            .filter(|(t, _)| **t > t_end - window * (1.0 + 1e-9))
+            .map(|(t, v)| (*t, v))
+            .collect();
+        let first = rows.first()?.0;
+        let n = rows.len() as f64;
+        let mean = (0..self.stations.len())
+            .map(|s| rows.iter().map(|(_, v)| v[s]).sum::<f64>() / n)
+            .collect();
+        // The span covered: from the start of the first row's interval.
+        let before = self
+            .times
+            .iter()
+            .rev()
+            .find(|t| **t < first)
+            .copied()
+            .unwrap_or(0.0);
+        Some((mean, t_end - before))
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -287,6 +321,8 @@ pub fn run(
         stations: stations.clone(),
         times: Vec::new(),
         values: Vec::new(),
+        final_mean: None,
+        final_window: 0.0,
     };
     let mut q_acc = vec![0.0; stations.len()];
     let mut q_n = 0usize;
@@ -397,6 +433,10 @@ pub fn run(
     }
     if q_n > 0 {
         flush_flow(&mut flow, &mut q_acc, &mut q_n, t);
+    }
+    if let Some((mean, window)) = flow.mean_over_last(interval) {
+        flow.final_mean = Some(mean);
+        flow.final_window = window;
     }
     if prof_n > 0 {
         record_profiles(&mut series, &mut profile_probes, domain, t);

@@ -58,8 +58,9 @@ pub struct Point {
 pub fn point(value: f64, case: &Case, domain: &Domain, r: &RunResult) -> Point {
     let q = r
         .flow_rates
-        .values
-        .last()
+        .final_mean
+        .as_ref()
+        .or(r.flow_rates.values.last())
         .filter(|v| !v.is_empty())
         .map(|v| v.iter().sum::<f64>() / v.len() as f64);
     let single = domain.segments.len() == 1;

@@ -84,6 +84,8 @@ fn result(
                 .iter()
                 .map(|f| vec![f * q; n])
                 .collect(),
+            final_mean: None,
+            final_window: 0.0,
         },
         profiles,
         shear,
