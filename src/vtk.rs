@@ -8,7 +8,6 @@ use crate::geometry::{Kind, ParticleSet};
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use vtkio::model::{
     Attribute, Attributes, ByteOrder, DataArray, DataSet, ElementType, PolyDataPiece, Version,
     VertexNumbers, Vtk,
@@ -174,41 +173,15 @@ pub fn write_points(
     })
 }
 
-static TEMP_SERIAL: AtomicUsize = AtomicUsize::new(0);
-
-/// Writes through `f` into a temporary file next to `path`, then renames it
-/// over `path`; on failure the temporary file is removed and `path` is left
-/// as it was.
+/// Writes through `f` atomically (see [`crate::output`]).
 fn write_atomic(
     path: &Path,
     f: impl FnOnce(&mut BufWriter<File>) -> Result<(), VtkError>,
 ) -> Result<(), VtkError> {
-    let name = path
-        .file_name()
-        .ok_or_else(|| format_err(path, "not a file path"))?
-        .to_string_lossy();
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    // Unique per process and call, so concurrent writers never share a temp.
-    let tmp = dir.join(format!(
-        ".{name}.{}.{}.tmp",
-        std::process::id(),
-        TEMP_SERIAL.fetch_add(1, Ordering::Relaxed)
-    ));
-    let result = (|| {
-        let file = File::create(&tmp).map_err(io_err(&tmp))?;
-        let mut w = BufWriter::with_capacity(1 << 20, file);
-        f(&mut w)?;
-        w.flush().map_err(io_err(&tmp))?;
-        drop(w);
-        std::fs::rename(&tmp, path).map_err(io_err(path))
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    crate::output::write_atomic_with(path, f, |p, source| VtkError::Io {
+        path: p.to_path_buf(),
+        source,
+    })
 }
 
 /// A point-data array read back from a file.
