@@ -156,3 +156,41 @@ fn sweep_runs_every_point_and_fits_f_re() {
         .collect();
     assert!((q[1] / q[0] / 3.0 - 1.0).abs() < 0.005, "{q:?}");
 }
+
+/// Ctrl-C: the run stops at the next step with exit code 130, and the frames
+/// so far, the .pvd and a report saying it was interrupted are all valid.
+#[test]
+fn interrupt_leaves_valid_outputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = PLATES
+        .replace("end 0.05 s", "end 100 s")
+        .replace("vtk every 0.01 s", "vtk every 0.002 s");
+    std::fs::write(dir.path().join("c.chan"), src).unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_chan"))
+        .args(["run", "c.chan", "--quiet"])
+        .current_dir(dir.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let pvd_path = dir.path().join("res/small.pvd");
+    // Wait until a few frames exist, then interrupt.
+    let t0 = std::time::Instant::now();
+    while chan::vtk::read_pvd(&pvd_path).map_or(0, |p| p.len()) < 3 {
+        assert!(t0.elapsed().as_secs() < 60, "no frames after 60 s");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let killed = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(130));
+    let pvd = chan::vtk::read_pvd(&pvd_path).unwrap();
+    for (_, f) in &pvd {
+        chan::vtk::read_points(&dir.path().join("res").join(f)).unwrap();
+    }
+    let report = std::fs::read_to_string(dir.path().join("res/report.md")).unwrap();
+    assert!(report.contains("interrupted"), "{report}");
+}
