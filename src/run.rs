@@ -216,8 +216,9 @@ fn mean_u(s: &State) -> f64 {
     sum / n.max(1) as f64
 }
 
-/// The steady-state monitor: flow rates averaged over chunks of a tenth of
-/// the window, compared with the chunk one window earlier.
+/// The steady-state monitor: flow rates averaged over chunks (a tenth of the
+/// window, or longer with an inlet), compared with the chunk one window
+/// earlier.
 struct Steady {
     tolerance: f64,
     window: f64,
@@ -229,14 +230,14 @@ struct Steady {
 }
 
 impl Steady {
-    fn new(tolerance: f64, window: f64, monitored: usize) -> Self {
+    fn new(tolerance: f64, window: f64, chunk: f64, monitored: usize) -> Self {
         Steady {
             tolerance,
             window,
-            chunk: window / 10.0,
+            chunk,
             acc: vec![0.0; monitored],
             n: 0,
-            chunk_end: window / 10.0,
+            chunk_end: chunk,
             history: Vec::new(),
         }
     }
@@ -334,7 +335,12 @@ pub fn run(
         });
         (s.tolerance, w)
     });
-    let mut steady = steady_window.map(|(tol, w)| Steady::new(tol, w, stations.len().max(1)));
+    // Chunks of a tenth of the window; with an inlet, at least two passages
+    // of a lattice column through a station (dp/V), whose streaming makes the
+    // station flow rates oscillate at that period.
+    let passage = params.inflow.map_or(0.0, |v| 2.0 * domain.dp / v);
+    let mut steady = steady_window
+        .map(|(tol, w)| Steady::new(tol, w, (w / 10.0).max(passage), stations.len().max(1)));
     let mut frames = Frames {
         dir: out.clone(),
         name: case.name.clone(),
