@@ -55,6 +55,10 @@ pub struct CpuBackend {
     buffers: Option<Buffers>,
     /// A role change created or removed particles: re-sort before the next step.
     dirty: bool,
+    /// Pressures in `state` are from before the last step: `state()`
+    /// refreshes them once (the time loop asks for the state several times a
+    /// step).
+    pressure_stale: bool,
 }
 
 /// Inlet/outlet buffer zones: where the planes are and what crossed them.
@@ -307,6 +311,7 @@ impl CpuBackend {
             mirror_nbr: Vec::new(),
             buffers: None,
             dirty: false,
+            pressure_stale: true,
         };
         if let (Some(inlet_x), Some(outlet_x), Some(ib), Some(ob)) = (
             b.domain.inlet_x,
@@ -907,6 +912,8 @@ impl Backend for CpuBackend {
     }
 
     fn step(&mut self) -> Result<StepInfo, Failure> {
+        // Whatever happens (also a failed step, restored), rates() overwrote them.
+        self.pressure_stale = true;
         if self.dirty || self.moved > 0.5 * self.skin {
             self.dirty = false;
             self.sort();
@@ -924,6 +931,10 @@ impl Backend for CpuBackend {
     }
 
     fn state(&mut self) -> &State {
+        if !self.pressure_stale {
+            return &self.state;
+        }
+        self.pressure_stale = false;
         let eos = self.params.eos;
         let noslip = self.params.wall == WallModel::NoSlip;
         let s = &mut self.state;
