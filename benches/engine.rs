@@ -3,7 +3,9 @@
 //!
 //! Cases: the 2D plates (dp = 2e-5 m) with Verlet + DBC (the configuration
 //! DualSPHysics' CPU figure is for) and with the default no-slip walls, and
-//! the 3D periodic square duct at dp = 2.98e-5 m (symplectic).
+//! the 3D periodic square duct at dp = 2.98e-5 m (symplectic), and the 3D
+//! sudden expansion with its inlet and outlet (CHAN_BENCH=expansion3d; also
+//! prints the simulated time a step covers, to size the run to steady state).
 
 use chan::engine::{cpu::CpuBackend, Backend, Params, State};
 use std::time::Instant;
@@ -37,16 +39,17 @@ fn bench(
         b.step().expect("stable");
     }
     let mut best = 0.0f64;
+    let mut dt = 0.0;
     for _ in 0..3 {
         let t = Instant::now();
         for _ in 0..steps {
-            b.step().expect("stable");
+            dt = b.step().expect("stable").dt;
         }
         let rate = set.len() as f64 * steps as f64 / t.elapsed().as_secs_f64();
         best = best.max(rate);
     }
     println!(
-        "{label}: {} particles, {threads} threads: {best:.3e} particle-steps/s (best of 3 × {steps} steps)",
+        "{label}: {} particles, {threads} threads: {best:.3e} particle-steps/s (best of 3 × {steps} steps), dt = {dt:.3e} s",
         set.len()
     );
 }
@@ -72,5 +75,9 @@ fn main() {
     if only.is_empty() || only == "3d" {
         let (c, set) = case("examples/duct3d_periodic.chan", &|_| {});
         bench("3D duct, symplectic, no-slip", &c, &set, 5, threads);
+    }
+    if only == "expansion3d" {
+        let (c, set) = case("examples/expansion3d.chan", &|_| {});
+        bench("3D sudden expansion, inlet/outlet", &c, &set, 3, threads);
     }
 }

@@ -52,11 +52,15 @@ pub struct ProfileProbe {
     /// Bin k covers [k·dp, (k+1)·dp) along the axis.
     nbins: usize,
     sum_u: Vec<f64>,
+    /// Σ w·coordinate: a bin's profile point is where its samples were.
+    sum_c: Vec<f64>,
     sum_w: Vec<f64>,
     count: Vec<u64>,
 }
 
-/// An averaged profile: bin centres (m), mean u (m/s) and samples per bin.
+/// An averaged profile: per bin, the weighted mean coordinate of its
+/// samples (m; the bin centre while particles keep their lattice rows, off
+/// it where they do not, as after an inlet), mean u (m/s) and samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Profile {
     pub coord: Vec<f64>,
@@ -78,12 +82,15 @@ impl ProfileProbe {
             through,
             nbins,
             sum_u: vec![0.0; nbins],
+            sum_c: vec![0.0; nbins],
             sum_w: vec![0.0; nbins],
             count: vec![0; nbins],
         }
     }
 
-    pub fn sample(&mut self, domain: &Domain, s: &State) {
+    /// Add the state with a weight (the run uses the step's dt, so the
+    /// profile is a time average).
+    pub fn sample(&mut self, domain: &Domain, s: &State, weight: f64) {
         let dp = domain.dp;
         let a = axis_index(self.along);
         for i in 0..s.len() {
@@ -91,7 +98,7 @@ impl ProfileProbe {
                 continue;
             }
             let p = s.pos[i];
-            let mut w = hat(dx(domain, p[0], self.x), dp);
+            let mut w = weight * hat(dx(domain, p[0], self.x), dp);
             if let Some((b, at)) = self.through {
                 w *= hat(p[axis_index(b)] - at, dp);
             }
@@ -101,6 +108,7 @@ impl ProfileProbe {
             let k = (p[a] / dp).floor();
             if k >= 0.0 && (k as usize) < self.nbins {
                 self.sum_u[k as usize] += w * s.vel[i][0];
+                self.sum_c[k as usize] += w * p[a];
                 self.sum_w[k as usize] += w;
                 self.count[k as usize] += 1;
             }
@@ -108,8 +116,7 @@ impl ProfileProbe {
     }
 
     /// The average since the last `take`, then reset.
-    pub fn take(&mut self, domain: &Domain) -> Profile {
-        let dp = domain.dp;
+    pub fn take(&mut self, _domain: &Domain) -> Profile {
         let mut out = Profile {
             coord: Vec::new(),
             u: Vec::new(),
@@ -117,12 +124,13 @@ impl ProfileProbe {
         };
         for k in 0..self.nbins {
             if self.sum_w[k] > 0.0 {
-                out.coord.push((k as f64 + 0.5) * dp);
+                out.coord.push(self.sum_c[k] / self.sum_w[k]);
                 out.u.push(self.sum_u[k] / self.sum_w[k]);
                 out.samples.push(self.count[k]);
             }
         }
         self.sum_u.iter_mut().for_each(|v| *v = 0.0);
+        self.sum_c.iter_mut().for_each(|v| *v = 0.0);
         self.sum_w.iter_mut().for_each(|v| *v = 0.0);
         self.count.iter_mut().for_each(|v| *v = 0);
         out

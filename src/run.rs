@@ -325,8 +325,13 @@ pub fn run(
         final_mean: None,
         final_window: 0.0,
     };
+    // Time integrals (Σ q dt) and their spans: of the current flow-rate
+    // interval, and of the current sample (what the steady monitor sees).
     let mut q_acc = vec![0.0; stations.len()];
-    let mut q_n = 0usize;
+    let mut q_n = 0.0f64;
+    let monitored_n = stations.len().max(1);
+    let mut win_acc = vec![0.0; monitored_n];
+    let mut win_w = 0.0f64;
     let mut prof_n = 0usize;
     let steady_window = case.time.steady.map(|s| {
         let w = s.window.unwrap_or_else(|| {
@@ -357,7 +362,10 @@ pub fn run(
     // Flow rates are averaged and recorded ten times per output interval.
     let flow_interval = interval / 10.0;
     let mut next_flow = flow_interval;
-    // Probes sample about 50 times per output interval.
+    // Probes integrate every step (weighted by dt: a fixed sampling period
+    // would strobe the lattice columns streaming through a station; at
+    // dp/V it read a 2D expansion's narrow station 2% low); the steady
+    // monitor sees their means about 50 times per output interval.
     let sample_dt = interval / 50.0;
     let mut next_sample = sample_dt;
     let mut last_dt = 0.0;
@@ -382,26 +390,38 @@ pub fn run(
         let s = backend.state();
         let t = s.time;
         let mut is_steady = false;
-        if t >= next_sample {
-            next_sample += sample_dt;
-            for (p, _) in profile_probes.iter_mut() {
-                p.sample(domain, s);
-            }
-            let q: Vec<f64> = stations
+        for (p, _) in profile_probes.iter_mut() {
+            p.sample(domain, s, last_dt);
+        }
+        prof_n += 1;
+        let q: Vec<f64> = if stations.is_empty() {
+            vec![mean_u(s)]
+        } else {
+            stations
                 .iter()
                 .map(|&x| probes::flow_rate(domain, s, x))
-                .collect();
-            for (a, v) in q_acc.iter_mut().zip(&q) {
-                *a += v;
+                .collect()
+        };
+        for (a, v) in win_acc.iter_mut().zip(&q) {
+            *a += v * last_dt;
+        }
+        win_w += last_dt;
+        if t >= next_sample {
+            next_sample += sample_dt;
+            if !stations.is_empty() {
+                for (a, w) in q_acc.iter_mut().zip(&win_acc) {
+                    *a += w;
+                }
+                q_n += win_w;
             }
-            q_n += 1;
-            prof_n += 1;
+            let mean: Vec<f64> = win_acc.iter().map(|a| a / win_w).collect();
+            win_acc.iter_mut().for_each(|a| *a = 0.0);
+            win_w = 0.0;
             if let Some(st) = steady.as_mut() {
-                let monitored = if q.is_empty() { vec![mean_u(s)] } else { q };
-                is_steady = st.sample(t, &monitored);
+                is_steady = st.sample(t, &mean);
             }
         }
-        if q_n > 0 && (t >= next_flow * (1.0 - 1e-12) || is_steady) {
+        if q_n > 0.0 && (t >= next_flow * (1.0 - 1e-12) || is_steady) {
             next_flow += flow_interval;
             flush_flow(&mut flow, &mut q_acc, &mut q_n, t);
         }
@@ -437,7 +457,13 @@ pub fn run(
     if want_vtk && frames.written.last().is_none_or(|f| f.0 < t) {
         frames.emit(backend.state())?;
     }
-    if q_n > 0 {
+    if win_w > 0.0 && !stations.is_empty() {
+        for (a, w) in q_acc.iter_mut().zip(&win_acc) {
+            *a += w;
+        }
+        q_n += win_w;
+    }
+    if q_n > 0.0 {
         flush_flow(&mut flow, &mut q_acc, &mut q_n, t);
     }
     if let Some((mean, window)) = flow.mean_over_last(interval) {
@@ -555,14 +581,14 @@ fn record_profiles(
 }
 
 /// Close a flow-rate averaging interval ending at t.
-fn flush_flow(flow: &mut FlowRates, q_acc: &mut [f64], q_n: &mut usize, t: f64) {
-    if *q_n > 0 && !flow.stations.is_empty() {
+/// `q_acc` holds Σ q dt over the interval and `span` its length.
+fn flush_flow(flow: &mut FlowRates, q_acc: &mut [f64], span: &mut f64, t: f64) {
+    if *span > 0.0 && !flow.stations.is_empty() {
         flow.times.push(t);
-        flow.values
-            .push(q_acc.iter().map(|a| a / *q_n as f64).collect());
+        flow.values.push(q_acc.iter().map(|a| a / *span).collect());
     }
     q_acc.iter_mut().for_each(|a| *a = 0.0);
-    *q_n = 0;
+    *span = 0.0;
 }
 
 /// flowrate.csv (time, one column per station) and one profile CSV per

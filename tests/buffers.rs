@@ -12,7 +12,6 @@ channel { segment { length 1.2 mm  gap 0.3 mm }  walls 4 layers }
 inlet  { velocity 2e-4 m/s  buffer 4 layers }
 outlet { pressure 0 Pa  buffer 4 layers }
 particles { spacing 2e-5 m }
-physics { diffusion 0.1 }
 time { end 1 s }
 ";
     let c = chan::check::check_source(src);
@@ -74,6 +73,7 @@ fn buffers_conserve_particles_and_keep_the_inlet_density() {
         (fluid as f64 / n_fluid as f64 - 1.0).abs() < 0.005,
         "fluid {n_fluid} → {fluid}"
     );
+    eprintln!("worst density within 2 dp of the inlet: {worst_inlet_density:.5}");
     assert!(
         worst_inlet_density < 0.005,
         "density next to the inlet off by {worst_inlet_density}"

@@ -65,7 +65,7 @@ fn plates_startup_and_steady_state() {
         let mut probe = ProfileProbe::new(d, 0.0, Axis::Y, None);
         for k in 0..30 {
             probe.x = d.segments[0].x.0 + (k as f64 + 0.5) * d.dp;
-            probe.sample(d, b.state());
+            probe.sample(d, b.state(), 1.0);
         }
         let p = probe.take(d);
         assert_eq!(p.coord.len(), 20);
@@ -84,7 +84,7 @@ fn plates_startup_and_steady_state() {
     run_to(&mut b, 1.5);
     let s = b.state();
     let mut probe = ProfileProbe::new(d, d.segments[0].x.0 + 0.5 * d.dp, Axis::Y, None);
-    probe.sample(d, s);
+    probe.sample(d, s, 1.0);
     let p = probe.take(d);
     // The bins nearest the centre are half a spacing off it.
     let umax = p.u.iter().cloned().fold(0.0, f64::max);

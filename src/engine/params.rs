@@ -74,9 +74,12 @@ impl Params {
 /// ρ0c0² (so density stays within ~1% of ρ0). The "10 × u_max" rule alone
 /// gives c0 ~ 1e-3 m/s here, far too soft for pressure-driven flow. With an
 /// inlet and an outlet the whole drop stands as a static pressure at the
-/// inlet (a periodic case balances its body force by shear instead), so
-/// there it must stay below 0.25% to keep the density next to the inlet
-/// within 0.5% of ρ0.
+/// inlet (a periodic case balances its body force by shear instead), and
+/// it is larger than the estimate (the entrance loss: measured 0.0169 Pa
+/// against 0.0150 Pa on a 2D developing channel), and where the plug inflow
+/// meets the no-slip walls the corner adds a density spike about as large
+/// again (0.54% of ρ0 at the inlet with the drop at 0.25%). So there the drop
+/// must stay below 0.2% to keep the density next to the inlet within 0.5%.
 /// Returns (c0, reason, u_ref).
 fn sound_speed(case: &Case) -> (f64, String, f64) {
     let (q, dp_visc) = analytic::lubrication(case);
@@ -94,7 +97,7 @@ fn sound_speed(case: &Case) -> (f64, String, f64) {
     }
     let rho0 = case.fluid.density;
     let c_mach = 10.0 * u_ref;
-    let fraction = if case.is_periodic() { 0.01 } else { 0.0025 };
+    let fraction = if case.is_periodic() { 0.01 } else { 0.002 };
     let c_visc = (dp_visc / (fraction * rho0)).sqrt();
     match case.physics.sound {
         SoundSpeed::Fixed(c) => (

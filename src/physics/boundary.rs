@@ -49,6 +49,20 @@ impl MirrorFit {
         }
     }
 
+    /// The kernel-weighted mean velocity around r_m (zero order: a convex
+    /// combination of the fluid's velocities, so it cannot overshoot them).
+    pub fn mean_velocity(&self) -> [f64; 3] {
+        let w0 = self.m[0][0];
+        if w0 <= 0.0 {
+            return [0.0; 3];
+        }
+        [
+            self.rhs[1][0] / w0,
+            self.rhs[2][0] / w0,
+            self.rhs[3][0] / w0,
+        ]
+    }
+
     /// (p at `offset` from r_m, −v at r_m): the wall particle's pressure and
     /// the ghost velocity for a wall at rest. `dim` is 2 or 3.
     pub fn finish(&self, dim: usize, offset: [f64; 3]) -> (f64, [f64; 3]) {

@@ -4,6 +4,7 @@
 
 pub mod boundary;
 pub mod continuity;
+pub mod diffusion;
 pub mod eos;
 pub mod kernel;
 pub mod momentum;

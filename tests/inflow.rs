@@ -1,0 +1,379 @@
+//! Inlet/outlet accuracy at CI-sized resolutions: developing flow and sudden
+//! expansions in 2D and 3D, and the particle count over a long run.
+//!
+//! Averages are taken over whole column passages (dp/V: the time the inlet
+//! takes to feed one lattice layer), the period at which the inflow arrives.
+
+use chan::case::Axis;
+use chan::engine::{cpu::CpuBackend, Backend, Params, State};
+use chan::geometry::{self, Domain, Kind};
+use chan::probes::{flow_rate, Profile, ProfileProbe};
+
+fn case(src: &str) -> chan::case::Case {
+    let c = chan::check::check_source(src);
+    assert!(!c.has_errors(), "{:#?}", c.diagnostics);
+    c.case.unwrap()
+}
+
+struct Sim {
+    b: CpuBackend,
+    d: Domain,
+    /// Inflow V·A of the built inlet section.
+    q_in: f64,
+    /// Time one lattice layer takes to enter.
+    period: f64,
+    /// The deepest a fluid particle's centre went past a wall surface:
+    /// (depth, id, position).
+    deepest: (f64, u32, [f64; 3]),
+}
+
+/// How far p is outside the fluid region (0 inside): the distance to the
+/// nearest fluid box.
+fn depth_in_wall(d: &Domain, p: [f64; 3]) -> f64 {
+    d.regions()
+        .map(|r| {
+            let out = |v: f64, lo: f64, hi: f64| (lo - v).max(v - hi).max(0.0);
+            let dx = out(p[0], r.x.0, r.x.1);
+            let dy = out(p[1], r.y.0, r.y.1);
+            let dz = if d.dim == 3 {
+                out(p[2], r.z.0, r.z.1)
+            } else {
+                0.0
+            };
+            (dx * dx + dy * dy + dz * dz).sqrt()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// What a window of the run measured.
+struct Window {
+    /// Mean flow rate per station.
+    q: Vec<f64>,
+    profiles: Vec<Profile>,
+}
+
+impl Sim {
+    fn new(src: &str) -> Sim {
+        let c = case(src);
+        let set = geometry::build(&c).unwrap();
+        let d = set.domain.clone();
+        let p = Params::new(&c);
+        let v = p.inflow.unwrap();
+        let inlet = d.segments.first().unwrap();
+        let area = if d.dim == 2 {
+            inlet.y.1 - inlet.y.0
+        } else {
+            (inlet.y.1 - inlet.y.0) * (inlet.z.1 - inlet.z.0)
+        };
+        Sim {
+            q_in: v * area,
+            period: d.dp / v,
+            deepest: (0.0, 0, [0.0; 3]),
+            b: CpuBackend::new(p, d.clone(), State::from_particles(&set), 0),
+            d,
+        }
+    }
+
+    /// Step to `t0`, then average over `periods` column passages; every
+    /// tenth step, record how deep any fluid particle is inside a wall.
+    fn run(
+        &mut self,
+        t0: f64,
+        periods: f64,
+        stations: &[f64],
+        lines: &mut [ProfileProbe],
+    ) -> Window {
+        let t1 = t0 + periods * self.period;
+        let mut q = vec![0.0; stations.len()];
+        let mut w = 0.0;
+        while self.b.state().time < t1 {
+            let dt = self.b.step().unwrap_or_else(|f| panic!("{f}")).dt;
+            let s = self.b.state();
+            if s.step % 10 == 0 {
+                for i in 0..s.len() {
+                    if s.kind[i] == Kind::Fluid {
+                        let depth = depth_in_wall(&self.d, s.pos[i]);
+                        if depth > self.deepest.0 {
+                            self.deepest = (depth, s.id[i], s.pos[i]);
+                        }
+                    }
+                }
+            }
+            if s.time > t0 {
+                for (k, &x) in stations.iter().enumerate() {
+                    q[k] += dt * flow_rate(&self.d, s, x);
+                }
+                w += dt;
+                for l in lines.iter_mut() {
+                    l.sample(&self.d, s, dt);
+                }
+            }
+        }
+        Window {
+            q: q.iter().map(|v| v / w).collect(),
+            profiles: lines.iter_mut().map(|l| l.take(&self.d)).collect(),
+        }
+    }
+}
+
+/// Developing flow between plates, 20 particles across, Re = 2: past the
+/// entrance length (~0.7 gap) the profile is Poiseuille's for the inflow, and
+/// every station carries the inflow. Measured: stations −0.76/−0.63/−0.43%;
+/// profile within 1.9% of u_max at 1.5 gaps from the inlet (the near-wall
+/// rows, disordered where the plug inflow met the wall, are still fast
+/// there), 1.4% at 2 gaps.
+#[test]
+fn developing_plates_reach_poiseuille_and_carry_the_inflow() {
+    let mut sim = Sim::new(
+        "case dev
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel { segment { length 1.2 mm  gap 0.4 mm }  walls 4 layers }
+inlet  { velocity 5e-3 m/s  buffer 4 layers }
+outlet { pressure 0 Pa  buffer 4 layers }
+particles { spacing 2e-5 m }
+time { end 1 s }
+",
+    );
+    let stations = [0.4e-3, 0.6e-3, 0.8e-3];
+    let mut lines = [
+        ProfileProbe::new(&sim.d, 0.6e-3, Axis::Y, None),
+        ProfileProbe::new(&sim.d, 0.8e-3, Axis::Y, None),
+    ];
+    let win = sim.run(0.1, 25.0, &stations, &mut lines);
+    let mut errors = Vec::new();
+    for (x, q) in stations.iter().zip(&win.q) {
+        let e = q / sim.q_in - 1.0;
+        eprintln!("Q at x = {x:e}: {:+.3}%", 100.0 * e);
+        errors.push(e);
+    }
+    let seg = &sim.d.segments[0];
+    let gap = seg.y.1 - seg.y.0;
+    let u_max = 1.5 * sim.q_in / gap;
+    // Each bin's u against Poiseuille at the bin's mean position.
+    let off = |p: &Profile| {
+        p.coord
+            .iter()
+            .zip(&p.u)
+            .map(|(y, u)| {
+                let s = (y - seg.y.0) / gap;
+                (u - 4.0 * u_max * s * (1.0 - s)).abs() / u_max
+            })
+            .fold(0.0f64, f64::max)
+    };
+    let (near, worst) = (off(&win.profiles[0]), off(&win.profiles[1]));
+    eprintln!(
+        "profile off Poiseuille by {:.3}% of u_max at x = 0.6 mm, {:.3}% at 0.8 mm",
+        100.0 * near,
+        100.0 * worst
+    );
+    for (x, e) in stations.iter().zip(&errors) {
+        assert!(e.abs() < 0.01, "flow rate at x = {x} off by {e}");
+    }
+    assert!(worst < 0.02, "profile off Poiseuille by {worst} of u_max");
+}
+
+/// Sudden expansion 1:2 (gap 0.2 mm → 0.4 mm, centred), Re = 2 in the
+/// narrow part: the flow rate is the same before and after the step, the
+/// corners behind the step recirculate, and no fluid enters a wall (checked
+/// every 10 steps by `Sim::run`). The sound speed keeps the viscous drop at
+/// 1% of ρ0c² (auto: 0.2%, 2.2× more steps); conservation does not depend
+/// on it.
+#[test]
+fn sudden_expansion_2d_conserves_the_flow_and_recirculates() {
+    let mut sim = Sim::new(
+        "case exp2
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel {
+  segment narrow { length 0.4 mm  gap 0.2 mm }
+  segment wide   { length 1.0 mm  gap 0.4 mm }
+  align centre
+  walls 4 layers
+}
+inlet  { velocity 1e-2 m/s  buffer 4 layers }
+outlet { pressure 0 Pa  buffer 4 layers }
+particles { spacing 2e-5 m }
+physics { sound 0.5 m/s }
+time { end 1 s }
+",
+    );
+    let stations = [0.2e-3, 0.8e-3, 1.1e-3];
+    // Half a spacing behind the step: the hat spans the first column.
+    let mut lines = [ProfileProbe::new(&sim.d, 0.41e-3, Axis::Y, None)];
+    let win = sim.run(0.05, 50.0, &stations, &mut lines);
+    let mut errors = Vec::new();
+    for (x, q) in stations.iter().zip(&win.q) {
+        let e = q / sim.q_in - 1.0;
+        eprintln!("Q at x = {x:e}: {:+.3}%", 100.0 * e);
+        errors.push(e);
+    }
+    let p = &win.profiles[0];
+    let narrow = &sim.d.segments[0];
+    for (y, u) in p.coord.iter().zip(&p.u) {
+        eprintln!("  behind the step y = {y:.3e}: u = {u:.3e}");
+    }
+    // No fluid particle reaches the walls' first layer (half a spacing
+    // behind the surface), where it would sit among the wall particles.
+    let (depth, id, at) = sim.deepest;
+    eprintln!(
+        "deepest into a wall: {:.3} dp (particle {id} at {at:?})",
+        depth / sim.d.dp
+    );
+    assert!(
+        depth < 0.5 * sim.d.dp,
+        "particle {id} {depth:e} m into a wall at {at:?}"
+    );
+    // The bins next to each wall of the wide part, behind the step.
+    let first = p.u[0];
+    let last = *p.u.last().unwrap();
+    assert!(p.coord[0] < narrow.y.0 && *p.coord.last().unwrap() > narrow.y.1);
+    for (x, e) in stations.iter().zip(&errors) {
+        assert!(e.abs() < 0.01, "flow rate at x = {x} off by {e}");
+    }
+    assert!(
+        first < 0.0 && last < 0.0,
+        "no recirculation behind the step: u = {first:e}, {last:e} next to the walls"
+    );
+}
+
+/// A developing square duct, 10 particles across, Re = 2: the mean velocity
+/// in the developed part is the inlet's.
+#[test]
+fn developing_duct_3d_keeps_the_mean_velocity() {
+    let mut sim = Sim::new(
+        "case dev3
+dimensions 3
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel { segment { length 0.5 mm  square 0.2 mm }  walls 4 layers }
+inlet  { velocity 1e-2 m/s  buffer 4 layers }
+outlet { pressure 0 Pa  buffer 4 layers }
+particles { spacing 2e-5 m }
+physics { sound 0.5 m/s }
+time { end 1 s }
+",
+    );
+    let stations = [0.25e-3, 0.35e-3];
+    let win = sim.run(0.01, 10.0, &stations, &mut []);
+    for (x, q) in stations.iter().zip(&win.q) {
+        let e = q / sim.q_in - 1.0;
+        eprintln!("mean velocity at x = {x:e}: {:+.3}%", 100.0 * e);
+        assert!(e.abs() < 0.015, "mean velocity at x = {x} off by {e}");
+    }
+}
+
+/// A sudden expansion of a square duct (0.2 mm → 0.4 mm, 10 → 20 across):
+/// the flow rates before and after the step are equal.
+///
+/// NOT MET (issue 5 stays open): measured −0.27% before and +3.3% after the
+/// step over 10 column passages after 0.02 s (the wide part drains while it
+/// is averaged, as the 2D count does), and the run takes ~5 min on 2 cores,
+/// too long for CI. Run it with `cargo test --release --test inflow --
+/// --ignored`.
+#[test]
+#[ignore = "not met yet: +3.3% after the step; ~5 min on 2 cores (issue 5)"]
+fn sudden_expansion_3d_conserves_the_flow() {
+    let mut sim = Sim::new(
+        "case exp3
+dimensions 3
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel {
+  segment narrow { length 0.2 mm  square 0.2 mm }
+  segment wide   { length 0.4 mm  square 0.4 mm }
+  align centre
+  walls 4 layers
+}
+inlet  { velocity 1e-2 m/s  buffer 4 layers }
+outlet { pressure 0 Pa  buffer 4 layers }
+particles { spacing 2e-5 m }
+physics { sound 0.5 m/s }
+time { end 1 s }
+",
+    );
+    let stations = [0.1e-3, 0.45e-3];
+    let win = sim.run(0.02, 10.0, &stations, &mut []);
+    let e = win.q[1] / win.q[0] - 1.0;
+    eprintln!(
+        "Q before/after the step: {:+.3}% / {:+.3}% of the inflow; after/before − 1 = {:+.3}%",
+        100.0 * (win.q[0] / sim.q_in - 1.0),
+        100.0 * (win.q[1] / sim.q_in - 1.0),
+        100.0 * e
+    );
+    assert!(
+        e.abs() < 0.01,
+        "flow rates before and after the step differ by {e}"
+    );
+}
+
+/// A run of ten times the time the steady monitor needed keeps the fluid
+/// count at its initial value within 0.5%: no draining, no piling up.
+///
+/// NOT MET (issue 5 stays open): measured, the count per passage drains to
+/// 580–597 of 600 (−3.3% at worst) by t = 12 s, steady at 1.2 s. At Re = 2
+/// (V = 5e-3 m/s) it settles 1.3–2.3% low: a void next to the walls just
+/// downstream of the inlet, where the plug inflow meets the no-slip wall.
+/// Run it with `cargo test --release --test inflow -- --ignored`. The
+/// count is averaged over each column passage, since a whole inlet layer
+/// enters at once (a sawtooth of one layer, 20 of 600 particles here). The
+/// steady tolerance (1%) is above the flow rate's scatter over the monitor's
+/// chunks (which a tighter one would wait on by chance).
+#[test]
+#[ignore = "not met yet: the fluid count drains by up to 3.3% (issue 5)"]
+fn ten_times_the_time_to_steady_keeps_the_particle_count() {
+    use chan::run::{self, Outcome, RunOptions};
+    let c = case(
+        "case long
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel { segment { length 0.6 mm  gap 0.4 mm }  walls 4 layers }
+inlet  { velocity 1e-4 m/s  buffer 4 layers }
+outlet { pressure 0 Pa  buffer 4 layers }
+particles { spacing 2e-5 m }
+time { end 5 s  steady 1e-2 }
+output { flowrate at x = 0.3 mm }
+",
+    );
+    let set = geometry::build(&c).unwrap();
+    let n0 = set.count(Kind::Fluid);
+    let params = Params::new(&c);
+    let period = set.domain.dp / params.inflow.unwrap();
+    let mut b = CpuBackend::new(
+        params.clone(),
+        set.domain.clone(),
+        State::from_particles(&set),
+        0,
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let opts = RunOptions {
+        out: dir.path().to_path_buf(),
+        progress: false,
+    };
+    let r = run::run(&c, &set, &params, &mut b, &opts).unwrap();
+    assert!(
+        matches!(r.outcome, Outcome::Steady { .. }),
+        "{:?}",
+        r.outcome
+    );
+    let t_steady = r.time;
+    let (mut sum, mut w, mut next) = (0.0, 0.0, b.state().time + period);
+    let mut worst = 0.0f64;
+    while b.state().time < 10.0 * t_steady {
+        let dt = b.step().unwrap_or_else(|f| panic!("{f}")).dt;
+        let s = b.state();
+        let fluid = s.kind.iter().filter(|&&k| k == Kind::Fluid).count();
+        sum += fluid as f64 * dt;
+        w += dt;
+        if s.time >= next {
+            next += period;
+            worst = worst.max((sum / w / n0 as f64 - 1.0).abs());
+            sum = 0.0;
+            w = 0.0;
+        }
+    }
+    eprintln!(
+        "steady at t = {t_steady:.4} s; to {:.4} s the fluid count (per passage) stayed within {:.3}% of {n0}",
+        b.state().time,
+        100.0 * worst
+    );
+    assert!(worst < 0.005, "fluid count drifted by {worst} of {n0}");
+}
