@@ -14,6 +14,7 @@ pub mod check;
 pub mod diagnostic;
 pub mod engine;
 pub mod geometry;
+pub mod gpu;
 pub mod output;
 pub mod physics;
 pub mod probes;

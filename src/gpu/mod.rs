@@ -1,0 +1,229 @@
+//! The GPU backend's device and its data-parallel building blocks (wgpu).
+//!
+//! So far: the device (any adapter wgpu finds for Vulkan, Metal or DX12; a
+//! software one such as lavapipe counts, `hardware()` does not take it), the
+//! prefix sum and the counting sort that bin particles into cells. The SPH
+//! step itself is not on the GPU yet.
+
+pub mod scan;
+pub mod sort;
+
+use wgpu::util::DeviceExt;
+
+/// A wgpu device and queue, with what the adapter said about itself.
+pub struct Gpu {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error("no GPU adapter found ({0}); on Linux a software one is `apt-get install mesa-vulkan-drivers`")]
+    NoAdapter(String),
+    #[error("the GPU adapter refused a device: {0}")]
+    Device(String),
+    #[error("{what} needs {need} bytes in one buffer; this GPU allows {limit}")]
+    TooBig { what: String, need: u64, limit: u64 },
+}
+
+impl Gpu {
+    /// The best adapter wgpu finds (a hardware GPU before a software one),
+    /// with the adapter's own limits.
+    pub fn new() -> Result<Gpu, GpuError> {
+        Self::open(false)
+    }
+
+    /// A hardware GPU only (what `--backend auto` wants).
+    pub fn hardware() -> Result<Gpu, GpuError> {
+        Self::open(true)
+    }
+
+    fn open(hardware_only: bool) -> Result<Gpu, GpuError> {
+        // Vulkan, Metal, DX12: compute with storage buffers (GL's is limited).
+        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+        desc.backends = wgpu::Backends::PRIMARY;
+        let instance = wgpu::Instance::new(desc);
+        let mut adapters = pollster::block_on(instance.enumerate_adapters(wgpu::Backends::PRIMARY));
+        // Hardware first.
+        adapters.retain(|a| {
+            let i = a.get_info();
+            i.backend != wgpu::Backend::Noop
+                && !(hardware_only && i.device_type == wgpu::DeviceType::Cpu)
+        });
+        adapters.sort_by_key(|a| a.get_info().device_type == wgpu::DeviceType::Cpu);
+        let adapter = adapters.into_iter().next().ok_or_else(|| {
+            GpuError::NoAdapter(if hardware_only {
+                "no hardware adapter".into()
+            } else {
+                "wgpu enumerated none".into()
+            })
+        })?;
+        let info = adapter.get_info();
+        let limits = adapter.limits();
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("chan"),
+            required_features: wgpu::Features::empty(),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|e| GpuError::Device(e.to_string()))?;
+        Ok(Gpu {
+            device,
+            queue,
+            info,
+            limits,
+        })
+    }
+
+    /// "name (backend, type)".
+    pub fn describe(&self) -> String {
+        format!(
+            "{} ({:?}, {:?})",
+            self.info.name, self.info.backend, self.info.device_type
+        )
+    }
+
+    /// Fails with the numbers when one storage buffer would exceed the device.
+    pub fn check_size(&self, what: &str, bytes: u64) -> Result<(), GpuError> {
+        let limit = self
+            .limits
+            .max_storage_buffer_binding_size
+            .min(self.limits.max_buffer_size);
+        if bytes > limit {
+            return Err(GpuError::TooBig {
+                what: what.into(),
+                need: bytes,
+                limit,
+            });
+        }
+        Ok(())
+    }
+
+    /// A storage buffer holding `data` (also copyable both ways).
+    pub fn upload<T: bytemuck::Pod>(&self, label: &str, data: &[T]) -> wgpu::Buffer {
+        // wgpu rejects empty bindings: keep at least one element's room.
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        let padded;
+        let contents = if bytes.is_empty() {
+            padded = vec![0u8; 4];
+            &padded[..]
+        } else {
+            bytes
+        };
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE
+                    | wgpu::BufferUsages::COPY_SRC
+                    | wgpu::BufferUsages::COPY_DST,
+            })
+    }
+
+    /// A zeroed storage buffer of `len` u32s.
+    pub fn zeroed_u32(&self, label: &str, len: usize) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: (len.max(1) * 4) as u64,
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::COPY_SRC
+                | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        })
+    }
+
+    /// A uniform buffer with `data`.
+    pub fn uniform<T: bytemuck::Pod>(&self, label: &str, data: &T) -> wgpu::Buffer {
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents: bytemuck::bytes_of(data),
+                usage: wgpu::BufferUsages::UNIFORM,
+            })
+    }
+
+    /// Copy the first `len` elements of a buffer back to the CPU (waits).
+    pub fn download<T: bytemuck::Pod>(&self, buf: &wgpu::Buffer, len: usize) -> Vec<T> {
+        let bytes = (len * std::mem::size_of::<T>()) as u64;
+        if bytes == 0 {
+            return Vec::new();
+        }
+        let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("download"),
+            size: bytes,
+            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
+        self.queue.submit([enc.finish()]);
+        let slice = staging.slice(..);
+        slice.map_async(wgpu::MapMode::Read, |r| r.expect("map a staging buffer"));
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .expect("GPU poll");
+        let view = slice
+            .get_mapped_range()
+            .expect("read a mapped staging buffer");
+        let out = bytemuck::cast_slice(&view).to_vec();
+        drop(view);
+        staging.unmap();
+        out
+    }
+
+    /// A compute pipeline for one entry point of a WGSL module (layout from
+    /// the shader).
+    pub(crate) fn pipeline(
+        &self,
+        module: &wgpu::ShaderModule,
+        entry: &str,
+    ) -> wgpu::ComputePipeline {
+        self.device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: None,
+                module,
+                entry_point: Some(entry),
+                compilation_options: Default::default(),
+                cache: None,
+            })
+    }
+
+    pub(crate) fn module(&self, label: &str, source: &str) -> wgpu::ShaderModule {
+        self.device
+            .create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(label),
+                source: wgpu::ShaderSource::Wgsl(source.into()),
+            })
+    }
+
+    pub(crate) fn bind(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        buffers: &[&wgpu::Buffer],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry {
+                binding: i as u32,
+                resource: b.as_entire_binding(),
+            })
+            .collect();
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: None,
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        })
+    }
+}
+
+/// Workgroups of 256 for `items` threads, laid out as (x, y) with x ≤ 65535
+/// (the per-dimension limit): returns (x, y, x as the row length).
+pub(crate) fn grid(items: u32) -> (u32, u32) {
+    let groups = items.div_ceil(256).max(1);
+    let x = groups.min(65535);
+    (x, groups.div_ceil(x))
+}
