@@ -198,7 +198,8 @@ fn run(
         chan::run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed)
     });
     if let BackendChoice::Auto = backend {
-        eprintln!("backend: no GPU backend in this build; running on the CPU");
+        // The GPU side has its device and cell sort (src/gpu) but not the SPH step yet.
+        eprintln!("backend: the SPH step does not run on the GPU yet; running on the CPU");
     }
     let Some(sweep) = case.sweep.clone() else {
         return match run_one(&case, &set, &out, threads, quiet) {
