@@ -348,6 +348,24 @@ fn analyse(case: &Case, result: &RunResult) -> Analysis {
             "flow rates are the mean over the last {} s of simulated time",
             num(fr.final_window)
         ));
+        // With an inlet, how long that window is against the time the
+        // channel takes to fill: short windows see the packing breathe.
+        if let Some(q) = result.inflow.filter(|q| *q > 0.0) {
+            let volume: f64 = case
+                .channel
+                .segments
+                .iter()
+                .map(|s| s.length * s.section.area())
+                .sum();
+            let through = volume / q;
+            notes.push(format!(
+                "that window is {:.2} flow-through times (fluid volume / inflow = {} s); over windows \
+                 short against it the station flow rates scatter by a few percent, as the \
+                 particles' packing breathes (docs/physics.md)",
+                fr.final_window / through,
+                num(through)
+            ));
+        }
     }
     let last = fr.final_mean.as_ref().or(fr.values.last());
     if let Some(row) = last {
