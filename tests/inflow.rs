@@ -118,10 +118,10 @@ impl Sim {
 
 /// Developing flow between plates, 20 particles across, Re = 2: past the
 /// entrance length (~0.7 gap) the profile is Poiseuille's for the inflow, and
-/// every station carries the inflow. Measured: stations −0.76/−0.63/−0.43%;
-/// profile within 1.9% of u_max at 1.5 gaps from the inlet (the near-wall
+/// every station carries the inflow. Measured: stations −0.38/−0.56/−0.13%;
+/// profile within 1.6% of u_max at 1.5 gaps from the inlet (the near-wall
 /// rows, disordered where the plug inflow met the wall, are still fast
-/// there), 1.4% at 2 gaps.
+/// there), 1.4% at 2 gaps, where it is asserted.
 #[test]
 fn developing_plates_reach_poiseuille_and_carry_the_inflow() {
     let mut sim = Sim::new(
