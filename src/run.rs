@@ -328,7 +328,7 @@ pub fn run(
     // Time integrals (Σ q dt) and their spans: of the current flow-rate
     // interval, and of the current sample (what the steady monitor sees).
     let mut q_acc = vec![0.0; stations.len()];
-    let mut q_n = 0.0f64;
+    let mut q_span = 0.0f64;
     let monitored_n = stations.len().max(1);
     let mut win_acc = vec![0.0; monitored_n];
     let mut win_w = 0.0f64;
@@ -394,8 +394,14 @@ pub fn run(
             p.sample(domain, s, last_dt);
         }
         prof_n += 1;
+        // Without stations the steady monitor watches the mean velocity (and
+        // nothing else needs it).
         let q: Vec<f64> = if stations.is_empty() {
-            vec![mean_u(s)]
+            if steady.is_some() {
+                vec![mean_u(s)]
+            } else {
+                Vec::new()
+            }
         } else {
             stations
                 .iter()
@@ -412,7 +418,7 @@ pub fn run(
                 for (a, w) in q_acc.iter_mut().zip(&win_acc) {
                     *a += w;
                 }
-                q_n += win_w;
+                q_span += win_w;
             }
             let mean: Vec<f64> = win_acc.iter().map(|a| a / win_w).collect();
             win_acc.iter_mut().for_each(|a| *a = 0.0);
@@ -421,9 +427,9 @@ pub fn run(
                 is_steady = st.sample(t, &mean);
             }
         }
-        if q_n > 0.0 && (t >= next_flow * (1.0 - 1e-12) || is_steady) {
+        if q_span > 0.0 && (t >= next_flow * (1.0 - 1e-12) || is_steady) {
             next_flow += flow_interval;
-            flush_flow(&mut flow, &mut q_acc, &mut q_n, t);
+            flush_flow(&mut flow, &mut q_acc, &mut q_span, t);
         }
         if t >= next_output * (1.0 - 1e-12) || is_steady {
             next_output += interval;
@@ -461,10 +467,10 @@ pub fn run(
         for (a, w) in q_acc.iter_mut().zip(&win_acc) {
             *a += w;
         }
-        q_n += win_w;
+        q_span += win_w;
     }
-    if q_n > 0.0 {
-        flush_flow(&mut flow, &mut q_acc, &mut q_n, t);
+    if q_span > 0.0 {
+        flush_flow(&mut flow, &mut q_acc, &mut q_span, t);
     }
     if let Some((mean, window)) = flow.mean_over_last(interval) {
         flow.final_mean = Some(mean);
