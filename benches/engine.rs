@@ -1,5 +1,7 @@
-//! Particle-steps per second of the CPU backend on the paper's resolutions.
-//! Run: `cargo bench --bench engine` (CHAN_THREADS to change from 2 threads).
+//! Particle-steps per second of the CPU and GPU backends on the paper's
+//! resolutions. Run: `cargo bench --bench engine` (CHAN_THREADS to change
+//! from 2 threads; CHAN_BACKEND=gpu for the GPU backend on the adapter wgpu
+//! finds first, CHAN_BENCH=big for a 3D duct of ≥ 2M particles).
 //!
 //! Cases: the 2D plates (dp = 2e-5 m) with Verlet + DBC (the configuration
 //! DualSPHysics' CPU figure is for) and with the default no-slip walls, and
@@ -8,6 +10,7 @@
 //! prints the simulated time a step covers, to size the run to steady state).
 
 use chan::engine::{cpu::CpuBackend, Backend, Params, State};
+use chan::gpu::{engine::GpuBackend, Gpu};
 use std::time::Instant;
 
 fn case(
@@ -28,12 +31,22 @@ fn bench(
     threads: usize,
 ) {
     let params = Params::new(c);
-    let mut b = CpuBackend::new(
-        params,
-        set.domain.clone(),
-        State::from_particles(set),
-        threads,
-    );
+    let gpu = std::env::var("CHAN_BACKEND").is_ok_and(|b| b == "gpu");
+    let mut b: Box<dyn Backend> = if gpu {
+        let g = Gpu::new().expect("a GPU adapter");
+        Box::new(
+            GpuBackend::new(g, params, set.domain.clone(), State::from_particles(set))
+                .expect("the case fits the GPU"),
+        )
+    } else {
+        Box::new(CpuBackend::new(
+            params,
+            set.domain.clone(),
+            State::from_particles(set),
+            threads,
+        ))
+    };
+    let device = b.describe();
     // Warm-up: the first steps sort and fault in memory.
     for _ in 0..3 {
         b.step().expect("stable");
@@ -49,7 +62,7 @@ fn bench(
         best = best.max(rate);
     }
     println!(
-        "{label}: {} particles, {threads} threads: {best:.3e} particle-steps/s (best of 3 × {steps} steps), dt = {dt:.3e} s",
+        "{label}: {} particles, {device}: {best:.3e} particle-steps/s (best of 3 × {steps} steps), dt = {dt:.3e} s",
         set.len()
     );
 }
@@ -70,11 +83,24 @@ fn main() {
         });
         bench("2D plates, Verlet, DBC", &c, &set, 300, threads);
         let (c, set) = case("examples/plates2d_periodic.chan", &|_| {});
-        bench("2D plates, Verlet, no-slip", &c, &set, 300, threads);
+        bench("2D plates, symplectic, no-slip", &c, &set, 300, threads);
     }
     if only.is_empty() || only == "3d" {
         let (c, set) = case("examples/duct3d_periodic.chan", &|_| {});
         bench("3D duct, symplectic, no-slip", &c, &set, 5, threads);
+    }
+    if only == "big" {
+        // The periodic duct made ten times longer: 2.0M particles.
+        let (c, set) = case("examples/duct3d_periodic.chan", &|c| {
+            c.channel.segments[0].length *= 10.0;
+        });
+        bench(
+            "3D duct ×10 long, symplectic, no-slip",
+            &c,
+            &set,
+            5,
+            threads,
+        );
     }
     if only == "expansion3d" {
         let (c, set) = case("examples/expansion3d.chan", &|_| {});

@@ -58,8 +58,9 @@ enum Command {
         /// CPU threads (default: every core).
         #[arg(long, default_value_t = 0)]
         threads: usize,
-        /// Where to run: the CPU (rayon), or `auto` (a GPU when one is
-        /// supported, else the CPU).
+        /// Where to run: `gpu` (any adapter wgpu finds, software ones too),
+        /// `cpu` (rayon), or `auto` (a hardware GPU when there is one and the
+        /// case runs on it, else the CPU).
         #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
         backend: BackendChoice,
         /// No progress bar.
@@ -72,6 +73,7 @@ enum Command {
 enum BackendChoice {
     Auto,
     Cpu,
+    Gpu,
 }
 
 /// Exit codes: 0 clean, 1 the case has errors, 2 usage or I/O error,
@@ -197,12 +199,8 @@ fn run(
     let _ = ctrlc::set_handler(|| {
         chan::run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed)
     });
-    if let BackendChoice::Auto = backend {
-        // The GPU side has its device and cell sort (src/gpu) but not the SPH step yet.
-        eprintln!("backend: the SPH step does not run on the GPU yet; running on the CPU");
-    }
     let Some(sweep) = case.sweep.clone() else {
-        return match run_one(&case, &set, &out, threads, quiet) {
+        return match run_one(&case, &set, &out, threads, backend, quiet) {
             Ok(r) => exit_for(&r.outcome),
             Err(code) => ExitCode::from(code),
         };
@@ -226,7 +224,7 @@ fn run(
             sweep.values.len()
         );
         let dir = out.join(format!("{name}_{}", k + 1));
-        let r = match run_one(&pc, &pset, &dir, threads, quiet) {
+        let r = match run_one(&pc, &pset, &dir, threads, backend, quiet) {
             Ok(r) => r,
             Err(code) => return ExitCode::from(code),
         };
@@ -261,16 +259,11 @@ fn run_one(
     set: &chan::geometry::ParticleSet,
     out: &Path,
     threads: usize,
+    choice: BackendChoice,
     quiet: bool,
 ) -> Result<chan::run::RunResult, u8> {
-    use chan::engine::Backend;
     let params = chan::engine::Params::new(case);
-    let mut cpu = chan::engine::cpu::CpuBackend::new(
-        params.clone(),
-        set.domain.clone(),
-        chan::engine::State::from_particles(set),
-        threads,
-    );
+    let mut backend = backend(choice, &params, set, threads)?;
     let c = set.counts();
     eprintln!(
         "{}: {} particles ({} fluid, {} wall) on {}",
@@ -278,14 +271,14 @@ fn run_one(
         set.len(),
         c.fluid,
         c.wall,
-        cpu.describe()
+        backend.describe()
     );
     eprintln!("{}", params.sound_reason);
     let opts = chan::run::RunOptions {
         out: out.to_path_buf(),
         progress: !quiet && std::io::stderr().is_terminal(),
     };
-    let result = chan::run::run(case, set, &params, &mut cpu, &opts).map_err(|e| {
+    let result = chan::run::run(case, set, &params, backend.as_mut(), &opts).map_err(|e| {
         eprintln!("error: {e}");
         EXIT_IO
     })?;
@@ -322,6 +315,50 @@ fn run_one(
         out.display()
     );
     Ok(result)
+}
+
+/// The backend asked for: `gpu` fails (exit 2) when no adapter can run the
+/// case; `auto` says why it falls back to the CPU.
+fn backend(
+    choice: BackendChoice,
+    params: &chan::engine::Params,
+    set: &chan::geometry::ParticleSet,
+    threads: usize,
+) -> Result<Box<dyn chan::engine::Backend>, u8> {
+    use chan::gpu::{engine::GpuBackend, Gpu};
+    let state = || chan::engine::State::from_particles(set);
+    let gpu = match choice {
+        BackendChoice::Cpu => None,
+        BackendChoice::Gpu => Some(Gpu::new()),
+        BackendChoice::Auto => Some(Gpu::hardware()),
+    };
+    let fallback = match gpu {
+        None => None,
+        Some(device) => {
+            match device
+                .and_then(|g| GpuBackend::new(g, params.clone(), set.domain.clone(), state()))
+            {
+                Ok(b) => return Ok(Box::new(b)),
+                Err(e) if matches!(choice, BackendChoice::Gpu) => {
+                    eprintln!(
+                        "error: --backend gpu: {e}; `--backend cpu` runs the case on the CPU"
+                    );
+                    return Err(EXIT_IO);
+                }
+                Err(chan::gpu::GpuError::NoAdapter(_)) => Some("no hardware GPU found".to_string()),
+                Err(e) => Some(e.to_string()),
+            }
+        }
+    };
+    if let Some(e) = fallback {
+        eprintln!("backend: {e}; running on the CPU");
+    }
+    Ok(Box::new(chan::engine::cpu::CpuBackend::new(
+        params.clone(),
+        set.domain.clone(),
+        state(),
+        threads,
+    )))
 }
 
 fn exit_for(outcome: &chan::run::Outcome) -> ExitCode {

@@ -369,13 +369,16 @@ pub fn run(
     let sample_dt = interval / 50.0;
     let mut next_sample = sample_dt;
     let mut last_dt = 0.0;
+    // Simulated time since the probes' last sample.
+    let mut span = 0.0f64;
+    let stride = backend.probe_stride().max(1);
     let outcome;
     loop {
         if INTERRUPTED.load(Ordering::Relaxed) {
             outcome = Outcome::Interrupted;
             break;
         }
-        let t_before = backend.state().time;
+        let t_before = backend.time();
         if t_before >= end * (1.0 - 1e-12) {
             outcome = Outcome::EndTime;
             break;
@@ -387,11 +390,20 @@ pub fn run(
                 break;
             }
         }
-        let s = backend.state();
-        let t = s.time;
+        let t = backend.time();
         let mut is_steady = false;
+        span += last_dt;
+        // A backend that must download the state to probe it (the GPU) is
+        // probed every few steps, each sample weighted by the time since the
+        // last; the CPU every step. Sample times and output times always.
+        let due = t >= next_sample || t >= next_output * (1.0 - 1e-12) || t >= end * (1.0 - 1e-12);
+        if !due && backend.steps() % stride != 0 {
+            continue;
+        }
+        let weight = std::mem::take(&mut span);
+        let s = backend.state();
         for (p, _) in profile_probes.iter_mut() {
-            p.sample(domain, s, last_dt);
+            p.sample(domain, s, weight);
         }
         prof_n += 1;
         // Without stations the steady monitor watches the mean velocity (and
@@ -409,9 +421,9 @@ pub fn run(
                 .collect()
         };
         for (a, v) in win_acc.iter_mut().zip(&q) {
-            *a += v * last_dt;
+            *a += v * weight;
         }
-        win_w += last_dt;
+        win_w += weight;
         if t >= next_sample {
             next_sample += sample_dt;
             if !stations.is_empty() {
@@ -443,9 +455,9 @@ pub fn run(
         if let Some(b) = &bar {
             let done = (t / end).min(1.0);
             b.set_position((done * 1000.0) as u64);
-            let s = backend.state();
-            let rate = s.step as f64 / started.elapsed().as_secs_f64().max(1e-9);
-            b.set_message(format!("t = {t:.4} s, step {}, {rate:.0} steps/s", s.step));
+            let step = backend.steps();
+            let rate = step as f64 / started.elapsed().as_secs_f64().max(1e-9);
+            b.set_message(format!("t = {t:.4} s, step {step}, {rate:.0} steps/s"));
         }
         if is_steady {
             let (tolerance, window) = steady_window.unwrap();

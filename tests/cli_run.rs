@@ -66,10 +66,98 @@ fn run_writes_frames_series_and_report() {
     assert!(json["steps"].as_u64().unwrap() > 10);
 }
 
+/// Whether the GPU tests run here (an adapter, or CHAN_REQUIRE_GPU, which
+/// makes a missing one fail them).
+fn have_gpu() -> bool {
+    match chan::gpu::Gpu::new() {
+        Ok(_) => true,
+        Err(e) if std::env::var_os("CHAN_REQUIRE_GPU").is_some() => panic!("{e}"),
+        Err(e) => {
+            eprintln!("GPU test skipped: {e}");
+            false
+        }
+    }
+}
+
+/// `--backend gpu` runs the case and gives the CPU's answers; the report
+/// names the device.
+#[test]
+fn gpu_run_matches_the_cpu_run() {
+    if !have_gpu() {
+        return;
+    }
+    let mut q = Vec::new();
+    for backend in ["cpu", "gpu"] {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("c.chan"), PLATES).unwrap();
+        let out = chan(
+            &["run", "c.chan", "--quiet", "--backend", backend],
+            dir.path(),
+        );
+        assert!(
+            out.status.success(),
+            "{backend}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let json: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.path().join("res/report.json")).unwrap(),
+        )
+        .unwrap();
+        let name = json["backend"].as_str().unwrap().to_string();
+        assert!(name.starts_with(&backend.to_uppercase()), "{name}");
+        q.push(json["final_flow_rates"]["values"][0].as_f64().unwrap());
+    }
+    // The GPU probes every 25 steps (the CPU every step): in this start-up
+    // that shifts the averaging window's weight by ~12 steps.
+    assert!(
+        (q[1] / q[0] - 1.0).abs() < 2e-3,
+        "CPU {:e}, GPU {:e}",
+        q[0],
+        q[1]
+    );
+}
+
+/// What the GPU backend does not do yet is refused with the reason and exit
+/// code 2 (`auto` would run it on the CPU).
+#[test]
+fn gpu_refuses_what_it_cannot_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = PLATES
+        .replace("periodic\n", "inlet { velocity 1e-4 m/s  buffer 4 layers }\noutlet { pressure 0 Pa  buffer 4 layers }\n")
+        .replace("force 0.01 m/s2\n", "");
+    std::fs::write(dir.path().join("c.chan"), src).unwrap();
+    let out = chan(
+        &["run", "c.chan", "--quiet", "--backend", "gpu"],
+        dir.path(),
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--backend gpu:"), "{err}");
+    if have_gpu() {
+        assert!(
+            err.contains("inlet/outlet buffers are not on the GPU yet"),
+            "{err}"
+        );
+    }
+    assert!(!dir.path().join("res/report.json").exists());
+}
+
 /// An absurdly low sound speed in a channel that must compress: the run stops
-/// with exit code 3, names time, step and particle, and keeps valid outputs.
+/// with exit code 3, names time, step and particle, and keeps valid outputs;
+/// on both backends.
 #[test]
 fn blow_up_stops_with_exit_code_3() {
+    let backends: &[&str] = if have_gpu() {
+        &["cpu", "gpu"]
+    } else {
+        &["cpu"]
+    };
+    for backend in backends {
+        blow_up_on(backend);
+    }
+}
+
+fn blow_up_on(backend: &str) {
     let dir = tempfile::tempdir().unwrap();
     let src = "case blowup
 dimensions 2
@@ -87,7 +175,10 @@ time { end 1 s }
 output \"res\" { vtk every 0.1 s  flowrate at x = 0.3 mm }
 ";
     std::fs::write(dir.path().join("b.chan"), src).unwrap();
-    let out = chan(&["run", "b.chan", "--quiet"], dir.path());
+    let out = chan(
+        &["run", "b.chan", "--quiet", "--backend", backend],
+        dir.path(),
+    );
     assert_eq!(
         out.status.code(),
         Some(3),

@@ -5,9 +5,7 @@
 //! bit-identical for the same input whatever the number of threads.
 
 use super::grid::Grid;
-use super::{
-    inside_wall, nearest_surface, Backend, Failure, FailureReason, Params, State, StepInfo,
-};
+use super::{first_failure, nearest_surface, Backend, Failure, Params, Rates, State, StepInfo};
 use crate::case::{Integrator, ViscosityModel, WallModel};
 use crate::geometry::{Domain, Kind};
 use crate::physics::{boundary::MirrorFit, continuity, diffusion, momentum, timestep, viscosity};
@@ -417,6 +415,21 @@ impl CpuBackend {
         &self.params
     }
 
+    /// The rates at the current state (for comparing backends), by particle.
+    pub fn evaluate_rates(&mut self) -> Rates {
+        if self.dirty {
+            self.dirty = false;
+            self.sort();
+        }
+        self.rates();
+        self.pressure_stale = true;
+        Rates {
+            id: self.state.id.clone(),
+            acc: self.acc.clone(),
+            ddrho: self.ddrho.clone(),
+        }
+    }
+
     /// Re-sort every per-particle array by cell.
     fn sort(&mut self) {
         if let Some((x0, x1)) = self.domain.periodic_x {
@@ -747,43 +760,8 @@ impl CpuBackend {
 
     /// The first (lowest id) particle that is no longer physical, if any.
     fn check(&self) -> Option<Failure> {
-        let s = &self.state;
-        let rho0 = self.params.rho0();
-        let margin = 0.5 * self.params.dp;
-        let domain = &self.domain;
-        // Buffers and no-slip walls hold densities extrapolated from the
-        // fluid's (an impulsive start's pressure wave, linearly continued,
-        // can pass 5% there); the fluid's own check catches what matters.
-        let noslip = self.params.wall == WallModel::NoSlip;
-        let derived = |k: Kind| is_buffer(k) || (noslip && k == Kind::Wall);
-        let bad = self.pool.install(|| {
-            (0..s.len())
-                .into_par_iter()
-                .filter_map(|i| {
-                    let p = s.pos[i];
-                    let v = s.vel[i];
-                    let finite =
-                        p.iter().chain(v.iter()).all(|x| x.is_finite()) && s.drho[i].is_finite();
-                    let reason = if !finite {
-                        FailureReason::NotFinite
-                    } else if (s.drho[i] / rho0).abs() > 0.05 && !derived(s.kind[i]) {
-                        FailureReason::Density(s.drho[i] / rho0)
-                    } else if s.kind[i] == Kind::Fluid && inside_wall(domain, p, margin) {
-                        FailureReason::InsideWall
-                    } else {
-                        return None;
-                    };
-                    Some((s.id[i], reason, p))
-                })
-                .min_by_key(|(id, _, _)| *id)
-        });
-        bad.map(|(id, reason, pos)| Failure {
-            reason,
-            time: s.time,
-            step: s.step,
-            id,
-            pos,
-        })
+        self.pool
+            .install(|| first_failure(&self.state, &self.params, &self.domain))
     }
 
     fn symplectic(&mut self) -> Result<f64, Failure> {
@@ -981,6 +959,14 @@ impl Backend for CpuBackend {
 
     fn exchange(&self) -> Option<Exchange> {
         CpuBackend::exchange(self)
+    }
+
+    fn time(&self) -> f64 {
+        self.state.time
+    }
+
+    fn steps(&self) -> u64 {
+        self.state.step
     }
 
     fn state(&mut self) -> &State {

@@ -63,6 +63,16 @@ impl Grid {
         }
     }
 
+    /// The lower corner of cell (0, 0, 0).
+    pub fn origin(&self) -> [f64; 3] {
+        self.origin
+    }
+
+    /// Cell size per axis.
+    pub fn size(&self) -> [f64; 3] {
+        self.size
+    }
+
     pub fn ncells(&self) -> usize {
         self.n[0] * self.n[1] * self.n[2]
     }

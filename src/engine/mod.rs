@@ -93,6 +93,15 @@ pub struct StepInfo {
     pub dt: f64,
 }
 
+/// The rates of one evaluation, per particle (`id` says which): for
+/// comparing backends.
+#[derive(Debug, Clone)]
+pub struct Rates {
+    pub id: Vec<u32>,
+    pub acc: Vec<[f64; 3]>,
+    pub ddrho: Vec<f64>,
+}
+
 /// A backend advances the state; the time loop, probes and outputs are the
 /// same for all backends.
 pub trait Backend {
@@ -100,12 +109,63 @@ pub trait Backend {
     fn describe(&self) -> String;
     /// Advance one step. On failure the state is left at the last good step.
     fn step(&mut self) -> Result<StepInfo, Failure>;
-    /// The current state, with pressures filled in.
+    /// The current state, with pressures filled in (the GPU backend
+    /// downloads it: ask for `time` and `steps` where they are enough).
     fn state(&mut self) -> &State;
+    /// Simulated time, s.
+    fn time(&self) -> f64;
+    /// Steps taken.
+    fn steps(&self) -> u64;
+    /// Probe every this many steps (1: every step). A backend that has to
+    /// download the state to probe it asks for fewer samples.
+    fn probe_stride(&self) -> u64 {
+        1
+    }
     /// What the inlet/outlet buffers created, converted and removed.
     fn exchange(&self) -> Option<cpu::Exchange> {
         None
     }
+}
+
+/// The first (lowest id) particle of `s` that is no longer physical, if any:
+/// a non-finite value, a fluid (or DBC wall) density off by more than 5%, or
+/// fluid through a wall. Every backend names its failures with this.
+pub fn first_failure(s: &State, params: &Params, domain: &Domain) -> Option<Failure> {
+    use rayon::prelude::*;
+    let rho0 = params.rho0();
+    let margin = 0.5 * params.dp;
+    // Buffers and no-slip walls hold densities extrapolated from the
+    // fluid's (an impulsive start's pressure wave, linearly continued,
+    // can pass 5% there); the fluid's own check catches what matters.
+    let noslip = params.wall == crate::case::WallModel::NoSlip;
+    let derived = |k: Kind| {
+        matches!(k, Kind::InletBuffer | Kind::OutletBuffer) || (noslip && k == Kind::Wall)
+    };
+    let bad = (0..s.len())
+        .into_par_iter()
+        .filter_map(|i| {
+            let p = s.pos[i];
+            let v = s.vel[i];
+            let finite = p.iter().chain(v.iter()).all(|x| x.is_finite()) && s.drho[i].is_finite();
+            let reason = if !finite {
+                FailureReason::NotFinite
+            } else if (s.drho[i] / rho0).abs() > 0.05 && !derived(s.kind[i]) {
+                FailureReason::Density(s.drho[i] / rho0)
+            } else if s.kind[i] == Kind::Fluid && inside_wall(domain, p, margin) {
+                FailureReason::InsideWall
+            } else {
+                return None;
+            };
+            Some((s.id[i], reason, p))
+        })
+        .min_by_key(|(id, _, _)| *id);
+    bad.map(|(id, reason, pos)| Failure {
+        reason,
+        time: s.time,
+        step: s.step,
+        id,
+        pos,
+    })
 }
 
 /// Whether a mobile particle at `p` has gone through a wall: outside every

@@ -5,6 +5,7 @@
 //! prefix sum and the counting sort that bin particles into cells. The SPH
 //! step itself is not on the GPU yet.
 
+pub mod engine;
 pub mod scan;
 pub mod sort;
 
@@ -26,6 +27,8 @@ pub enum GpuError {
     Device(String),
     #[error("{what} needs {need} bytes in one buffer; this GPU allows {limit}")]
     TooBig { what: String, need: u64, limit: u64 },
+    #[error("{0} not on the GPU yet")]
+    Unsupported(String),
 }
 
 impl Gpu {
@@ -146,7 +149,18 @@ impl Gpu {
 
     /// Copy the first `len` elements of a buffer back to the CPU (waits).
     pub fn download<T: bytemuck::Pod>(&self, buf: &wgpu::Buffer, len: usize) -> Vec<T> {
-        let bytes = (len * std::mem::size_of::<T>()) as u64;
+        self.download_range(buf, 0, len)
+    }
+
+    /// Copy elements `first..first + len` of a buffer back to the CPU (waits).
+    pub fn download_range<T: bytemuck::Pod>(
+        &self,
+        buf: &wgpu::Buffer,
+        first: usize,
+        len: usize,
+    ) -> Vec<T> {
+        let size = std::mem::size_of::<T>();
+        let bytes = (len * size) as u64;
         if bytes == 0 {
             return Vec::new();
         }
@@ -157,7 +171,7 @@ impl Gpu {
             mapped_at_creation: false,
         });
         let mut enc = self.device.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
+        enc.copy_buffer_to_buffer(buf, (first * size) as u64, &staging, 0, bytes);
         self.queue.submit([enc.finish()]);
         let slice = staging.slice(..);
         slice.map_async(wgpu::MapMode::Read, |r| r.expect("map a staging buffer"));

@@ -41,12 +41,31 @@ impl CountingSort {
 
     /// Sort indices 0..keys.len() by `keys` (each < `cells`).
     pub fn sort(&self, gpu: &Gpu, keys: &[u32], cells: u32) -> Result<Sorted, GpuError> {
-        let n = keys.len() as u32;
         gpu.check_size("the particle keys", keys.len() as u64 * 4)?;
-        gpu.check_size("the cell counts", cells as u64 * 4)?;
         let keys_buf = gpu.upload("keys", keys);
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        let (order, ends) = self.record(gpu, &mut enc, &keys_buf, keys.len() as u32, cells)?;
+        gpu.queue.submit([enc.finish()]);
+        Ok(Sorted {
+            order: gpu.download(&order, keys.len()),
+            ends: gpu.download(&ends, cells as usize),
+        })
+    }
+
+    /// Record, into `enc`, the sort of the first `n` keys of a GPU buffer:
+    /// returns (order, ends) buffers, filled once `enc` is submitted.
+    pub fn record(
+        &self,
+        gpu: &Gpu,
+        enc: &mut wgpu::CommandEncoder,
+        keys: &wgpu::Buffer,
+        n: u32,
+        cells: u32,
+    ) -> Result<(wgpu::Buffer, wgpu::Buffer), GpuError> {
+        gpu.check_size("the cell counts", cells as u64 * 4)?;
+        gpu.check_size("the sorted order", n as u64 * 4)?;
         let counter = gpu.zeroed_u32("cell counter", cells as usize);
-        let order = gpu.zeroed_u32("order", keys.len());
+        let order = gpu.zeroed_u32("order", n as usize);
         let (x, y) = grid(n);
         let (cx, cy) = grid(cells);
         let p = gpu.uniform(
@@ -67,25 +86,20 @@ impl CountingSort {
                 pad: 0,
             },
         );
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
         let dispatch = |enc: &mut wgpu::CommandEncoder,
                         pipe: &wgpu::ComputePipeline,
                         params: &wgpu::Buffer,
                         (gx, gy): (u32, u32)| {
-            let bg = gpu.bind(pipe, &[params, &keys_buf, &counter, &order]);
+            let bg = gpu.bind(pipe, &[params, keys, &counter, &order]);
             let mut pass = enc.begin_compute_pass(&Default::default());
             pass.set_pipeline(pipe);
             pass.set_bind_group(0, &bg, &[]);
             pass.dispatch_workgroups(gx, gy, 1);
         };
-        dispatch(&mut enc, &self.count, &p, (x, y));
-        self.scan.record(gpu, &mut enc, &counter, cells);
-        dispatch(&mut enc, &self.scatter, &p, (x, y));
-        dispatch(&mut enc, &self.sort_cells, &pc, (cx, cy));
-        gpu.queue.submit([enc.finish()]);
-        Ok(Sorted {
-            order: gpu.download(&order, keys.len()),
-            ends: gpu.download(&counter, cells as usize),
-        })
+        dispatch(enc, &self.count, &p, (x, y));
+        self.scan.record(gpu, enc, &counter, cells);
+        dispatch(enc, &self.scatter, &p, (x, y));
+        dispatch(enc, &self.sort_cells, &pc, (cx, cy));
+        Ok((order, counter))
     }
 }

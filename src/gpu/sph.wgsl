@@ -1,0 +1,684 @@
+// The SPH step on the GPU: one entry point per stage of `engine/cpu.rs`,
+// the same formulas in f32. Positions are offsets from the lower corner of
+// the particle's cell (cells of 2h + skin), so a separation is a small
+// integer number of cells plus a difference of offsets ≤ a cell: a 1e-9 m
+// step in a 1e-3 m channel survives, where absolute f32 coordinates would
+// quantise it. Densities are deviations ρ − ρ0. Every entry point shares
+// one bind-group layout; threads are laid out in rows of P.misc.x
+// workgroups of 256.
+
+struct Params {
+    // Cell size xyz; w = h.
+    size: vec4<f32>,
+    // Grid origin xyz (for the wall check); w = the period along x (0: none).
+    origin: vec4<f32>,
+    // Cells nx, ny, nz; w = particle count.
+    n: vec4<u32>,
+    // dim, periodic x (1/0), no-slip walls (1/0), artificial viscosity (1/0).
+    flags: vec4<u32>,
+    // Kernel: α, −5α/h², 1/h, (2h)².
+    kern: vec4<f32>,
+    // ρ0, B of the EOS, ν, η².
+    phys: vec4<f32>,
+    // Body force xyz; w = c0.
+    force: vec4<f32>,
+    // CFL, viscous dt limit, artificial α, (2h + skin)².
+    stepc: vec4<f32>,
+    // Dispatch row, region count, Verlet full step (1/0), unused.
+    misc: vec4<u32>,
+    // Wall-check margin (dp/2), density limit (0.05), unused, unused.
+    check: vec4<f32>,
+}
+
+@group(0) @binding(0) var<uniform> P: Params;
+// Offset in the cell xyz; w = mass.
+@group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;
+// Velocity xyz; w = ρ − ρ0.
+@group(0) @binding(2) var<storage, read_write> vel: array<vec4<f32>>;
+// What a neighbour shows: the velocity the viscous term sees (a no-slip
+// wall's ghost velocity) xyz; w = pressure.
+@group(0) @binding(3) var<storage, read_write> pv: array<vec4<f32>>;
+// Acceleration xyz; w = dρ/dt.
+@group(0) @binding(4) var<storage, read_write> rate: array<vec4<f32>>;
+@group(0) @binding(5) var<storage, read_write> cell: array<u32>;
+// Kind (0 fluid, 1 wall, 2 inlet, 3 outlet) | ACTIVE for walls with fluid near.
+@group(0) @binding(6) var<storage, read_write> kind: array<u32>;
+// Neighbour lists (CSR) within 2h + skin, self excluded, in cell order.
+@group(0) @binding(7) var<storage, read_write> nstart: array<u32>;
+@group(0) @binding(8) var<storage, read_write> nbr: array<u32>;
+// No-slip walls: the non-wall particles around each wall's mirror point.
+@group(0) @binding(9) var<storage, read_write> mstart: array<u32>;
+@group(0) @binding(10) var<storage, read_write> mnbr: array<u32>;
+// A wall particle's mirror point: offset xyz in its cell; w = the cell (bits).
+@group(0) @binding(11) var<storage, read_write> mirror: array<vec4<f32>>;
+// [0] max |a|, [1] max μ, [2] max |v|·√3 (f32 bits, ≥ 0, so the u32 order
+// is the f32 order), [3] failure flag, [4] dt.
+@group(0) @binding(12) var<storage, read_write> info: array<atomic<u32>>;
+// Symplectic: velocity and density at the start of the step; Verlet: of
+// the previous step.
+@group(0) @binding(13) var<storage, read_write> vel0: array<vec4<f32>>;
+// Fluid boxes (lo, hi) pairs, for the wall check.
+@group(0) @binding(14) var<storage, read_write> regions: array<vec4<f32>>;
+// One past each cell's last particle in the sorted order.
+@group(0) @binding(15) var<storage, read_write> cell_end: array<u32>;
+
+const FLUID: u32 = 0u;
+const WALL: u32 = 1u;
+const ACTIVE: u32 = 256u;
+const KIND: u32 = 255u;
+const NONE: u32 = 0xffffffffu;
+
+var<workgroup> red: array<vec2<f32>, 256>;
+
+fn index(lid: vec3<u32>, wid: vec3<u32>) -> u32 {
+    return (wid.x + wid.y * P.misc.x) * 256u + lid.x;
+}
+
+fn coords(c: u32) -> vec3<i32> {
+    let ny = P.n.y;
+    let nz = P.n.z;
+    return vec3<i32>(i32(c / (ny * nz)), i32((c / nz) % ny), i32(c % nz));
+}
+
+fn cell_index(c: vec3<i32>) -> u32 {
+    return (u32(c.x) * P.n.y + u32(c.y)) * P.n.z + u32(c.z);
+}
+
+// ri − rj for particles at (cell ci, offset oi) and (cj, oj) in adjacent
+// cells, across the periodic seam if there is one (≥ 3 cells along x).
+fn separation(ci: vec3<i32>, oi: vec3<f32>, cj: vec3<i32>, oj: vec3<f32>) -> vec3<f32> {
+    var d = ci - cj;
+    if (P.flags.y == 1u) {
+        let nx = i32(P.n.x);
+        if (d.x > 1) {
+            d.x -= nx;
+        } else if (d.x < -1) {
+            d.x += nx;
+        }
+    }
+    return vec3<f32>(d) * P.size.xyz + (oi - oj);
+}
+
+fn sep_ij(i: u32, j: u32) -> vec3<f32> {
+    return separation(coords(cell[i]), pos[i].xyz, coords(cell[j]), pos[j].xyz);
+}
+
+// Wendland C2: W(r) and F with ∇W = F r.
+fn kernel_w(r: f32) -> f32 {
+    let q = r * P.kern.z;
+    if (q >= 2.0) {
+        return 0.0;
+    }
+    let t = 1.0 - 0.5 * q;
+    let t2 = t * t;
+    return P.kern.x * t2 * t2 * (2.0 * q + 1.0);
+}
+
+fn grad_factor(r: f32) -> f32 {
+    let q = r * P.kern.z;
+    if (q >= 2.0) {
+        return 0.0;
+    }
+    let t = 1.0 - 0.5 * q;
+    return P.kern.y * t * t * t;
+}
+
+// ln(1 + x) and e^y − 1 that keep the digits of small arguments (WGSL has
+// neither): Taylor series below 0.1, where their truncation is < 1e-9.
+fn ln1p(x: f32) -> f32 {
+    if (abs(x) < 0.1) {
+        return x * (1.0 + x * (-0.5 + x * (1.0 / 3.0 + x * (-0.25 + x * (0.2
+            + x * (-1.0 / 6.0 + x * (1.0 / 7.0 + x * (-0.125))))))));
+    }
+    return log(1.0 + x);
+}
+
+fn expm1(y: f32) -> f32 {
+    if (abs(y) < 0.1) {
+        return y * (1.0 + y * (0.5 + y * (1.0 / 6.0 + y * (1.0 / 24.0 + y * (1.0 / 120.0
+            + y * (1.0 / 720.0 + y * (1.0 / 5040.0)))))));
+    }
+    return exp(y) - 1.0;
+}
+
+// Tait on the density deviation, and its inverse (physics/eos.rs).
+fn eos_pressure(drho: f32) -> f32 {
+    return P.phys.y * expm1(7.0 * ln1p(drho / P.phys.x));
+}
+
+fn eos_drho(p: f32) -> f32 {
+    let x = max(p / P.phys.y, -1.0 + 1e-6);
+    return P.phys.x * expm1(ln1p(x) / 7.0);
+}
+
+fn is_bad(x: f32) -> bool {
+    // Infinity or NaN, by the exponent bits (compilers may assume x == x).
+    return (bitcast<u32>(x) & 0x7f800000u) == 0x7f800000u;
+}
+
+// Particles within 2h + skin of the point (cell c, offset o), skipping
+// `skip` and (fluid_only) walls: counted, and written from `base` into the
+// particle lists (dest 1) or the mirror lists (dest 2). Returns (count,
+// 1 if a non-wall particle was among them). Cells are visited in the CPU's
+// order, so the lists are the CPU's lists.
+fn visit(c: vec3<i32>, o: vec3<f32>, skip: u32, fluid_only: bool, base: u32, dest: u32) -> vec2<u32> {
+    var count = 0u;
+    var nonwall = 0u;
+    let r2max = P.stepc.w;
+    let nx = i32(P.n.x);
+    let ny = i32(P.n.y);
+    let nz = i32(P.n.z);
+    let y0 = max(c.y - 1, 0);
+    let y1 = min(c.y + 1, ny - 1);
+    let z0 = max(c.z - 1, 0);
+    let z1 = min(c.z + 1, nz - 1);
+    for (var dx = -1; dx <= 1; dx++) {
+        var x = c.x + dx;
+        if (P.flags.y == 1u) {
+            x = (x + nx) % nx;
+        } else if (x < 0 || x >= nx) {
+            continue;
+        }
+        for (var y = y0; y <= y1; y++) {
+            // Cells (x, y, z0..z1) are one run of the sorted particles.
+            let first = cell_index(vec3<i32>(x, y, z0));
+            var a = 0u;
+            if (first > 0u) {
+                a = cell_end[first - 1u];
+            }
+            let b = cell_end[cell_index(vec3<i32>(x, y, z1))];
+            for (var j = a; j < b; j++) {
+                if (j == skip) {
+                    continue;
+                }
+                let kj = kind[j] & KIND;
+                if (fluid_only && kj == WALL) {
+                    continue;
+                }
+                let d = separation(c, o, coords(cell[j]), pos[j].xyz);
+                if (dot(d, d) < r2max) {
+                    if (dest == 1u) {
+                        nbr[base + count] = j;
+                    } else if (dest == 2u) {
+                        mnbr[base + count] = j;
+                    }
+                    count++;
+                    if (kj != WALL) {
+                        nonwall = 1u;
+                    }
+                }
+            }
+        }
+    }
+    return vec2<u32>(count, nonwall);
+}
+
+// After a sort: move each particle to the cell its offset now lies in.
+@compute @workgroup_size(256)
+fn rebin(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    if (i >= P.n.w) {
+        return;
+    }
+    var c = coords(cell[i]);
+    var o = pos[i];
+    let n = vec3<i32>(P.n.xyz);
+    for (var a = 0; a < 3; a++) {
+        let shift = i32(floor(o[a] / P.size[a]));
+        if (shift == 0) {
+            continue;
+        }
+        if (a == 0 && P.flags.y == 1u) {
+            c[a] = ((c[a] + shift) % n[a] + n[a]) % n[a];
+            o[a] -= f32(shift) * P.size[a];
+        } else {
+            let to = clamp(c[a] + shift, 0, n[a] - 1);
+            o[a] -= f32(to - c[a]) * P.size[a];
+            c[a] = to;
+        }
+    }
+    pos[i] = o;
+    cell[i] = cell_index(c);
+}
+
+// Lengths of the lists (run over n + 1 threads: the last zeroes the
+// sentinel, so the exclusive scan of n + 1 entries ends with the total).
+// Marks walls with fluid near as ACTIVE.
+@compute @workgroup_size(256)
+fn count_lists(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    let n = P.n.w;
+    if (i > n) {
+        return;
+    }
+    if (i == n) {
+        nstart[n] = 0u;
+        mstart[n] = 0u;
+        return;
+    }
+    let r = visit(coords(cell[i]), pos[i].xyz, i, false, 0u, 0u);
+    nstart[i] = r.x;
+    var k = kind[i] & KIND;
+    if (k == WALL && r.y == 1u) {
+        k = k | ACTIVE;
+    }
+    kind[i] = k;
+    var mc = 0u;
+    if (k == (WALL | ACTIVE) && P.flags.z == 1u) {
+        let m = mirror[i];
+        mc = visit(coords(bitcast<u32>(m.w)), m.xyz, NONE, true, 0u, 0u).x;
+    }
+    mstart[i] = mc;
+}
+
+@compute @workgroup_size(256)
+fn fill_lists(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    if (i >= P.n.w) {
+        return;
+    }
+    visit(coords(cell[i]), pos[i].xyz, i, false, nstart[i], 1u);
+    if (kind[i] == (WALL | ACTIVE) && P.flags.z == 1u) {
+        let m = mirror[i];
+        visit(coords(bitcast<u32>(m.w)), m.xyz, NONE, true, mstart[i], 2u);
+    }
+}
+
+// 1. Pressure from the EOS (fluid; DBC walls too); what neighbours see.
+@compute @workgroup_size(256)
+fn eos(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    if (i >= P.n.w) {
+        return;
+    }
+    let k = kind[i] & KIND;
+    if (k == FLUID || (k == WALL && P.flags.z == 0u)) {
+        let v = vel[i];
+        pv[i] = vec4<f32>(v.xyz, eos_pressure(v.w));
+    }
+}
+
+// 2. No-slip walls: a weighted least-squares linear fit of p and v over the
+// fluid around the mirror point (physics/boundary.rs, MirrorFit), offsets
+// in units of h so the normal matrix stays far from f32's underflow.
+@compute @workgroup_size(256)
+fn walls(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let w = index(lid, wid);
+    if (w >= P.n.w || kind[w] != (WALL | ACTIVE)) {
+        return;
+    }
+    let m = mirror[w];
+    let cm = coords(bitcast<u32>(m.w));
+    let inv_h = P.kern.z;
+    let r2max = P.kern.w;
+    var a: array<vec4<f32>, 4>;
+    var b: array<vec4<f32>, 4>;
+    for (var k = mstart[w]; k < mstart[w + 1u]; k++) {
+        let f = mnbr[k];
+        let d = separation(coords(cell[f]), pos[f].xyz, cm, m.xyz);
+        let r2 = dot(d, d);
+        if (r2 >= r2max) {
+            continue;
+        }
+        let wt = kernel_w(sqrt(r2)) * pos[f].w / (P.phys.x + vel[f].w);
+        let phi = vec4<f32>(1.0, d * inv_h);
+        let val = vec4<f32>(pv[f].w, vel[f].xyz);
+        for (var r = 0; r < 4; r++) {
+            a[r] += wt * phi[r] * phi;
+            b[r] += wt * phi[r] * val;
+        }
+    }
+    let w0 = a[0][0];
+    var p = 0.0;
+    var ghost = vec3<f32>(0.0);
+    if (w0 > 0.0) {
+        let shepard = b[0] / w0;
+        if (P.flags.x == 2u) {
+            // No z: an identity row and column.
+            for (var r = 0; r < 3; r++) {
+                a[r][3] = 0.0;
+                a[3][r] = 0.0;
+            }
+            a[3] = vec4<f32>(0.0, 0.0, 0.0, 1.0);
+            b[3] = vec4<f32>(0.0);
+        }
+        let diag = a[0][0] * a[1][1] * a[2][2] * a[3][3];
+        // Gaussian elimination with partial pivoting, four right-hand sides.
+        var det = 1.0;
+        for (var c = 0; c < 4; c++) {
+            var piv = c;
+            for (var r = c + 1; r < 4; r++) {
+                if (abs(a[r][c]) > abs(a[piv][c])) {
+                    piv = r;
+                }
+            }
+            if (a[piv][c] == 0.0) {
+                det = 0.0;
+                break;
+            }
+            if (piv != c) {
+                let ta = a[c];
+                a[c] = a[piv];
+                a[piv] = ta;
+                let tb = b[c];
+                b[c] = b[piv];
+                b[piv] = tb;
+                det = -det;
+            }
+            det *= a[c][c];
+            for (var r = c + 1; r < 4; r++) {
+                let f = a[r][c] / a[c][c];
+                a[r] -= f * a[c];
+                b[r] -= f * b[c];
+            }
+        }
+        // Hadamard ratio det/Π diag: → 0 when the neighbours carry no slope.
+        if (diag > 0.0 && det / diag > 1e-6) {
+            var x: array<vec4<f32>, 4>;
+            for (var r = 3; r >= 0; r--) {
+                var s = b[r];
+                for (var k = r + 1; k < 4; k++) {
+                    s -= a[r][k] * x[k];
+                }
+                x[r] = s / a[r][r];
+            }
+            // Pressure extrapolated to the wall particle; velocity at the mirror.
+            let off = separation(coords(cell[w]), pos[w].xyz, cm, m.xyz) * inv_h;
+            p = x[0].x + x[1].x * off.x + x[2].x * off.y + x[3].x * off.z;
+            ghost = -x[0].yzw;
+        } else {
+            p = shepard.x;
+            ghost = -shepard.yzw;
+        }
+    }
+    pv[w] = vec4<f32>(ghost, p);
+    vel[w].w = eos_drho(p);
+}
+
+// 3. Continuity and momentum (engine/cpu.rs, Interaction::particle);
+// returns (|a|, max μ) for the time step.
+fn interact_one(i: u32) -> vec2<f32> {
+    let ki = kind[i];
+    let k = ki & KIND;
+    let noslip = P.flags.z == 1u;
+    if (k > WALL || (k == WALL && (noslip || ki != (WALL | ACTIVE)))) {
+        rate[i] = vec4<f32>(0.0);
+        return vec2<f32>(0.0);
+    }
+    let fluid_i = k == FLUID;
+    let ci = coords(cell[i]);
+    let oi = pos[i].xyz;
+    let vi = vel[i];
+    let rho_i = P.phys.x + vi.w;
+    let inv_rho_i = 1.0 / rho_i;
+    let p_over_i = pv[i].w * inv_rho_i;
+    let h = P.size.w;
+    let r2max = P.kern.w;
+    let eta2 = P.phys.w;
+    let nu = P.phys.z;
+    let artificial = P.flags.w == 1u;
+    var acc = vec3<f32>(0.0);
+    var visc = vec3<f32>(0.0);
+    var lap_norm = 0.0;
+    var dr = 0.0;
+    var mu_max = 0.0;
+    for (var q = nstart[i]; q < nstart[i + 1u]; q++) {
+        let j = nbr[q];
+        let d = separation(ci, oi, coords(cell[j]), pos[j].xyz);
+        let r2 = dot(d, d);
+        if (r2 >= r2max) {
+            continue;
+        }
+        let kj = kind[j] & KIND;
+        if (!fluid_i && kj == WALL) {
+            continue;
+        }
+        let vj = vel[j];
+        let m_j = pos[j].w;
+        let rho_j = P.phys.x + vj.w;
+        let inv_rho_j = 1.0 / rho_j;
+        let vol_j = m_j * inv_rho_j;
+        let f = grad_factor(sqrt(r2));
+        dr += vol_j * dot(vi.xyz - vj.xyz, d) * f;
+        if (!fluid_i) {
+            continue;
+        }
+        let r2e = r2 + eta2;
+        let rho_sum = rho_i + rho_j;
+        let inv_den = 1.0 / (rho_sum * r2e);
+        let inv_r2e = inv_den * rho_sum;
+        let pvj = pv[j];
+        let sp = -m_j * (p_over_i * inv_rho_j + pvj.w * inv_rho_j * inv_rho_i) * f;
+        let vv = vi.xyz - pvj.xyz;
+        let vv_d = dot(vv, d);
+        if (artificial) {
+            var sv = 0.0;
+            if (vv_d < 0.0) {
+                let mu = h * vv_d / r2e;
+                let pi_ij = -P.stepc.z * P.force.w * mu / (0.5 * rho_sum);
+                sv = -m_j * pi_ij * f;
+            }
+            acc += (sp + sv) * d;
+        } else {
+            let kv = m_j * 4.0 * nu * (f * r2) * inv_den;
+            lap_norm += -vol_j * f * r2 * r2 * inv_r2e;
+            acc += sp * d;
+            visc += kv * vv;
+        }
+        mu_max = max(mu_max, abs(h * vv_d * inv_r2e));
+    }
+    let ddrho = rho_i * dr;
+    if (!fluid_i) {
+        rate[i] = vec4<f32>(0.0, 0.0, 0.0, ddrho);
+        return vec2<f32>(0.0, mu_max);
+    }
+    // The laminar operator's renormalisation (physics/viscosity.rs).
+    let kn = lap_norm / f32(P.flags.x);
+    var scale = 1.0;
+    if (kn > 0.5) {
+        scale = 1.0 / kn;
+    }
+    acc += P.force.xyz + visc * scale;
+    rate[i] = vec4<f32>(acc, ddrho);
+    return vec2<f32>(length(acc), mu_max);
+}
+
+// The maximum over the workgroup of `v`, added to info[slot..slot + 2]
+// (call from uniform control flow).
+fn reduce_max(lid: u32, v: vec2<f32>, slot: u32) {
+    red[lid] = v;
+    workgroupBarrier();
+    for (var s = 128u; s > 0u; s >>= 1u) {
+        if (lid < s) {
+            red[lid] = max(red[lid], red[lid + s]);
+        }
+        workgroupBarrier();
+    }
+    if (lid == 0u) {
+        atomicMax(&info[slot], bitcast<u32>(red[0].x));
+        atomicMax(&info[slot + 1u], bitcast<u32>(red[0].y));
+    }
+}
+
+@compute @workgroup_size(256)
+fn interact(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    var lim = vec2<f32>(0.0);
+    if (i < P.n.w) {
+        lim = interact_one(i);
+    }
+    reduce_max(lid.x, lim, 0u);
+}
+
+// 4. dt = min(CFL·min(√(h/|a|max), h/(c0 + μmax)), viscous limit).
+@compute @workgroup_size(1)
+fn timestep() {
+    let h = P.size.w;
+    let force = bitcast<f32>(atomicLoad(&info[0]));
+    let mu = bitcast<f32>(atomicLoad(&info[1]));
+    var dt_f = 3.0e38;
+    if (force > 0.0) {
+        dt_f = sqrt(h / force);
+    }
+    let dt_cv = h / (P.force.w + mu);
+    let dt = min(P.stepc.x * min(dt_f, dt_cv), P.stepc.y);
+    atomicStore(&info[4], bitcast<u32>(dt));
+}
+
+fn step_dt() -> f32 {
+    return bitcast<f32>(atomicLoad(&info[4]));
+}
+
+fn speed(v: vec3<f32>) -> f32 {
+    return max(max(abs(v.x), abs(v.y)), abs(v.z));
+}
+
+// 5. Symplectic predictor: half a step with the rates at n.
+@compute @workgroup_size(256)
+fn predict(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    if (i >= P.n.w) {
+        return;
+    }
+    let half = 0.5 * step_dt();
+    let k = kind[i] & KIND;
+    let r = rate[i];
+    var v = vel[i];
+    if (k == WALL) {
+        if (P.flags.z == 0u) {
+            vel[i].w = v.w + half * r.w;
+        }
+        return;
+    }
+    if (k != FLUID) {
+        pos[i] = vec4<f32>(pos[i].xyz + half * v.xyz, pos[i].w);
+        return;
+    }
+    v.w += half * r.w;
+    pos[i] = vec4<f32>(pos[i].xyz + half * v.xyz, pos[i].w);
+    v = vec4<f32>(v.xyz + half * r.xyz, v.w);
+    vel[i] = v;
+}
+
+// 6. Symplectic corrector with the rates at n + ½; the density update
+// ρ^{n+1} = ρ^n (2 − ε)/(2 + ε), ε = −(dρ/dt / ρ)^{n+½} dt, for the deviation.
+fn correct_one(i: u32) -> f32 {
+    let dt = step_dt();
+    let half = 0.5 * dt;
+    let k = kind[i] & KIND;
+    let r = rate[i];
+    let v = vel[i];
+    if (k > WALL) {
+        pos[i] = vec4<f32>(pos[i].xyz + half * v.xyz, pos[i].w);
+        return speed(v.xyz) * sqrt(3.0);
+    }
+    let v0 = vel0[i];
+    var d = v.w;
+    if (k == FLUID || P.flags.z == 0u) {
+        let eps = -r.w / (P.phys.x + v.w) * dt;
+        d = v0.w - (P.phys.x + v0.w) * 2.0 * eps / (2.0 + eps);
+    }
+    if (k == WALL) {
+        vel[i].w = d;
+        return 0.0;
+    }
+    let nv = v0.xyz + dt * r.xyz;
+    pos[i] = vec4<f32>(pos[i].xyz + half * nv, pos[i].w);
+    vel[i] = vec4<f32>(nv, d);
+    return max(speed(nv), speed(v0.xyz)) * sqrt(3.0);
+}
+
+@compute @workgroup_size(256)
+fn correct(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    var vm = 0.0;
+    if (i < P.n.w) {
+        vm = correct_one(i);
+    }
+    reduce_max(lid.x, vec2<f32>(vm, 0.0), 2u);
+}
+
+// Verlet: v^{n+1} = v^{n−1} + 2dt·a (every step but the full one, which
+// uses v^n + dt·a); vel0 holds the previous step.
+fn verlet_one(i: u32) -> f32 {
+    let dt = step_dt();
+    let k = kind[i] & KIND;
+    let v = vel[i];
+    if (k > WALL) {
+        pos[i] = vec4<f32>(pos[i].xyz + dt * v.xyz, pos[i].w);
+        vel0[i] = v;
+        return speed(v.xyz) * sqrt(3.0);
+    }
+    let r = rate[i];
+    var base = vel0[i];
+    var kdt = 2.0 * dt;
+    if (P.misc.z == 1u) {
+        base = v;
+        kdt = dt;
+    }
+    var nd = v.w;
+    if (k == FLUID || P.flags.z == 0u) {
+        nd = base.w + kdt * r.w;
+    }
+    vel0[i] = v;
+    if (k == WALL) {
+        vel[i].w = nd;
+        return 0.0;
+    }
+    let nv = base.xyz + kdt * r.xyz;
+    pos[i] = vec4<f32>(pos[i].xyz + dt * v.xyz + 0.5 * dt * dt * r.xyz, pos[i].w);
+    vel[i] = vec4<f32>(nv, nd);
+    return max(speed(nv), speed(v.xyz)) * sqrt(3.0);
+}
+
+@compute @workgroup_size(256)
+fn verlet(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    var vm = 0.0;
+    if (i < P.n.w) {
+        vm = verlet_one(i);
+    }
+    reduce_max(lid.x, vec2<f32>(vm, 0.0), 2u);
+}
+
+// 7. Raise the failure flag for a non-finite value, a fluid (or DBC wall)
+// density off by more than the limit, or fluid outside every fluid box by
+// more than the margin; the CPU then names the particle from a download.
+@compute @workgroup_size(256)
+fn check(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    if (i >= P.n.w) {
+        return;
+    }
+    let k = kind[i] & KIND;
+    let o = pos[i];
+    let v = vel[i];
+    var bad = is_bad(o.x) || is_bad(o.y) || is_bad(o.z) || is_bad(v.x) || is_bad(v.y)
+        || is_bad(v.z) || is_bad(v.w);
+    let derived = k > WALL || (k == WALL && P.flags.z == 1u);
+    if (!derived && abs(v.w / P.phys.x) > P.check.y) {
+        bad = true;
+    }
+    if (k == FLUID && !bad) {
+        var x = P.origin.xyz + vec3<f32>(coords(cell[i])) * P.size.xyz + o.xyz;
+        if (P.origin.w > 0.0) {
+            let l = P.origin.w;
+            x.x = P.origin.x + (x.x - P.origin.x) - floor((x.x - P.origin.x) / l) * l;
+        }
+        let mg = P.check.x;
+        var inside = false;
+        for (var r = 0u; r < P.misc.y; r++) {
+            let lo = regions[2u * r].xyz - mg;
+            let hi = regions[2u * r + 1u].xyz + mg;
+            var ok = x.x >= lo.x && x.x <= hi.x && x.y >= lo.y && x.y <= hi.y;
+            if (P.flags.x == 3u) {
+                ok = ok && x.z >= lo.z && x.z <= hi.z;
+            }
+            inside = inside || ok;
+        }
+        bad = !inside;
+    }
+    if (bad) {
+        atomicMax(&info[3], 1u);
+    }
+}

@@ -1,0 +1,263 @@
+//! The GPU backend against the CPU backend and the analytic solutions, on
+//! whatever adapter wgpu finds (CI: lavapipe; skipped without an adapter
+//! unless CHAN_REQUIRE_GPU is set, as `.ci/run` does).
+
+use chan::analytic::{Duct, Plates};
+use chan::case::{Axis, Case};
+use chan::engine::{cpu::CpuBackend, Backend, Params, Rates, State};
+use chan::geometry::{self, Kind, ParticleSet};
+use chan::gpu::{engine::GpuBackend, Gpu};
+use chan::probes::{self, ProfileProbe};
+
+const GAP: f64 = 0.985e-3;
+const NU: f64 = 1e-6;
+
+fn gpu() -> Option<Gpu> {
+    match Gpu::new() {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var_os("CHAN_REQUIRE_GPU").is_some() => panic!("{e}"),
+        Err(e) => {
+            eprintln!("GPU tests skipped: {e}");
+            None
+        }
+    }
+}
+
+fn case(src: &str) -> Case {
+    let c = chan::check::check_source(src);
+    assert!(!c.has_errors(), "{:#?}", c.diagnostics);
+    c.case.unwrap()
+}
+
+fn plates(n: usize, cols: usize, extra: &str) -> Case {
+    let dp = GAP / n as f64;
+    case(&format!(
+        "case plates\ndimensions 2\nfluid {{ density 1000 kg/m3 viscosity {NU} m2/s }}\n\
+         channel {{ segment {{ length {} m gap {GAP} m }} walls 4 layers }}\nperiodic\nforce 1e-3 m/s2\n\
+         particles {{ spacing {dp} m }}\n{extra}\n",
+        dp * cols as f64
+    ))
+}
+
+fn duct(n: usize, cols: usize, extra: &str) -> Case {
+    let dp = GAP / n as f64;
+    case(&format!(
+        "case duct\ndimensions 3\nfluid {{ density 1000 kg/m3 viscosity {NU} m2/s }}\n\
+         channel {{ segment {{ length {} m square {GAP} m }} walls 4 layers }}\nperiodic\nforce 1e-3 m/s2\n\
+         particles {{ spacing {dp} m }}\n{extra}\n",
+        dp * cols as f64
+    ))
+}
+
+/// A state that exercises every term: fluid displaced by up to ±0.1 dp,
+/// with a parabolic flow plus noise in every component, and density
+/// deviations of ±1e-4 ρ0 (walls too: DBC walls carry their own).
+fn stirred(set: &ParticleSet, seed: u64) -> State {
+    let mut s = State::from_particles(set);
+    let mut x = seed | 1;
+    let mut rnd = || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let d = &set.domain;
+    let (y0, y1) = d.segments[0].y;
+    let dp = d.dp;
+    for i in 0..s.len() {
+        s.drho[i] = 0.2 * rnd();
+        if s.kind[i] != Kind::Fluid {
+            continue;
+        }
+        for a in 0..set.domain.dim {
+            s.pos[i][a] += 0.2 * dp * rnd();
+        }
+        let eta = (s.pos[i][1] - y0) / (y1 - y0);
+        let u = 1e-4 * 4.0 * eta * (1.0 - eta);
+        s.vel[i] = [u + 2e-5 * rnd(), 2e-5 * rnd(), 0.0];
+        if set.domain.dim == 3 {
+            s.vel[i][2] = 2e-5 * rnd();
+        }
+    }
+    s
+}
+
+/// max |gpu − cpu| / max |cpu| of the accelerations and density rates.
+fn compare(cpu: &Rates, gpu: &Rates) -> (f64, f64) {
+    let n = cpu.id.len();
+    assert_eq!(gpu.id.len(), n);
+    let mut at = vec![usize::MAX; n];
+    for (k, &id) in gpu.id.iter().enumerate() {
+        at[id as usize] = k;
+    }
+    let (mut da, mut ma, mut dd, mut md) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for i in 0..n {
+        let k = at[cpu.id[i] as usize];
+        for c in 0..3 {
+            da = da.max((gpu.acc[k][c] - cpu.acc[i][c]).abs());
+            ma = ma.max(cpu.acc[i][c].abs());
+        }
+        dd = dd.max((gpu.ddrho[k] - cpu.ddrho[i]).abs());
+        md = md.max(cpu.ddrho[i].abs());
+    }
+    (da / ma, dd / md)
+}
+
+fn one_evaluation(c: &Case, seed: u64) -> Option<(f64, f64)> {
+    let g = gpu()?;
+    let set = geometry::build(c).expect("builds");
+    let state = stirred(&set, seed);
+    let mut cpu = CpuBackend::new(Params::new(c), set.domain.clone(), state.clone(), 0);
+    let mut gpu =
+        GpuBackend::new(g, Params::new(c), set.domain.clone(), state).expect("GPU backend");
+    Some(compare(&cpu.evaluate_rates(), &gpu.evaluate_rates()))
+}
+
+#[test]
+fn one_evaluation_matches_the_cpu_2d() {
+    for (extra, what) in [
+        ("time { end 1 s }", "no-slip walls, laminar"),
+        (
+            "physics { boundary dbc viscosity artificial 0.02 }\ntime { end 1 s }",
+            "DBC walls, artificial",
+        ),
+    ] {
+        let Some((a, d)) = one_evaluation(&plates(20, 12, extra), 7) else {
+            return;
+        };
+        eprintln!("2D {what}: acceleration {a:.2e}, density rate {d:.2e} (of the max)");
+        assert!(a < 1e-4 && d < 1e-4, "2D {what}: {a:e}, {d:e}");
+    }
+}
+
+#[test]
+fn one_evaluation_matches_the_cpu_3d() {
+    for (extra, what) in [
+        ("time { end 1 s }", "no-slip walls, laminar"),
+        (
+            "physics { boundary dbc }\ntime { end 1 s }",
+            "DBC walls, laminar",
+        ),
+    ] {
+        let Some((a, d)) = one_evaluation(&duct(10, 12, extra), 11) else {
+            return;
+        };
+        eprintln!("3D {what}: acceleration {a:.2e}, density rate {d:.2e} (of the max)");
+        assert!(a < 1e-4 && d < 1e-4, "3D {what}: {a:e}, {d:e}");
+    }
+}
+
+fn run_to(b: &mut GpuBackend, t: f64) {
+    while b.time() < t {
+        b.step().unwrap_or_else(|f| panic!("{f}"));
+    }
+}
+
+/// As `tests/engine.rs`: start-up against the Morris series and the steady
+/// state of 2D Poiseuille flow, 20 across, with the same tolerances.
+#[test]
+fn gpu_plates_startup_and_steady_state() {
+    let Some(g) = gpu() else {
+        return;
+    };
+    let gacc = 1e-3;
+    let c = plates(20, 30, "time { integrator symplectic end 2 s }");
+    let set = geometry::build(&c).expect("builds");
+    let d = &set.domain;
+    let mut b = GpuBackend::new(g, Params::new(&c), d.clone(), State::from_particles(&set))
+        .expect("GPU backend");
+    let an = Plates {
+        gap: GAP,
+        g: gacc,
+        nu: NU,
+    };
+    let y0 = d.segments[0].y.0;
+    let started = std::time::Instant::now();
+    for t_check in [0.02, 0.05, 0.2] {
+        run_to(&mut b, t_check);
+        let t = b.time();
+        let mut probe = ProfileProbe::new(d, 0.0, Axis::Y, None);
+        for k in 0..30 {
+            probe.x = d.segments[0].x.0 + (k as f64 + 0.5) * d.dp;
+            probe.sample(d, b.state(), 1.0);
+        }
+        let p = probe.take(d);
+        assert_eq!(p.coord.len(), 20);
+        let err = p
+            .coord
+            .iter()
+            .zip(&p.u)
+            .map(|(y, u)| (u - an.u_startup(y - y0, t)).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "t = {t:.3} s: max error {:.3}% of u_max",
+            100.0 * err / an.u_max()
+        );
+        assert!(
+            err < 0.02 * an.u_max(),
+            "t = {t}: max error {:.3}% of u_max",
+            100.0 * err / an.u_max()
+        );
+    }
+    run_to(&mut b, 1.5);
+    let steps = b.steps();
+    let s = b.state();
+    let mut probe = ProfileProbe::new(d, d.segments[0].x.0 + 0.5 * d.dp, Axis::Y, None);
+    probe.sample(d, s, 1.0);
+    let p = probe.take(d);
+    let umax = p.u.iter().cloned().fold(0.0, f64::max);
+    let centre = p.coord.iter().map(|y| an.u(y - y0)).fold(0.0, f64::max);
+    let q = probes::flow_rate(d, s, d.segments[0].x.0 + 10.5 * d.dp);
+    let f_re = 2.0 * gacc * (2.0 * GAP).powi(2) / (q / GAP * NU);
+    eprintln!(
+        "{} particles, {steps} steps in {:.1} s: u_max/analytic − 1 = {:+.3}%, f·Re = {f_re:.2}",
+        s.len(),
+        started.elapsed().as_secs_f64(),
+        100.0 * (umax / centre - 1.0)
+    );
+    assert!(
+        (umax / centre - 1.0).abs() < 0.01,
+        "u_max {umax} vs {centre}"
+    );
+    assert!((f_re / 96.0 - 1.0).abs() < 0.015, "f·Re = {f_re}");
+}
+
+/// As `tests/engine.rs`: the square duct's flow rate against eq. (15b).
+#[test]
+fn gpu_square_duct_flow_rate() {
+    let Some(g) = gpu() else {
+        return;
+    };
+    let n = 24;
+    let dp = GAP / n as f64;
+    let c = duct(n, 12, "time { end 1 s }");
+    let set = geometry::build(&c).expect("builds");
+    let d = &set.domain;
+    let mut b = GpuBackend::new(g, Params::new(&c), d.clone(), State::from_particles(&set))
+        .expect("GPU backend");
+    let started = std::time::Instant::now();
+    run_to(&mut b, 0.5);
+    let steps = b.steps();
+    let s = b.state();
+    let q: f64 = (0..12)
+        .map(|k| probes::flow_rate(d, s, d.segments[0].x.0 + (k as f64 + 0.5) * dp))
+        .sum::<f64>()
+        / 12.0;
+    let an = Duct {
+        width: GAP,
+        height: GAP,
+        g: 1e-3,
+        nu: NU,
+    };
+    eprintln!(
+        "{} particles, {steps} steps in {:.1} s: Q/eq. (15b) − 1 = {:+.3}%",
+        s.len(),
+        started.elapsed().as_secs_f64(),
+        100.0 * (q / an.flow_rate() - 1.0)
+    );
+    assert!(
+        (q / an.flow_rate() - 1.0).abs() < 0.02,
+        "Q = {q:e} vs {:e}",
+        an.flow_rate()
+    );
+}
