@@ -121,12 +121,102 @@ fn one_evaluation_matches_the_cpu_2d() {
             "physics { boundary dbc viscosity artificial 0.02 }\ntime { end 1 s }",
             "DBC walls, artificial",
         ),
+        (
+            "physics { diffusion 0.1 }\ntime { end 1 s }",
+            "no-slip walls, laminar, density diffusion",
+        ),
     ] {
         let Some((a, d)) = one_evaluation(&plates(20, 12, extra), 7) else {
             return;
         };
         eprintln!("2D {what}: acceleration {a:.2e}, density rate {d:.2e} (of the max)");
         assert!(a < 1e-4 && d < 1e-4, "2D {what}: {a:e}, {d:e}");
+    }
+    // The diffusion term is material in that state (so matching it means
+    // the GPU computes it): it changes the density rates by > 1% of their max.
+    let rates = |extra: &str| {
+        let c = plates(20, 12, extra);
+        let set = geometry::build(&c).unwrap();
+        CpuBackend::new(Params::new(&c), set.domain.clone(), stirred(&set, 7), 0).evaluate_rates()
+    };
+    let (_, change) = compare(
+        &rates("time { end 1 s }"),
+        &rates("physics { diffusion 0.1 }\ntime { end 1 s }"),
+    );
+    assert!(
+        change > 0.01,
+        "diffusion changes the density rates by {change:e}"
+    );
+    // With inlet and outlet buffers: their pressure and velocity fits too.
+    let Some((a, d)) = one_evaluation(&case(DEVELOPING), 5) else {
+        return;
+    };
+    eprintln!("2D inlet/outlet: acceleration {a:.2e}, density rate {d:.2e} (of the max)");
+    assert!(a < 1e-4 && d < 1e-4, "2D inlet/outlet: {a:e}, {d:e}");
+}
+
+const DEVELOPING: &str = "case dev
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel { segment { length 0.6 mm  gap 0.4 mm }  walls 4 layers }
+inlet  { velocity 5e-3 m/s  buffer 4 layers }
+outlet { pressure 0 Pa  buffer 4 layers }
+particles { spacing 2e-5 m }
+time { end 0.01 s }
+";
+
+/// Inlet and outlet on the GPU: the same particles created, converted and
+/// removed as on the CPU, the balance exactly zero, the same flow rates.
+#[test]
+fn gpu_inlet_outlet_matches_the_cpu() {
+    let Some(g) = gpu() else {
+        return;
+    };
+    let c = case(DEVELOPING);
+    let set = geometry::build(&c).expect("builds");
+    let d = &set.domain;
+    let mut cpu = CpuBackend::new(Params::new(&c), d.clone(), State::from_particles(&set), 0);
+    let mut gpu = GpuBackend::new(g, Params::new(&c), d.clone(), State::from_particles(&set))
+        .expect("GPU backend");
+    let fluid0 = set.counts().fluid as i64;
+    let stations = [0.2e-3, 0.4e-3];
+    let mut results = Vec::new();
+    for b in [&mut cpu as &mut dyn Backend, &mut gpu] {
+        // Flow rates averaged over the last two column passages (dp/V).
+        let mut q = [0.0; 2];
+        let mut span = 0.0;
+        while b.time() < 0.01 {
+            let dt = b.step().unwrap_or_else(|f| panic!("{f}")).dt;
+            if b.time() > 0.01 - 2.0 * d.dp / 5e-3 {
+                for (k, &x) in stations.iter().enumerate() {
+                    q[k] += probes::flow_rate(d, b.state(), x) * dt;
+                }
+                span += dt;
+            }
+        }
+        let e = b.exchange().unwrap();
+        let fluid = b.state().kind.iter().filter(|&&k| k == Kind::Fluid).count() as i64;
+        assert_eq!(
+            e.entered as i64 - e.left as i64 - (fluid - fluid0),
+            0,
+            "{}: mass balance",
+            b.describe()
+        );
+        eprintln!(
+            "{}: {e:?}, fluid {fluid}, Q {:?}",
+            b.describe(),
+            q.map(|v| v / span)
+        );
+        results.push((e, fluid, q.map(|v| v / span)));
+    }
+    let (ec, fc, qc) = results[0];
+    let (eg, fg, qg) = results[1];
+    assert_eq!((ec, fc), (eg, fg), "CPU vs GPU exchange and fluid count");
+    for k in 0..2 {
+        assert!(
+            (qg[k] / qc[k] - 1.0).abs() < 1e-3,
+            "station {k}: {qc:?} vs {qg:?}"
+        );
     }
 }
 
@@ -137,6 +227,10 @@ fn one_evaluation_matches_the_cpu_3d() {
         (
             "physics { boundary dbc }\ntime { end 1 s }",
             "DBC walls, laminar",
+        ),
+        (
+            "physics { diffusion 0.1 }\ntime { end 1 s }",
+            "no-slip walls, laminar, density diffusion",
         ),
     ] {
         let Some((a, d)) = one_evaluation(&duct(10, 12, extra), 11) else {

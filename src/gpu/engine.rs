@@ -7,11 +7,15 @@
 //! Like the CPU backend it sorts particles by cell and builds neighbour
 //! lists (within 2h + skin) only once they may have moved skin/2; the sort
 //! is the GPU counting sort, the lists are built in two passes (count, the
-//! GPU prefix sum, fill). Not on the GPU yet: inlet/outlet buffers and
-//! density diffusion (`new` refuses those cases with a message).
+//! GPU prefix sum, fill). Inlet/outlet role changes run on the GPU too: the
+//! arrays have spare capacity; a new inlet particle goes to slot n + its
+//! rank among this step's entries (a prefix sum, so slots and ids do not
+//! depend on the order of atomics); removed particles are marked and
+//! dropped by the next sort.
 
 use super::{grid as workgroups, scan::Scan, sort::CountingSort, Gpu, GpuError};
 use crate::case::{Integrator, ViscosityModel, WallModel};
+use crate::engine::cpu::Exchange;
 use crate::engine::grid::Grid;
 use crate::engine::{
     first_failure, nearest_surface, Backend, Failure, Params, Rates, State, StepInfo,
@@ -31,6 +35,10 @@ struct Uniforms {
     stepc: [f32; 4],
     misc: [u32; 4],
     check: [f32; 4],
+    pcell: [u32; 4],
+    poff: [f32; 4],
+    inflow: [f32; 4],
+    ids: [u32; 4],
 }
 
 #[repr(C)]
@@ -42,9 +50,9 @@ struct GatherParams {
 }
 
 /// Storage buffers of the shared layout (binding 0 is the uniform block).
-const STORAGE: u32 = 15;
-/// Bytes of the per-step read-back: info[0..5].
-const INFO: u64 = 20;
+const STORAGE: u32 = 18;
+/// Words of the per-step read-back: info[0..9].
+const INFO: usize = 9;
 
 struct Pipes {
     rebin: wgpu::ComputePipeline,
@@ -58,12 +66,17 @@ struct Pipes {
     correct: wgpu::ComputePipeline,
     verlet: wgpu::ComputePipeline,
     check: wgpu::ComputePipeline,
+    gradients: wgpu::ComputePipeline,
+    buffers: wgpu::ComputePipeline,
+    cross: wgpu::ComputePipeline,
+    create: wgpu::ComputePipeline,
     gather4: wgpu::ComputePipeline,
     gather1: wgpu::ComputePipeline,
 }
 
-/// The per-particle buffers, in the sorted order.
+/// The per-particle buffers, in the sorted order, with room for `cap`.
 struct Buffers {
+    cap: usize,
     pos: wgpu::Buffer,
     vel: wgpu::Buffer,
     pv: wgpu::Buffer,
@@ -87,7 +100,54 @@ struct Buffers {
     save_prev: wgpu::Buffer,
     /// Scratch for the gathers of a sort.
     tmp: wgpu::Buffer,
+    spawn: wgpu::Buffer,
+    grad: wgpu::Buffer,
     staging: wgpu::Buffer,
+}
+
+impl Buffers {
+    fn new(gpu: &Gpu, cap: usize, ncells: usize, regions: usize) -> Result<Buffers, GpuError> {
+        let v4 = (cap * 16) as u64;
+        let u1 = (cap * 4) as u64;
+        Ok(Buffers {
+            cap,
+            pos: storage(gpu, "positions", v4)?,
+            vel: storage(gpu, "velocities", v4)?,
+            pv: storage(gpu, "pressures", v4)?,
+            rate: storage(gpu, "rates", v4)?,
+            cell: storage(gpu, "cells", u1)?,
+            kind: storage(gpu, "kinds", u1)?,
+            id: storage(gpu, "ids", u1)?,
+            nstart: storage(gpu, "list starts", u1 + 4)?,
+            nbr: storage(gpu, "neighbour lists", 4)?,
+            mstart: storage(gpu, "mirror list starts", u1 + 4)?,
+            mnbr: storage(gpu, "mirror lists", 4)?,
+            mirror: storage(gpu, "mirror points", v4)?,
+            info: storage(gpu, "step info", 64)?,
+            vel0: storage(gpu, "start velocities", v4)?,
+            regions: storage(gpu, "fluid boxes", (regions * 16) as u64)?,
+            cell_end: storage(gpu, "cell ends", ncells as u64 * 4 + 4)?,
+            save_pos: storage(gpu, "saved positions", v4)?,
+            save_vel: storage(gpu, "saved velocities", v4)?,
+            save_prev: storage(gpu, "saved previous velocities", v4)?,
+            tmp: storage(gpu, "sort scratch", v4)?,
+            spawn: storage(gpu, "new inlet particles", u1 + 4)?,
+            grad: storage(gpu, "density gradients", v4)?,
+            staging: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("step info read-back"),
+                size: (INFO * 4) as u64,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+        })
+    }
+}
+
+/// Inlet/outlet bookkeeping on the CPU side.
+struct Exchanges {
+    counts: Exchange,
+    /// The most particles one step can create: the inlet buffer's count.
+    per_step: usize,
 }
 
 pub struct GpuBackend {
@@ -104,13 +164,22 @@ pub struct GpuBackend {
     pipes: Pipes,
     sorter: CountingSort,
     scan: Scan,
+    /// Slots in use: n plus this step's new inlet particles (the arrays
+    /// hold n_alloc until the next sort, which also drops the removed).
+    n_alloc: u32,
+    removed: u32,
+    /// A role change happened: sort before the next step.
+    dirty: bool,
+    exchange: Option<Exchanges>,
     time: f64,
     step: u64,
     skin: f64,
     moved: f64,
     verlet_count: usize,
-    /// Mass of each particle by id (the GPU holds it in f32).
+    /// Mass of each particle by id (the GPU holds it in f32); new inlet
+    /// particles all have `m0`.
     mass: Vec<f64>,
+    m0: f64,
     /// The last downloaded state, until the next step.
     cache: Option<State>,
 }
@@ -119,7 +188,7 @@ fn storage(gpu: &Gpu, label: &str, bytes: u64) -> Result<wgpu::Buffer, GpuError>
     gpu.check_size(label, bytes)?;
     Ok(gpu.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some(label),
-        size: bytes.max(16),
+        size: bytes.max(16).next_multiple_of(16),
         usage: wgpu::BufferUsages::STORAGE
             | wgpu::BufferUsages::COPY_SRC
             | wgpu::BufferUsages::COPY_DST,
@@ -135,12 +204,6 @@ impl GpuBackend {
     /// Upload a state; fails with a message for what the GPU path does not
     /// do yet, or when the case does not fit the device.
     pub fn new(gpu: Gpu, params: Params, domain: Domain, state: State) -> Result<Self, GpuError> {
-        if domain.inlet_x.is_some() || domain.outlet_x.is_some() {
-            return Err(GpuError::Unsupported("inlet/outlet buffers are".into()));
-        }
-        if params.delta > 0.0 {
-            return Err(GpuError::Unsupported("density diffusion is".into()));
-        }
         if gpu.limits.max_storage_buffers_per_shader_stage < STORAGE {
             return Err(GpuError::Unsupported(format!(
                 "this GPU binds {} storage buffers per shader stage (the SPH step needs {STORAGE}), so the SPH step is",
@@ -195,40 +258,20 @@ impl GpuBackend {
             regions.push([r.x.1 as f32, r.y.1 as f32, r.z.1 as f32, 0.0]);
         }
         let max_id = state.id.iter().copied().max().unwrap_or(0) as usize;
+        let m0 = params.rho0() * params.dp.powi(params.dim as i32);
         let mut mass = vec![0.0; max_id + 1];
         for (&i, &m) in state.id.iter().zip(&state.mass) {
             mass[i as usize] = m;
         }
-        let v4 = (n * 16) as u64;
-        let u1 = (n * 4) as u64;
-        let b = Buffers {
-            pos: storage(&gpu, "positions", v4)?,
-            vel: storage(&gpu, "velocities", v4)?,
-            pv: storage(&gpu, "pressures", v4)?,
-            rate: storage(&gpu, "rates", v4)?,
-            cell: storage(&gpu, "cells", u1)?,
-            kind: storage(&gpu, "kinds", u1)?,
-            id: storage(&gpu, "ids", u1)?,
-            nstart: storage(&gpu, "list starts", u1 + 4)?,
-            nbr: storage(&gpu, "neighbour lists", 4)?,
-            mstart: storage(&gpu, "mirror list starts", u1 + 4)?,
-            mnbr: storage(&gpu, "mirror lists", 4)?,
-            mirror: storage(&gpu, "mirror points", v4)?,
-            info: storage(&gpu, "step info", 64)?,
-            vel0: storage(&gpu, "start velocities", v4)?,
-            regions: storage(&gpu, "fluid boxes", (regions.len() * 16) as u64)?,
-            cell_end: storage(&gpu, "cell ends", grid.ncells() as u64 * 4)?,
-            save_pos: storage(&gpu, "saved positions", v4)?,
-            save_vel: storage(&gpu, "saved velocities", v4)?,
-            save_prev: storage(&gpu, "saved previous velocities", v4)?,
-            tmp: storage(&gpu, "sort scratch", v4)?,
-            staging: gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some("step info read-back"),
-                size: INFO,
-                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-                mapped_at_creation: false,
-            }),
-        };
+        let inlet_count = state
+            .kind
+            .iter()
+            .filter(|&&k| k == Kind::InletBuffer)
+            .count();
+        // Room for a step's new inlet particles and for the fluid count to
+        // drift; `sort` grows the arrays if a case needs more.
+        let cap = n + 2 * inlet_count + n / 20 + 256;
+        let b = Buffers::new(&gpu, cap, grid.ncells(), regions.len())?;
         let q = &gpu.queue;
         q.write_buffer(&b.pos, 0, bytemuck::cast_slice(&pos));
         q.write_buffer(&b.vel, 0, bytemuck::cast_slice(&vel));
@@ -292,8 +335,45 @@ impl GpuBackend {
                 ((2.0 * h + skin) * (2.0 * h + skin)) as f32,
             ],
             misc: [row, (regions.len() / 2) as u32, 0, 0],
-            check: [(0.5 * params.dp) as f32, 0.05, 0.0, 0.0],
+            check: [
+                (0.5 * params.dp) as f32,
+                0.05,
+                (params.delta * h * params.eos.c0) as f32,
+                0.0,
+            ],
+            pcell: [0, 0, 0, cap as u32],
+            poff: [0.0; 4],
+            inflow: [
+                params.inflow.unwrap_or(0.0) as f32,
+                params.outlet_pressure as f32,
+                m0 as f32,
+                0.0,
+            ],
+            ids: [max_id as u32 + 1, 0, 0, 0],
         };
+        let mut uniforms = uniforms;
+        let mut exchange = None;
+        if let (Some(xi), Some(xo), Some(ib), Some(ob)) = (
+            domain.inlet_x,
+            domain.outlet_x,
+            domain.inlet_buffer.as_ref(),
+            domain.outlet_buffer.as_ref(),
+        ) {
+            // A plane as (x cell, offset in it).
+            let plane = |x: f64| {
+                let c = grid.coords([x, origin[1], origin[2]])[0];
+                (c as u32, (x - (origin[0] + c as f64 * size[0])) as f32)
+            };
+            let (ci, oi) = plane(xi);
+            let (co, oo) = plane(xo);
+            let (ce, oe) = plane(ob.x.1);
+            uniforms.pcell = [ci, co, ce, cap as u32];
+            uniforms.poff = [oi, oo, oe, (xi - ib.x.0) as f32];
+            exchange = Some(Exchanges {
+                counts: Exchange::default(),
+                per_step: inlet_count,
+            });
+        }
         let ubuf = gpu.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("sph uniforms"),
             size: std::mem::size_of::<Uniforms>() as u64,
@@ -312,6 +392,11 @@ impl GpuBackend {
             domain,
             grid,
             n: n as u32,
+            n_alloc: n as u32,
+            removed: 0,
+            dirty: false,
+            exchange,
+            m0,
             uniforms,
             ubuf,
             layout,
@@ -349,15 +434,64 @@ impl GpuBackend {
         enc.copy_buffer_to_buffer(from, 0, to, 0, self.n as u64 * 16);
     }
 
-    /// Re-bin by offset, sort every per-particle array by cell, and rebuild
-    /// the neighbour and mirror lists.
+    /// The particle count the kernels see.
+    fn set_count(&mut self, n: u32) {
+        self.uniforms.n[3] = n;
+        self.uniforms.misc[0] = workgroups(n + 1).0;
+        self.gpu
+            .queue
+            .write_buffer(&self.ubuf, 0, bytemuck::bytes_of(&self.uniforms));
+    }
+
+    /// Room for `need` particles: larger arrays, the live part copied over.
+    fn reserve(&mut self, need: usize) -> Result<(), GpuError> {
+        if need <= self.b.cap {
+            return Ok(());
+        }
+        let cap = need + need / 4;
+        let nb = Buffers::new(
+            &self.gpu,
+            cap,
+            self.grid.ncells(),
+            self.uniforms.misc[1] as usize * 2,
+        )?;
+        let n = self.n_alloc as u64;
+        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+        let old = &self.b;
+        for (from, to, size) in [
+            (&old.pos, &nb.pos, 16),
+            (&old.vel, &nb.vel, 16),
+            (&old.pv, &nb.pv, 16),
+            (&old.vel0, &nb.vel0, 16),
+            (&old.mirror, &nb.mirror, 16),
+            (&old.cell, &nb.cell, 4),
+            (&old.kind, &nb.kind, 4),
+            (&old.id, &nb.id, 4),
+        ] {
+            enc.copy_buffer_to_buffer(from, 0, to, 0, n * size);
+        }
+        enc.copy_buffer_to_buffer(&old.regions, 0, &nb.regions, 0, old.regions.size());
+        self.gpu.queue.submit([enc.finish()]);
+        self.b = nb;
+        self.uniforms.pcell[3] = cap as u32;
+        self.bind = bind(&self.gpu, &self.layout, &self.ubuf, &self.b);
+        Ok(())
+    }
+
+    /// Re-bin by offset, sort every per-particle array by cell (the removed
+    /// last, then dropped), and rebuild the neighbour and mirror lists.
     fn sort(&mut self) -> Result<(), GpuError> {
-        let n = self.n;
-        let ncells = self.grid.ncells() as u32;
+        let live = self.n_alloc - self.removed;
+        let per_step = self.exchange.as_ref().map_or(0, |e| e.per_step);
+        self.reserve(live as usize + per_step)?;
+        let n = self.n_alloc;
+        self.set_count(n);
+        // One key past the cells: the removed.
+        let keys = self.grid.ncells() as u32 + 1;
         let gpu = &self.gpu;
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         self.dispatch(&mut enc, &self.pipes.rebin);
-        let (order, ends) = self.sorter.record(gpu, &mut enc, &self.b.cell, n, ncells)?;
+        let (order, ends) = self.sorter.record(gpu, &mut enc, &self.b.cell, n, keys)?;
         let gp = gpu.uniform(
             "gather params",
             &GatherParams {
@@ -393,35 +527,70 @@ impl GpuBackend {
             let bytes = n as u64 * if wide { 16 } else { 4 };
             enc.copy_buffer_to_buffer(&b.tmp, 0, buf, 0, bytes);
         }
-        enc.copy_buffer_to_buffer(&ends, 0, &b.cell_end, 0, ncells as u64 * 4);
-        self.dispatch(&mut enc, &self.pipes.count_lists);
-        self.scan.record(gpu, &mut enc, &b.nstart, n + 1);
-        self.scan.record(gpu, &mut enc, &b.mstart, n + 1);
+        enc.copy_buffer_to_buffer(&ends, 0, &b.cell_end, 0, (keys as u64 - 1) * 4);
         gpu.queue.submit([enc.finish()]);
-        let total = gpu.download_range::<u32>(&b.nstart, n as usize, 1)[0] as u64;
-        let mtotal = gpu.download_range::<u32>(&b.mstart, n as usize, 1)[0] as u64;
-        self.b.nbr = storage(gpu, "neighbour lists", total * 4)?;
-        self.b.mnbr = storage(gpu, "mirror lists", mtotal * 4)?;
-        self.bind = bind(gpu, &self.layout, &self.ubuf, &self.b);
+        self.n = live;
+        self.n_alloc = live;
+        self.removed = 0;
+        self.set_count(live);
+        let gpu = &self.gpu;
+        let b = &self.b;
+        let mut enc = gpu.device.create_command_encoder(&Default::default());
+        self.dispatch(&mut enc, &self.pipes.count_lists);
+        self.scan.record(gpu, &mut enc, &b.nstart, live + 1);
+        self.scan.record(gpu, &mut enc, &b.mstart, live + 1);
+        gpu.queue.submit([enc.finish()]);
+        let total = gpu.download_range::<u32>(&b.nstart, live as usize, 1)[0] as u64;
+        let mtotal = gpu.download_range::<u32>(&b.mstart, live as usize, 1)[0] as u64;
+        // Lists keep their room between sorts (inlet cases sort every few
+        // steps); they grow by a quarter when they must.
+        let mut rebind = false;
+        for (buf, need, what) in [
+            (&mut self.b.nbr, total * 4, "neighbour lists"),
+            (&mut self.b.mnbr, mtotal * 4, "mirror lists"),
+        ] {
+            if need > buf.size() {
+                *buf = storage(gpu, what, need + need / 4)?;
+                rebind = true;
+            }
+        }
+        if rebind {
+            self.bind = bind(gpu, &self.layout, &self.ubuf, &self.b);
+        }
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         self.dispatch(&mut enc, &self.pipes.fill_lists);
         gpu.queue.submit([enc.finish()]);
         self.moved = 0.0;
+        self.dirty = false;
         Ok(())
     }
 
     /// Pressures, wall extrapolation, then continuity and momentum.
     fn record_rates(&self, enc: &mut wgpu::CommandEncoder) {
         self.dispatch(enc, &self.pipes.eos);
+        if self.exchange.is_some() {
+            self.dispatch(enc, &self.pipes.buffers);
+        }
         if self.params.wall == WallModel::NoSlip {
             self.dispatch(enc, &self.pipes.walls);
+        }
+        if self.params.delta > 0.0 {
+            self.dispatch(enc, &self.pipes.gradients);
         }
         self.dispatch(enc, &self.pipes.interact);
     }
 
-    /// Submit, then read info[0..5]: (max |a|, max μ, max speed, flag, dt).
-    fn finish(&self, mut enc: wgpu::CommandEncoder) -> [u32; 5] {
-        enc.copy_buffer_to_buffer(&self.b.info, 0, &self.b.staging, 0, INFO);
+    /// Role changes (after the check; they do nothing after a failed step),
+    /// submit, then read info[0..9]: (max |a|, max μ, max speed, flag, dt,
+    /// created, left, removed, entered).
+    fn finish(&self, mut enc: wgpu::CommandEncoder) -> [u32; INFO] {
+        if self.exchange.is_some() {
+            self.dispatch(&mut enc, &self.pipes.cross);
+            self.scan
+                .record(&self.gpu, &mut enc, &self.b.spawn, self.n + 1);
+            self.dispatch(&mut enc, &self.pipes.create);
+        }
+        enc.copy_buffer_to_buffer(&self.b.info, 0, &self.b.staging, 0, (INFO * 4) as u64);
         self.gpu.queue.submit([enc.finish()]);
         let slice = self.b.staging.slice(..);
         slice.map_async(wgpu::MapMode::Read, |r| r.expect("map the step info"));
@@ -429,10 +598,10 @@ impl GpuBackend {
             .device
             .poll(wgpu::PollType::wait_indefinitely())
             .expect("GPU poll");
-        let out: [u32; 5] = {
+        let out: [u32; INFO] = {
             let view = slice.get_mapped_range().expect("read the step info");
             let w: &[u32] = bytemuck::cast_slice(&view);
-            [w[0], w[1], w[2], w[3], w[4]]
+            std::array::from_fn(|k| w[k])
         };
         self.b.staging.unmap();
         out
@@ -458,7 +627,7 @@ impl GpuBackend {
     }
 
     fn download_state(&self, time: f64, step: u64) -> State {
-        let n = self.n as usize;
+        let n = self.n_alloc as usize;
         let g = &self.gpu;
         let pos: Vec<[f32; 4]> = g.download(&self.b.pos, n);
         let vel: Vec<[f32; 4]> = g.download(&self.b.vel, n);
@@ -477,12 +646,16 @@ impl GpuBackend {
             drho: Vec::with_capacity(n),
             mass: Vec::with_capacity(n),
             kind: Vec::with_capacity(n),
-            id: id.clone(),
+            id: Vec::with_capacity(n),
             pressure: Vec::with_capacity(n),
             time,
             step,
         };
         for i in 0..n {
+            // Removed past the outlet, not yet dropped by a sort.
+            let Some(k) = Kind::from_u8((kind[i] & 0xff) as u8) else {
+                continue;
+            };
             let c = cell[i] as usize;
             let cc = [c / (ny * nz), (c / nz) % ny, c % nz];
             let mut p = [0.0; 3];
@@ -492,13 +665,14 @@ impl GpuBackend {
             if self.params.dim == 2 {
                 p[2] = pos[i][2] as f64;
             }
-            let k = Kind::from_u8((kind[i] & 0xff) as u8).unwrap_or(Kind::Fluid);
             let drho = vel[i][3] as f64;
             s.pos.push(p);
             s.vel
                 .push([vel[i][0] as f64, vel[i][1] as f64, vel[i][2] as f64]);
             s.drho.push(drho);
-            s.mass.push(self.mass[id[i] as usize]);
+            s.mass
+                .push(self.mass.get(id[i] as usize).copied().unwrap_or(self.m0));
+            s.id.push(id[i]);
             s.kind.push(k);
             s.pressure
                 .push(if k == Kind::Fluid || (k == Kind::Wall && !noslip) {
@@ -555,7 +729,7 @@ impl Backend for GpuBackend {
 
     fn step(&mut self) -> Result<StepInfo, Failure> {
         self.cache = None;
-        if self.moved > 0.5 * self.skin {
+        if self.dirty || self.moved > 0.5 * self.skin {
             // A sort fails only for sizes the device cannot hold; the lists
             // grow little between sorts, so this is a case the device
             // outgrew mid-run: report it as a failure of the run.
@@ -586,6 +760,24 @@ impl Backend for GpuBackend {
         self.time += dt;
         self.step += 1;
         self.moved += vmax * dt;
+        if let Some(e) = self.exchange.as_mut() {
+            let [created, left, removed, entered] = [info[5], info[6], info[7], info[8]];
+            e.counts.created += created as u64;
+            e.counts.left += left as u64;
+            e.counts.removed += removed as u64;
+            e.counts.entered += entered as u64;
+            if created + left + removed > 0 {
+                self.dirty = true;
+            }
+            self.n_alloc = self.n + created;
+            self.removed = removed;
+            self.uniforms.ids[0] += created;
+            if created > 0 {
+                self.gpu
+                    .queue
+                    .write_buffer(&self.ubuf, 0, bytemuck::bytes_of(&self.uniforms));
+            }
+        }
         Ok(StepInfo { dt })
     }
 
@@ -598,6 +790,10 @@ impl Backend for GpuBackend {
 
     fn time(&self) -> f64 {
         self.time
+    }
+
+    fn exchange(&self) -> Option<Exchange> {
+        self.exchange.as_ref().map(|e| e.counts)
     }
 
     fn steps(&self) -> u64 {
@@ -664,6 +860,9 @@ fn bind(
         &b.vel0,
         &b.regions,
         &b.cell_end,
+        &b.id,
+        &b.spawn,
+        &b.grad,
     ];
     let entries: Vec<wgpu::BindGroupEntry> = bufs
         .iter()
@@ -717,6 +916,10 @@ fn pipes(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> Pipes {
         correct: p("correct"),
         verlet: p("verlet"),
         check: p("check"),
+        gradients: p("gradients"),
+        buffers: p("buffers"),
+        cross: p("cross_planes"),
+        create: p("create"),
         gather4: gpu.pipeline(&g4, "gather"),
         gather1: gpu.pipeline(&g1, "gather"),
     }

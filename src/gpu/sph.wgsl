@@ -26,8 +26,18 @@ struct Params {
     stepc: vec4<f32>,
     // Dispatch row, region count, Verlet full step (1/0), unused.
     misc: vec4<u32>,
-    // Wall-check margin (dp/2), density limit (0.05), unused, unused.
+    // Wall-check margin (dp/2), density limit (0.05), δ·h·c0 of the density
+    // diffusion (0: off), unused.
     check: vec4<f32>,
+    // Inlet/outlet: the x cell of the inlet plane, the outlet plane and the
+    // outlet buffer's end; w = the capacity of the particle arrays.
+    pcell: vec4<u32>,
+    // The planes' offsets in those cells; w = the inlet buffer's depth.
+    poff: vec4<f32>,
+    // Inlet velocity, outlet pressure, a new particle's mass, unused.
+    inflow: vec4<f32>,
+    // The id of the next particle created, unused ×3.
+    ids: vec4<u32>,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
@@ -52,7 +62,8 @@ struct Params {
 // A wall particle's mirror point: offset xyz in its cell; w = the cell (bits).
 @group(0) @binding(11) var<storage, read_write> mirror: array<vec4<f32>>;
 // [0] max |a|, [1] max μ, [2] max |v|·√3 (f32 bits, ≥ 0, so the u32 order
-// is the f32 order), [3] failure flag, [4] dt.
+// is the f32 order), [3] failure flag, [4] dt; this step's [5] created,
+// [6] fluid → outlet, [7] removed, [8] inlet → fluid.
 @group(0) @binding(12) var<storage, read_write> info: array<atomic<u32>>;
 // Symplectic: velocity and density at the start of the step; Verlet: of
 // the previous step.
@@ -61,9 +72,18 @@ struct Params {
 @group(0) @binding(14) var<storage, read_write> regions: array<vec4<f32>>;
 // One past each cell's last particle in the sorted order.
 @group(0) @binding(15) var<storage, read_write> cell_end: array<u32>;
+@group(0) @binding(16) var<storage, read_write> id: array<u32>;
+// Inlet particles entering the fluid this step (1/0), then their rank.
+@group(0) @binding(17) var<storage, read_write> spawn: array<u32>;
+// Renormalised density gradient (fluid, with density diffusion on).
+@group(0) @binding(18) var<storage, read_write> grad: array<vec4<f32>>;
 
 const FLUID: u32 = 0u;
 const WALL: u32 = 1u;
+const INLET: u32 = 2u;
+const OUTLET: u32 = 3u;
+// Removed past the outlet buffer's end; dropped by the next sort.
+const DEAD: u32 = 4u;
 const ACTIVE: u32 = 256u;
 const KIND: u32 = 255u;
 const NONE: u32 = 0xffffffffu;
@@ -220,6 +240,10 @@ fn rebin(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wi
     if (i >= P.n.w) {
         return;
     }
+    if (kind[i] == DEAD) {
+        cell[i] = P.n.x * P.n.y * P.n.z;
+        return;
+    }
     var c = coords(cell[i]);
     var o = pos[i];
     let n = vec3<i32>(P.n.xyz);
@@ -267,6 +291,9 @@ fn count_lists(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_
     if (k == (WALL | ACTIVE) && P.flags.z == 1u) {
         let m = mirror[i];
         mc = visit(coords(bitcast<u32>(m.w)), m.xyz, NONE, true, 0u, 0u).x;
+    } else if (k == INLET || k == OUTLET) {
+        let m = plane_mirror(i);
+        mc = visit(m.c, m.o, NONE, true, 0u, 0u).x;
     }
     mstart[i] = mc;
 }
@@ -278,9 +305,13 @@ fn fill_lists(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_i
         return;
     }
     visit(coords(cell[i]), pos[i].xyz, i, false, nstart[i], 1u);
-    if (kind[i] == (WALL | ACTIVE) && P.flags.z == 1u) {
+    let k = kind[i];
+    if (k == (WALL | ACTIVE) && P.flags.z == 1u) {
         let m = mirror[i];
         visit(coords(bitcast<u32>(m.w)), m.xyz, NONE, true, mstart[i], 2u);
+    } else if (k == INLET || k == OUTLET) {
+        let m = plane_mirror(i);
+        visit(m.c, m.o, NONE, true, mstart[i], 2u);
     }
 }
 
@@ -298,24 +329,51 @@ fn eos(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid:
     }
 }
 
-// 2. No-slip walls: a weighted least-squares linear fit of p and v over the
-// fluid around the mirror point (physics/boundary.rs, MirrorFit), offsets
-// in units of h so the normal matrix stays far from f32's underflow.
-@compute @workgroup_size(256)
-fn walls(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
-    let w = index(lid, wid);
-    if (w >= P.n.w || kind[w] != (WALL | ACTIVE)) {
-        return;
+// x of particle i past a plane at x cell `pc`, offset `po` in it.
+fn beyond(i: u32, pc: u32, po: f32) -> f32 {
+    return f32(coords(cell[i]).x - i32(pc)) * P.size.x + (pos[i].x - po);
+}
+
+struct Point {
+    c: vec3<i32>,
+    o: vec3<f32>,
+}
+
+// A buffer particle's mirror image across its plane (inlet or outlet).
+fn plane_mirror(i: u32) -> Point {
+    var pc = P.pcell.x;
+    var po = P.poff.x;
+    if ((kind[i] & KIND) == OUTLET) {
+        pc = P.pcell.y;
+        po = P.poff.y;
     }
-    let m = mirror[w];
-    let cm = coords(bitcast<u32>(m.w));
+    var c = coords(cell[i]);
+    var o = pos[i].xyz;
+    let x = po - beyond(i, pc, po);
+    let shift = i32(floor(x / P.size.x));
+    c.x = clamp(i32(pc) + shift, 0, i32(P.n.x) - 1);
+    o.x = x - f32(c.x - i32(pc)) * P.size.x;
+    return Point(c, o);
+}
+
+// Weighted least-squares sums of a linear fit of p and v around a point
+// (physics/boundary.rs, MirrorFit), offsets in units of h so the normal
+// matrix stays far from f32's underflow.
+struct Fit {
+    a: array<vec4<f32>, 4>,
+    b: array<vec4<f32>, 4>,
+}
+
+fn accumulate(first: u32, last: u32, cm: vec3<i32>, om: vec3<f32>, fluid_only: bool) -> Fit {
+    var fit: Fit;
     let inv_h = P.kern.z;
     let r2max = P.kern.w;
-    var a: array<vec4<f32>, 4>;
-    var b: array<vec4<f32>, 4>;
-    for (var k = mstart[w]; k < mstart[w + 1u]; k++) {
+    for (var k = first; k < last; k++) {
         let f = mnbr[k];
-        let d = separation(coords(cell[f]), pos[f].xyz, cm, m.xyz);
+        if (fluid_only && (kind[f] & KIND) != FLUID) {
+            continue;
+        }
+        let d = separation(coords(cell[f]), pos[f].xyz, cm, om);
         let r2 = dot(d, d);
         if (r2 >= r2max) {
             continue;
@@ -324,75 +382,181 @@ fn walls(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wi
         let phi = vec4<f32>(1.0, d * inv_h);
         let val = vec4<f32>(pv[f].w, vel[f].xyz);
         for (var r = 0; r < 4; r++) {
-            a[r] += wt * phi[r] * phi;
-            b[r] += wt * phi[r] * val;
+            fit.a[r] += wt * phi[r] * phi;
+            fit.b[r] += wt * phi[r] * val;
         }
     }
+    return fit;
+}
+
+// (p at `off` (in h) from the point, v at the point) of the fit, as
+// (p, vx, vy, vz); the Shepard mean where the fit has no slope; 0 without
+// neighbours.
+fn solve(fit_in: Fit, off: vec3<f32>) -> vec4<f32> {
+    var a = fit_in.a;
+    var b = fit_in.b;
     let w0 = a[0][0];
-    var p = 0.0;
-    var ghost = vec3<f32>(0.0);
-    if (w0 > 0.0) {
-        let shepard = b[0] / w0;
-        if (P.flags.x == 2u) {
-            // No z: an identity row and column.
-            for (var r = 0; r < 3; r++) {
-                a[r][3] = 0.0;
-                a[3][r] = 0.0;
-            }
-            a[3] = vec4<f32>(0.0, 0.0, 0.0, 1.0);
-            b[3] = vec4<f32>(0.0);
+    if (w0 <= 0.0) {
+        return vec4<f32>(0.0);
+    }
+    let shepard = b[0] / w0;
+    if (P.flags.x == 2u) {
+        // No z: an identity row and column.
+        for (var r = 0; r < 3; r++) {
+            a[r][3] = 0.0;
+            a[3][r] = 0.0;
         }
-        let diag = a[0][0] * a[1][1] * a[2][2] * a[3][3];
-        // Gaussian elimination with partial pivoting, four right-hand sides.
-        var det = 1.0;
-        for (var c = 0; c < 4; c++) {
-            var piv = c;
-            for (var r = c + 1; r < 4; r++) {
-                if (abs(a[r][c]) > abs(a[piv][c])) {
-                    piv = r;
-                }
-            }
-            if (a[piv][c] == 0.0) {
-                det = 0.0;
-                break;
-            }
-            if (piv != c) {
-                let ta = a[c];
-                a[c] = a[piv];
-                a[piv] = ta;
-                let tb = b[c];
-                b[c] = b[piv];
-                b[piv] = tb;
-                det = -det;
-            }
-            det *= a[c][c];
-            for (var r = c + 1; r < 4; r++) {
-                let f = a[r][c] / a[c][c];
-                a[r] -= f * a[c];
-                b[r] -= f * b[c];
+        a[3] = vec4<f32>(0.0, 0.0, 0.0, 1.0);
+        b[3] = vec4<f32>(0.0);
+    }
+    let diag = a[0][0] * a[1][1] * a[2][2] * a[3][3];
+    // Gaussian elimination with partial pivoting, four right-hand sides.
+    var det = 1.0;
+    for (var c = 0; c < 4; c++) {
+        var piv = c;
+        for (var r = c + 1; r < 4; r++) {
+            if (abs(a[r][c]) > abs(a[piv][c])) {
+                piv = r;
             }
         }
-        // Hadamard ratio det/Π diag: → 0 when the neighbours carry no slope.
-        if (diag > 0.0 && det / diag > 1e-6) {
-            var x: array<vec4<f32>, 4>;
-            for (var r = 3; r >= 0; r--) {
-                var s = b[r];
-                for (var k = r + 1; k < 4; k++) {
-                    s -= a[r][k] * x[k];
-                }
-                x[r] = s / a[r][r];
-            }
-            // Pressure extrapolated to the wall particle; velocity at the mirror.
-            let off = separation(coords(cell[w]), pos[w].xyz, cm, m.xyz) * inv_h;
-            p = x[0].x + x[1].x * off.x + x[2].x * off.y + x[3].x * off.z;
-            ghost = -x[0].yzw;
-        } else {
-            p = shepard.x;
-            ghost = -shepard.yzw;
+        if (a[piv][c] == 0.0) {
+            det = 0.0;
+            break;
+        }
+        if (piv != c) {
+            let ta = a[c];
+            a[c] = a[piv];
+            a[piv] = ta;
+            let tb = b[c];
+            b[c] = b[piv];
+            b[piv] = tb;
+            det = -det;
+        }
+        det *= a[c][c];
+        for (var r = c + 1; r < 4; r++) {
+            let f = a[r][c] / a[c][c];
+            a[r] -= f * a[c];
+            b[r] -= f * b[c];
         }
     }
-    pv[w] = vec4<f32>(ghost, p);
-    vel[w].w = eos_drho(p);
+    // Hadamard ratio det/Π diag: → 0 when the neighbours carry no slope.
+    if (!(diag > 0.0 && det / diag > 1e-6)) {
+        return shepard;
+    }
+    var x: array<vec4<f32>, 4>;
+    for (var r = 3; r >= 0; r--) {
+        var s = b[r];
+        for (var k = r + 1; k < 4; k++) {
+            s -= a[r][k] * x[k];
+        }
+        x[r] = s / a[r][r];
+    }
+    let p = x[0].x + x[1].x * off.x + x[2].x * off.y + x[3].x * off.z;
+    return vec4<f32>(p, x[0].yzw);
+}
+
+// 2a. Buffers: the inlet imposes its velocity and continues the fluid's
+// pressure linearly (the fit at the mirror point across the plane,
+// evaluated at the buffer particle); the outlet imposes its pressure and
+// takes the kernel-weighted mean velocity there.
+@compute @workgroup_size(256)
+fn buffers(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let b = index(lid, wid);
+    if (b >= P.n.w) {
+        return;
+    }
+    let k = kind[b] & KIND;
+    if (k != INLET && k != OUTLET) {
+        return;
+    }
+    let m = plane_mirror(b);
+    let fit = accumulate(mstart[b], mstart[b + 1u], m.c, m.o, true);
+    var p = P.inflow.y;
+    var v = vec3<f32>(P.inflow.x, 0.0, 0.0);
+    if (k == INLET) {
+        let off = separation(coords(cell[b]), pos[b].xyz, m.c, m.o) * P.kern.z;
+        p = solve(fit, off).x;
+    } else {
+        let w0 = fit.a[0][0];
+        v = vec3<f32>(0.0);
+        if (w0 > 0.0) {
+            v = fit.b[0].yzw / w0;
+        }
+    }
+    pv[b] = vec4<f32>(v, p);
+    vel[b] = vec4<f32>(v, eos_drho(p));
+}
+
+// 2b. No-slip walls: the fit at the mirror point across the wall; the
+// pressure extrapolated to the wall particle, the ghost velocity −v(mirror).
+@compute @workgroup_size(256)
+fn walls(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let w = index(lid, wid);
+    if (w >= P.n.w || kind[w] != (WALL | ACTIVE)) {
+        return;
+    }
+    let m = mirror[w];
+    let cm = coords(bitcast<u32>(m.w));
+    let fit = accumulate(mstart[w], mstart[w + 1u], cm, m.xyz, false);
+    let off = separation(coords(cell[w]), pos[w].xyz, cm, m.xyz) * P.kern.z;
+    let r = solve(fit, off);
+    pv[w] = vec4<f32>(-r.yzw, r.x);
+    vel[w].w = eos_drho(r.x);
+}
+
+// 2c. Density gradients for the diffusion term, over fluid neighbours:
+// ∇ρᵢ = Mᵢ⁻¹ Σⱼ (ρⱼ − ρᵢ) ∇ᵢWᵢⱼ Vⱼ, Mᵢ = Σⱼ ∇ᵢWᵢⱼ ⊗ (rⱼ − rᵢ) Vⱼ
+// (physics/diffusion.rs, GradientSum); zero where M is singular.
+@compute @workgroup_size(256)
+fn gradients(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    if (i >= P.n.w) {
+        return;
+    }
+    if ((kind[i] & KIND) != FLUID) {
+        grad[i] = vec4<f32>(0.0);
+        return;
+    }
+    let ci = coords(cell[i]);
+    let oi = pos[i].xyz;
+    let di = vel[i].w;
+    let r2max = P.kern.w;
+    var m0 = vec3<f32>(0.0);
+    var m1 = vec3<f32>(0.0);
+    var m2 = vec3<f32>(0.0);
+    var g = vec3<f32>(0.0);
+    for (var q = nstart[i]; q < nstart[i + 1u]; q++) {
+        let j = nbr[q];
+        if ((kind[j] & KIND) != FLUID) {
+            continue;
+        }
+        let d = separation(ci, oi, coords(cell[j]), pos[j].xyz);
+        let r2 = dot(d, d);
+        if (r2 >= r2max) {
+            continue;
+        }
+        let ga = grad_factor(sqrt(r2)) * d * (pos[j].w / (P.phys.x + vel[j].w));
+        g += ga * (vel[j].w - di);
+        m0 -= ga.x * d;
+        m1 -= ga.y * d;
+        m2 -= ga.z * d;
+    }
+    var x = vec3<f32>(0.0);
+    if (P.flags.x == 2u) {
+        let det = m0.x * m1.y - m0.y * m1.x;
+        let norm2 = dot(m0.xy, m0.xy) + dot(m1.xy, m1.xy);
+        if (abs(det) > 1e-12 * norm2) {
+            x = vec3<f32>(m1.y * g.x - m0.y * g.y, -m1.x * g.x + m0.x * g.y, 0.0) / det;
+        }
+    } else {
+        // Rows m0, m1, m2: the inverse's columns are the rows' cross products.
+        let det = dot(m0, cross(m1, m2));
+        let norm2 = dot(m0, m0) + dot(m1, m1) + dot(m2, m2);
+        if (abs(det) > 1e-12 * norm2 * sqrt(norm2)) {
+            x = (cross(m1, m2) * g.x + cross(m2, m0) * g.y + cross(m0, m1) * g.z) / det;
+        }
+    }
+    grad[i] = vec4<f32>(x, 0.0);
 }
 
 // 3. Continuity and momentum (engine/cpu.rs, Interaction::particle);
@@ -421,7 +585,13 @@ fn interact_one(i: u32) -> vec2<f32> {
     var visc = vec3<f32>(0.0);
     var lap_norm = 0.0;
     var dr = 0.0;
+    var diff = 0.0;
     var mu_max = 0.0;
+    let dhc = P.check.z;
+    var gi = vec3<f32>(0.0);
+    if (dhc > 0.0 && fluid_i) {
+        gi = grad[i].xyz;
+    }
     for (var q = nstart[i]; q < nstart[i + 1u]; q++) {
         let j = nbr[q];
         let d = separation(ci, oi, coords(cell[j]), pos[j].xyz);
@@ -447,6 +617,12 @@ fn interact_one(i: u32) -> vec2<f32> {
         let rho_sum = rho_i + rho_j;
         let inv_den = 1.0 / (rho_sum * r2e);
         let inv_r2e = inv_den * rho_sum;
+        // Fluid–fluid pairs only: walls and buffers hold extrapolated
+        // densities that the fluid's term must not leak into.
+        if (dhc > 0.0 && kj == FLUID) {
+            let psi = (vi.w - vj.w) - 0.5 * dot(gi + grad[j].xyz, d);
+            diff += dhc * 2.0 * psi * (f * r2) / r2e * vol_j;
+        }
         let pvj = pv[j];
         let sp = -m_j * (p_over_i * inv_rho_j + pvj.w * inv_rho_j * inv_rho_i) * f;
         let vv = vi.xyz - pvj.xyz;
@@ -467,7 +643,7 @@ fn interact_one(i: u32) -> vec2<f32> {
         }
         mu_max = max(mu_max, abs(h * vv_d * inv_r2e));
     }
-    let ddrho = rho_i * dr;
+    let ddrho = rho_i * dr + diff;
     if (!fluid_i) {
         rate[i] = vec4<f32>(0.0, 0.0, 0.0, ddrho);
         return vec2<f32>(0.0, mu_max);
@@ -681,4 +857,65 @@ fn check(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wi
     if (bad) {
         atomicMax(&info[3], 1u);
     }
+}
+
+// 8. Role changes at the planes after a good step (a failed one is undone):
+// inlet → fluid (marked in `spawn` for a new inlet particle), fluid →
+// outlet, outlet past its end → DEAD. Run over n + 1 threads.
+@compute @workgroup_size(256)
+fn cross_planes(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    let n = P.n.w;
+    if (i > n) {
+        return;
+    }
+    var entered = 0u;
+    if (i < n && atomicLoad(&info[3]) == 0u) {
+        let k = kind[i] & KIND;
+        if (k == INLET && beyond(i, P.pcell.x, P.poff.x) >= 0.0) {
+            kind[i] = FLUID;
+            entered = 1u;
+            atomicAdd(&info[8], 1u);
+        } else if (k == FLUID && beyond(i, P.pcell.y, P.poff.y) >= 0.0) {
+            kind[i] = OUTLET;
+            atomicAdd(&info[6], 1u);
+        } else if (k == OUTLET && beyond(i, P.pcell.z, P.poff.z) >= 0.0) {
+            kind[i] = DEAD;
+            atomicAdd(&info[7], 1u);
+        }
+    }
+    spawn[i] = entered;
+}
+
+// After the exclusive scan of `spawn`: each particle that entered the fluid
+// puts a new inlet particle one buffer depth upstream, at slot n + its rank
+// (so ids and slots do not depend on the order of atomics).
+@compute @workgroup_size(256)
+fn create(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    let n = P.n.w;
+    if (i >= n) {
+        if (i == n) {
+            atomicStore(&info[5], spawn[n]);
+        }
+        return;
+    }
+    let rank = spawn[i];
+    if (spawn[i + 1u] == rank || kind[i] != FLUID) {
+        return;
+    }
+    let slot = n + rank;
+    if (slot >= P.pcell.w) {
+        return;
+    }
+    let o = pos[i];
+    pos[slot] = vec4<f32>(o.x - P.poff.w, o.y, o.z, P.inflow.z);
+    cell[slot] = cell[i];
+    let v = vec4<f32>(P.inflow.x, 0.0, 0.0, 0.0);
+    vel[slot] = v;
+    vel0[slot] = v;
+    pv[slot] = v;
+    rate[slot] = vec4<f32>(0.0);
+    kind[slot] = INLET;
+    id[slot] = P.ids.x + rank;
 }
