@@ -117,29 +117,35 @@ fn gpu_run_matches_the_cpu_run() {
     );
 }
 
-/// What the GPU backend does not do yet is refused with the reason and exit
-/// code 2 (`auto` would run it on the CPU).
+/// Without an adapter (the Vulkan loader pointed at no driver): `--backend
+/// gpu` fails with exit code 2, says what to install and writes nothing;
+/// `auto` runs on the CPU and says why.
 #[test]
-fn gpu_refuses_what_it_cannot_run() {
+fn no_gpu_adapter() {
     let dir = tempfile::tempdir().unwrap();
-    let src = PLATES
-        .replace("periodic\n", "inlet { velocity 1e-4 m/s  buffer 4 layers }\noutlet { pressure 0 Pa  buffer 4 layers }\n")
-        .replace("force 0.01 m/s2\n", "");
-    std::fs::write(dir.path().join("c.chan"), src).unwrap();
-    let out = chan(
-        &["run", "c.chan", "--quiet", "--backend", "gpu"],
-        dir.path(),
-    );
+    std::fs::write(dir.path().join("c.chan"), PLATES).unwrap();
+    let run = |backend: &str| {
+        Command::new(env!("CARGO_BIN_EXE_chan"))
+            .args(["run", "c.chan", "--quiet", "--backend", backend])
+            .current_dir(dir.path())
+            .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+            .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+            .output()
+            .expect("chan runs")
+    };
+    let out = run("gpu");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("--backend gpu:"), "{err}");
-    if have_gpu() {
-        assert!(
-            err.contains("inlet/outlet buffers are not on the GPU yet"),
-            "{err}"
-        );
-    }
-    assert!(!dir.path().join("res/report.json").exists());
+    assert!(
+        err.contains("--backend gpu: no GPU adapter found") && err.contains("mesa-vulkan-drivers"),
+        "{err}"
+    );
+    assert!(!dir.path().join("res").exists());
+    let out = run("auto");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("no hardware GPU found; running on the CPU"), "{err}");
+    assert!(err.contains("on CPU"), "{err}");
 }
 
 /// An absurdly low sound speed in a channel that must compress: the run stops
