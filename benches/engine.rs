@@ -47,6 +47,12 @@ fn bench(
         ))
     };
     let device = b.describe();
+    // Whether the GPU sums walk lists or cells (lists that exceed the
+    // device's largest buffer are not built).
+    let device = match b.neighbours() {
+        Some(how) => format!("{device}, {how}"),
+        None => device,
+    };
     // Warm-up: the first steps sort and fault in memory.
     for _ in 0..3 {
         b.step().expect("stable");
@@ -98,7 +104,7 @@ fn main() {
             "3D duct ×10 long, symplectic, no-slip",
             &c,
             &set,
-            5,
+            1,
             threads,
         );
     }

@@ -144,7 +144,10 @@ fn no_gpu_adapter() {
     let out = run("auto");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
-    assert!(err.contains("no hardware GPU found; running on the CPU"), "{err}");
+    assert!(
+        err.contains("no hardware GPU found; running on the CPU"),
+        "{err}"
+    );
     assert!(err.contains("on CPU"), "{err}");
 }
 

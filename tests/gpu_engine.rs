@@ -103,6 +103,8 @@ fn compare(cpu: &Rates, gpu: &Rates) -> (f64, f64) {
     (da / ma, dd / md)
 }
 
+/// The worse of the GPU's two ways to find neighbours (lists, and walking
+/// the cells, which big cases use) against the CPU.
 fn one_evaluation(c: &Case, seed: u64) -> Option<(f64, f64)> {
     let g = gpu()?;
     let set = geometry::build(c).expect("builds");
@@ -110,7 +112,14 @@ fn one_evaluation(c: &Case, seed: u64) -> Option<(f64, f64)> {
     let mut cpu = CpuBackend::new(Params::new(c), set.domain.clone(), state.clone(), 0);
     let mut gpu =
         GpuBackend::new(g, Params::new(c), set.domain.clone(), state).expect("GPU backend");
-    Some(compare(&cpu.evaluate_rates(), &gpu.evaluate_rates()))
+    let reference = cpu.evaluate_rates();
+    assert!(gpu.uses_lists());
+    let (a, d) = compare(&reference, &gpu.evaluate_rates());
+    gpu.set_lists(false).unwrap();
+    assert!(!gpu.uses_lists());
+    let (a2, d2) = compare(&reference, &gpu.evaluate_rates());
+    eprintln!("  lists: {a:.2e}, {d:.2e}; cells: {a2:.2e}, {d2:.2e}");
+    Some((a.max(a2), d.max(d2)))
 }
 
 #[test]

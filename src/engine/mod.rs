@@ -116,6 +116,11 @@ pub trait Backend {
     fn time(&self) -> f64;
     /// Steps taken.
     fn steps(&self) -> u64;
+    /// How the GPU finds neighbours ("neighbour lists" or "cell walk"), for
+    /// benchmarks; None on the CPU (always lists).
+    fn neighbours(&self) -> Option<&'static str> {
+        None
+    }
     /// Probe every this many steps (1: every step). A backend that has to
     /// download the state to probe it asks for fewer samples.
     fn probe_stride(&self) -> u64 {

@@ -170,6 +170,8 @@ pub struct GpuBackend {
     removed: u32,
     /// A role change happened: sort before the next step.
     dirty: bool,
+    /// Build neighbour lists when they fit (tests turn them off).
+    allow_lists: bool,
     exchange: Option<Exchanges>,
     time: f64,
     step: u64,
@@ -395,6 +397,7 @@ impl GpuBackend {
             n_alloc: n as u32,
             removed: 0,
             dirty: false,
+            allow_lists: true,
             exchange,
             m0,
             uniforms,
@@ -543,23 +546,37 @@ impl GpuBackend {
         let total = gpu.download_range::<u32>(&b.nstart, live as usize, 1)[0] as u64;
         let mtotal = gpu.download_range::<u32>(&b.mstart, live as usize, 1)[0] as u64;
         // Lists keep their room between sorts (inlet cases sort every few
-        // steps); they grow by a quarter when they must.
+        // steps); they grow by a quarter when they must. Lists the device
+        // cannot hold in one buffer are not built: the sums then walk the
+        // cells (the same pairs in the same order, ~6× the candidates in 3D).
+        let fits = |bytes: u64| gpu.check_size("", bytes + bytes / 4 + 16).is_ok();
+        let lists = self.allow_lists && fits(total * 4) && fits(mtotal * 4);
         let mut rebind = false;
-        for (buf, need, what) in [
-            (&mut self.b.nbr, total * 4, "neighbour lists"),
-            (&mut self.b.mnbr, mtotal * 4, "mirror lists"),
-        ] {
-            if need > buf.size() {
-                *buf = storage(gpu, what, need + need / 4)?;
-                rebind = true;
+        if lists {
+            for (buf, need, what) in [
+                (&mut self.b.nbr, total * 4, "neighbour lists"),
+                (&mut self.b.mnbr, mtotal * 4, "mirror lists"),
+            ] {
+                if need > buf.size() {
+                    *buf = storage(gpu, what, need + need / 4)?;
+                    rebind = true;
+                }
             }
         }
         if rebind {
             self.bind = bind(gpu, &self.layout, &self.ubuf, &self.b);
         }
-        let mut enc = gpu.device.create_command_encoder(&Default::default());
-        self.dispatch(&mut enc, &self.pipes.fill_lists);
-        gpu.queue.submit([enc.finish()]);
+        if lists != (self.uniforms.misc[3] == 1) {
+            self.uniforms.misc[3] = lists as u32;
+            self.gpu
+                .queue
+                .write_buffer(&self.ubuf, 0, bytemuck::bytes_of(&self.uniforms));
+        }
+        if lists {
+            let mut enc = self.gpu.device.create_command_encoder(&Default::default());
+            self.dispatch(&mut enc, &self.pipes.fill_lists);
+            self.gpu.queue.submit([enc.finish()]);
+        }
         self.moved = 0.0;
         self.dirty = false;
         Ok(())
@@ -605,6 +622,18 @@ impl GpuBackend {
         };
         self.b.staging.unmap();
         out
+    }
+
+    /// Whether the sums walk neighbour lists (else the cells around them).
+    pub fn uses_lists(&self) -> bool {
+        self.uniforms.misc[3] == 1
+    }
+
+    /// Build no neighbour lists (as for a case too big for them), or allow
+    /// them again; takes effect now.
+    pub fn set_lists(&mut self, allow: bool) -> Result<(), GpuError> {
+        self.allow_lists = allow;
+        self.sort()
     }
 
     /// The rates at the current state (for comparing backends), by particle.
@@ -794,6 +823,14 @@ impl Backend for GpuBackend {
 
     fn exchange(&self) -> Option<Exchange> {
         self.exchange.as_ref().map(|e| e.counts)
+    }
+
+    fn neighbours(&self) -> Option<&'static str> {
+        Some(if self.uses_lists() {
+            "neighbour lists"
+        } else {
+            "cell walk"
+        })
     }
 
     fn steps(&self) -> u64 {

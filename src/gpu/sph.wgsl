@@ -24,7 +24,9 @@ struct Params {
     force: vec4<f32>,
     // CFL, viscous dt limit, artificial α, (2h + skin)².
     stepc: vec4<f32>,
-    // Dispatch row, region count, Verlet full step (1/0), unused.
+    // Dispatch row, region count, Verlet full step (1/0), neighbour lists
+    // built (1; 0: every sum walks the 27 cells around it instead, for
+    // cases whose lists exceed the device's buffers).
     misc: vec4<u32>,
     // Wall-check margin (dp/2), density limit (0.05), δ·h·c0 of the density
     // diffusion (0: off), unused.
@@ -233,6 +235,92 @@ fn visit(c: vec3<i32>, o: vec3<f32>, skip: u32, fluid_only: bool, base: u32, des
     return vec2<u32>(count, nonwall);
 }
 
+// The candidates of one sum: its particle's (or point's) list, or, without
+// lists, every particle in the cells around it (in the same order; the
+// consumers drop those beyond 2h). Walls are never among a mirror's.
+struct Iter {
+    c: vec3<i32>,
+    dx: i32,
+    y: i32,
+    j: u32,
+    end: u32,
+    // 1: the particle lists, 2: the mirror lists, 0: cells.
+    list: u32,
+    skip: u32,
+}
+
+fn iter_particle(i: u32) -> Iter {
+    if (P.misc.w == 1u) {
+        return Iter(vec3<i32>(0), 0, 0, nstart[i], nstart[i + 1u], 1u, NONE);
+    }
+    return Iter(coords(cell[i]), -1, -2, 0u, 0u, 0u, i);
+}
+
+// Around particle i's mirror point, which lies in cell c.
+fn iter_mirror(i: u32, c: vec3<i32>) -> Iter {
+    if (P.misc.w == 1u) {
+        return Iter(vec3<i32>(0), 0, 0, mstart[i], mstart[i + 1u], 2u, NONE);
+    }
+    return Iter(c, -1, -2, 0u, 0u, 0u, NONE);
+}
+
+fn next(it: ptr<function, Iter>) -> u32 {
+    if ((*it).list != 0u) {
+        if ((*it).j >= (*it).end) {
+            return NONE;
+        }
+        let q = (*it).j;
+        (*it).j = q + 1u;
+        if ((*it).list == 1u) {
+            return nbr[q];
+        }
+        return mnbr[q];
+    }
+    let c = (*it).c;
+    let nx = i32(P.n.x);
+    let y0 = max(c.y - 1, 0);
+    let y1 = min(c.y + 1, i32(P.n.y) - 1);
+    let z0 = max(c.z - 1, 0);
+    let z1 = min(c.z + 1, i32(P.n.z) - 1);
+    loop {
+        if ((*it).j < (*it).end) {
+            let j = (*it).j;
+            (*it).j = j + 1u;
+            if (j == (*it).skip) {
+                continue;
+            }
+            return j;
+        }
+        // The next run of cells (x, y, z0..z1); y = −2: not started.
+        if ((*it).y == -2) {
+            (*it).y = y0;
+        } else if ((*it).y >= y1) {
+            (*it).dx += 1;
+            (*it).y = y0;
+            if ((*it).dx > 1) {
+                return NONE;
+            }
+        } else {
+            (*it).y += 1;
+        }
+        var x = c.x + (*it).dx;
+        if (P.flags.y == 1u) {
+            x = (x + nx) % nx;
+        } else if (x < 0 || x >= nx) {
+            (*it).y = y1;
+            continue;
+        }
+        let first = cell_index(vec3<i32>(x, (*it).y, z0));
+        var a = 0u;
+        if (first > 0u) {
+            a = cell_end[first - 1u];
+        }
+        (*it).j = a;
+        (*it).end = cell_end[cell_index(vec3<i32>(x, (*it).y, z1))];
+    }
+    return NONE;
+}
+
 // After a sort: move each particle to the cell its offset now lies in.
 @compute @workgroup_size(256)
 fn rebin(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
@@ -364,13 +452,18 @@ struct Fit {
     b: array<vec4<f32>, 4>,
 }
 
-fn accumulate(first: u32, last: u32, cm: vec3<i32>, om: vec3<f32>, fluid_only: bool) -> Fit {
+fn accumulate(i: u32, cm: vec3<i32>, om: vec3<f32>, fluid_only: bool) -> Fit {
     var fit: Fit;
     let inv_h = P.kern.z;
     let r2max = P.kern.w;
-    for (var k = first; k < last; k++) {
-        let f = mnbr[k];
-        if (fluid_only && (kind[f] & KIND) != FLUID) {
+    var it = iter_mirror(i, cm);
+    loop {
+        let f = next(&it);
+        if (f == NONE) {
+            break;
+        }
+        let kf = kind[f] & KIND;
+        if (kf == WALL || (fluid_only && kf != FLUID)) {
             continue;
         }
         let d = separation(coords(cell[f]), pos[f].xyz, cm, om);
@@ -470,7 +563,7 @@ fn buffers(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) 
         return;
     }
     let m = plane_mirror(b);
-    let fit = accumulate(mstart[b], mstart[b + 1u], m.c, m.o, true);
+    let fit = accumulate(b, m.c, m.o, true);
     var p = P.inflow.y;
     var v = vec3<f32>(P.inflow.x, 0.0, 0.0);
     if (k == INLET) {
@@ -497,7 +590,7 @@ fn walls(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wi
     }
     let m = mirror[w];
     let cm = coords(bitcast<u32>(m.w));
-    let fit = accumulate(mstart[w], mstart[w + 1u], cm, m.xyz, false);
+    let fit = accumulate(w, cm, m.xyz, false);
     let off = separation(coords(cell[w]), pos[w].xyz, cm, m.xyz) * P.kern.z;
     let r = solve(fit, off);
     pv[w] = vec4<f32>(-r.yzw, r.x);
@@ -525,8 +618,12 @@ fn gradients(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id
     var m1 = vec3<f32>(0.0);
     var m2 = vec3<f32>(0.0);
     var g = vec3<f32>(0.0);
-    for (var q = nstart[i]; q < nstart[i + 1u]; q++) {
-        let j = nbr[q];
+    var it = iter_particle(i);
+    loop {
+        let j = next(&it);
+        if (j == NONE) {
+            break;
+        }
         if ((kind[j] & KIND) != FLUID) {
             continue;
         }
@@ -592,8 +689,12 @@ fn interact_one(i: u32) -> vec2<f32> {
     if (dhc > 0.0 && fluid_i) {
         gi = grad[i].xyz;
     }
-    for (var q = nstart[i]; q < nstart[i + 1u]; q++) {
-        let j = nbr[q];
+    var it = iter_particle(i);
+    loop {
+        let j = next(&it);
+        if (j == NONE) {
+            break;
+        }
         let d = separation(ci, oi, coords(cell[j]), pos[j].xyz);
         let r2 = dot(d, d);
         if (r2 >= r2max) {
