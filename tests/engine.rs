@@ -1,9 +1,13 @@
-//! The CPU engine against analytic solutions, at CI-sized resolutions.
+//! The engine against analytic solutions, at CI-sized resolutions: the CPU
+//! backend, and the GPU backend (`gpu_*`) with the same tolerances on
+//! whatever adapter wgpu finds (CI: lavapipe; skipped without an adapter
+//! unless CHAN_REQUIRE_GPU is set, as `.ci/run` does).
 
 use chan::analytic::{Duct, Plates};
 use chan::case::{Axis, Case};
 use chan::engine::{cpu::CpuBackend, Backend, Params, State};
-use chan::geometry::{self, Kind};
+use chan::geometry::{self, Kind, ParticleSet};
+use chan::gpu::{engine::GpuBackend, Gpu};
 use chan::probes::{self, ProfileProbe};
 use chan::run::{self, Outcome, RunOptions};
 
@@ -38,19 +42,61 @@ fn backend(c: &Case, threads: usize) -> (CpuBackend, chan::geometry::ParticleSet
     (b, set)
 }
 
-fn run_to(b: &mut CpuBackend, t: f64) {
-    while b.state().time < t {
+fn run_to(b: &mut dyn Backend, t: f64) {
+    while b.time() < t {
         b.step().unwrap_or_else(|f| panic!("{f}"));
     }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum On {
+    Cpu,
+    Gpu,
+}
+
+/// A backend for a state: None where the GPU tests skip.
+fn on(which: On, c: &Case, d: &chan::geometry::Domain, state: State) -> Option<Box<dyn Backend>> {
+    Some(match which {
+        On::Cpu => Box::new(CpuBackend::new(Params::new(c), d.clone(), state, 0)),
+        On::Gpu => {
+            let g = match Gpu::new() {
+                Ok(g) => g,
+                Err(e) if std::env::var_os("CHAN_REQUIRE_GPU").is_some() => panic!("{e}"),
+                Err(e) => {
+                    eprintln!("GPU test skipped: {e}");
+                    return None;
+                }
+            };
+            Box::new(GpuBackend::new(g, Params::new(c), d.clone(), state).expect("GPU backend"))
+        }
+    })
+}
+
+fn built(which: On, c: &Case) -> Option<(Box<dyn Backend>, ParticleSet)> {
+    let set = geometry::build(c).expect("builds");
+    let b = on(which, c, &set.domain, State::from_particles(&set))?;
+    Some((b, set))
 }
 
 /// Start-up (Morris et al. 1997) and steady state of 2D Poiseuille flow with
 /// the default (no-slip) walls, 20 particles across.
 #[test]
 fn plates_startup_and_steady_state() {
+    plates_startup(On::Cpu);
+}
+
+#[test]
+fn gpu_plates_startup_and_steady_state() {
+    plates_startup(On::Gpu);
+}
+
+fn plates_startup(which: On) {
     let g = 1e-3;
     let c = plates(20, 30, g, "time { integrator symplectic end 2 s }");
-    let (mut b, set) = backend(&c, 0);
+    let Some((mut b, set)) = built(which, &c) else {
+        return;
+    };
+    let b = b.as_mut();
     let d = &set.domain;
     let an = Plates {
         gap: GAP,
@@ -59,8 +105,8 @@ fn plates_startup_and_steady_state() {
     };
     let y0 = d.segments[0].y.0;
     for t_check in [0.02, 0.05, 0.2] {
-        run_to(&mut b, t_check);
-        let t = b.state().time;
+        run_to(b, t_check);
+        let t = b.time();
         // Every column is a sample of the same profile: average them all.
         let mut probe = ProfileProbe::new(d, 0.0, Axis::Y, None);
         for k in 0..30 {
@@ -81,7 +127,7 @@ fn plates_startup_and_steady_state() {
             100.0 * err / an.u_max()
         );
     }
-    run_to(&mut b, 1.5);
+    run_to(b, 1.5);
     let s = b.state();
     let mut probe = ProfileProbe::new(d, d.segments[0].x.0 + 0.5 * d.dp, Axis::Y, None);
     probe.sample(d, s, 1.0);
@@ -105,6 +151,15 @@ fn plates_startup_and_steady_state() {
 /// 16, 20 across), so 24 across is the coarsest that meets 2% with margin.
 #[test]
 fn square_duct_flow_rate_and_f_re() {
+    square_duct(On::Cpu);
+}
+
+#[test]
+fn gpu_square_duct_flow_rate_and_f_re() {
+    square_duct(On::Gpu);
+}
+
+fn square_duct(which: On) {
     let n = 24;
     let dp = GAP / n as f64;
     let g = 1e-3;
@@ -114,8 +169,10 @@ fn square_duct_flow_rate_and_f_re() {
          particles {{ spacing {dp} m }}\ntime {{ end 1 s }}\n",
         12.0 * dp
     ));
-    let (mut b, set) = backend(&c, 0);
-    run_to(&mut b, 0.5);
+    let Some((mut b, set)) = built(which, &c) else {
+        return;
+    };
+    run_to(b.as_mut(), 0.5);
     let d = &set.domain;
     let s = b.state();
     let q: f64 = (0..12)
@@ -178,9 +235,21 @@ fn deterministic_across_runs_and_threads() {
 }
 
 /// A particle at 1e-5 m/s in a 4 mm domain moves ~1e-9 m a step: in f32
-/// coordinates that is a couple of ulps and motion would stall or jump.
+/// coordinates that is a couple of ulps and motion would stall or jump
+/// (4e-3 m has an ulp of 4.7e-10 m: each step would add 2 ulps, 7% short).
+/// The CPU keeps f64; the GPU's offsets in cells keep f32's precision of
+/// the cell, not of the coordinate.
 #[test]
 fn slow_particle_advances_at_the_right_rate() {
+    slow_particle(On::Cpu, 1e-9);
+}
+
+#[test]
+fn gpu_slow_particle_advances_at_the_right_rate() {
+    slow_particle(On::Gpu, 1e-6);
+}
+
+fn slow_particle(which: On, tolerance: f64) {
     let c = plates(20, 80, 0.0, "time { integrator symplectic end 1 s }");
     let set = geometry::build(&c).unwrap();
     let d = set.domain.clone();
@@ -195,7 +264,9 @@ fn slow_particle_advances_at_the_right_rate() {
     state.id = vec![0];
     state.pressure = vec![0.0];
     let x0 = state.pos[0][0];
-    let mut b = CpuBackend::new(Params::new(&c), d.clone(), state, 1);
+    let Some(mut b) = on(which, &c, &d, state) else {
+        return;
+    };
     let mut t = 0.0;
     for _ in 0..1000 {
         t += b.step().unwrap().dt;
@@ -208,8 +279,9 @@ fn slow_particle_advances_at_the_right_rate() {
         moved += bnd - a;
     }
     assert!(t > 0.05, "steps too small to test: t = {t}");
+    eprintln!("moved/expected − 1 = {:.2e}", moved / (1e-5 * t) - 1.0);
     assert!(
-        (moved / (1e-5 * t) - 1.0).abs() < 1e-9,
+        (moved / (1e-5 * t) - 1.0).abs() < tolerance,
         "moved {moved:e} m in {t} s"
     );
 }

@@ -1,13 +1,12 @@
-//! The GPU backend against the CPU backend and the analytic solutions, on
-//! whatever adapter wgpu finds (CI: lavapipe; skipped without an adapter
-//! unless CHAN_REQUIRE_GPU is set, as `.ci/run` does).
+//! The GPU backend against the CPU backend, on whatever adapter wgpu finds
+//! (CI: lavapipe; skipped without an adapter unless CHAN_REQUIRE_GPU is set,
+//! as `.ci/run` does). Against the analytic solutions: `tests/engine.rs`.
 
-use chan::analytic::{Duct, Plates};
-use chan::case::{Axis, Case};
+use chan::case::Case;
 use chan::engine::{cpu::CpuBackend, Backend, Params, Rates, State};
 use chan::geometry::{self, Kind, ParticleSet};
 use chan::gpu::{engine::GpuBackend, Gpu};
-use chan::probes::{self, ProfileProbe};
+use chan::probes;
 
 const GAP: f64 = 0.985e-3;
 const NU: f64 = 1e-6;
@@ -248,119 +247,4 @@ fn one_evaluation_matches_the_cpu_3d() {
         eprintln!("3D {what}: acceleration {a:.2e}, density rate {d:.2e} (of the max)");
         assert!(a < 1e-4 && d < 1e-4, "3D {what}: {a:e}, {d:e}");
     }
-}
-
-fn run_to(b: &mut GpuBackend, t: f64) {
-    while b.time() < t {
-        b.step().unwrap_or_else(|f| panic!("{f}"));
-    }
-}
-
-/// As `tests/engine.rs`: start-up against the Morris series and the steady
-/// state of 2D Poiseuille flow, 20 across, with the same tolerances.
-#[test]
-fn gpu_plates_startup_and_steady_state() {
-    let Some(g) = gpu() else {
-        return;
-    };
-    let gacc = 1e-3;
-    let c = plates(20, 30, "time { integrator symplectic end 2 s }");
-    let set = geometry::build(&c).expect("builds");
-    let d = &set.domain;
-    let mut b = GpuBackend::new(g, Params::new(&c), d.clone(), State::from_particles(&set))
-        .expect("GPU backend");
-    let an = Plates {
-        gap: GAP,
-        g: gacc,
-        nu: NU,
-    };
-    let y0 = d.segments[0].y.0;
-    let started = std::time::Instant::now();
-    for t_check in [0.02, 0.05, 0.2] {
-        run_to(&mut b, t_check);
-        let t = b.time();
-        let mut probe = ProfileProbe::new(d, 0.0, Axis::Y, None);
-        for k in 0..30 {
-            probe.x = d.segments[0].x.0 + (k as f64 + 0.5) * d.dp;
-            probe.sample(d, b.state(), 1.0);
-        }
-        let p = probe.take(d);
-        assert_eq!(p.coord.len(), 20);
-        let err = p
-            .coord
-            .iter()
-            .zip(&p.u)
-            .map(|(y, u)| (u - an.u_startup(y - y0, t)).abs())
-            .fold(0.0, f64::max);
-        eprintln!(
-            "t = {t:.3} s: max error {:.3}% of u_max",
-            100.0 * err / an.u_max()
-        );
-        assert!(
-            err < 0.02 * an.u_max(),
-            "t = {t}: max error {:.3}% of u_max",
-            100.0 * err / an.u_max()
-        );
-    }
-    run_to(&mut b, 1.5);
-    let steps = b.steps();
-    let s = b.state();
-    let mut probe = ProfileProbe::new(d, d.segments[0].x.0 + 0.5 * d.dp, Axis::Y, None);
-    probe.sample(d, s, 1.0);
-    let p = probe.take(d);
-    let umax = p.u.iter().cloned().fold(0.0, f64::max);
-    let centre = p.coord.iter().map(|y| an.u(y - y0)).fold(0.0, f64::max);
-    let q = probes::flow_rate(d, s, d.segments[0].x.0 + 10.5 * d.dp);
-    let f_re = 2.0 * gacc * (2.0 * GAP).powi(2) / (q / GAP * NU);
-    eprintln!(
-        "{} particles, {steps} steps in {:.1} s: u_max/analytic − 1 = {:+.3}%, f·Re = {f_re:.2}",
-        s.len(),
-        started.elapsed().as_secs_f64(),
-        100.0 * (umax / centre - 1.0)
-    );
-    assert!(
-        (umax / centre - 1.0).abs() < 0.01,
-        "u_max {umax} vs {centre}"
-    );
-    assert!((f_re / 96.0 - 1.0).abs() < 0.015, "f·Re = {f_re}");
-}
-
-/// As `tests/engine.rs`: the square duct's flow rate against eq. (15b).
-#[test]
-fn gpu_square_duct_flow_rate() {
-    let Some(g) = gpu() else {
-        return;
-    };
-    let n = 24;
-    let dp = GAP / n as f64;
-    let c = duct(n, 12, "time { end 1 s }");
-    let set = geometry::build(&c).expect("builds");
-    let d = &set.domain;
-    let mut b = GpuBackend::new(g, Params::new(&c), d.clone(), State::from_particles(&set))
-        .expect("GPU backend");
-    let started = std::time::Instant::now();
-    run_to(&mut b, 0.5);
-    let steps = b.steps();
-    let s = b.state();
-    let q: f64 = (0..12)
-        .map(|k| probes::flow_rate(d, s, d.segments[0].x.0 + (k as f64 + 0.5) * dp))
-        .sum::<f64>()
-        / 12.0;
-    let an = Duct {
-        width: GAP,
-        height: GAP,
-        g: 1e-3,
-        nu: NU,
-    };
-    eprintln!(
-        "{} particles, {steps} steps in {:.1} s: Q/eq. (15b) − 1 = {:+.3}%",
-        s.len(),
-        started.elapsed().as_secs_f64(),
-        100.0 * (q / an.flow_rate() - 1.0)
-    );
-    assert!(
-        (q / an.flow_rate() - 1.0).abs() < 0.02,
-        "Q = {q:e} vs {:e}",
-        an.flow_rate()
-    );
 }

@@ -36,9 +36,10 @@ struct Uniforms {
     misc: [u32; 4],
     check: [f32; 4],
     pcell: [u32; 4],
-    poff: [f32; 4],
+    poff: [i32; 4],
     inflow: [f32; 4],
     ids: [u32; 4],
+    quantum: [f32; 4],
 }
 
 #[repr(C)]
@@ -49,8 +50,12 @@ struct GatherParams {
     pad: [u32; 2],
 }
 
+/// Quanta per cell side of the fixed-point offsets: 2^30 leaves room in an
+/// i32 for the skin on either side of the cell.
+const QUANTA: f64 = (1u64 << 30) as f64;
+
 /// Storage buffers of the shared layout (binding 0 is the uniform block).
-const STORAGE: u32 = 18;
+const STORAGE: u32 = 19;
 /// Words of the per-step read-back: info[0..9].
 const INFO: usize = 9;
 
@@ -102,6 +107,8 @@ struct Buffers {
     tmp: wgpu::Buffer,
     spawn: wgpu::Buffer,
     grad: wgpu::Buffer,
+    poslo: wgpu::Buffer,
+    save_lo: wgpu::Buffer,
     staging: wgpu::Buffer,
 }
 
@@ -133,6 +140,8 @@ impl Buffers {
             tmp: storage(gpu, "sort scratch", v4)?,
             spawn: storage(gpu, "new inlet particles", u1 + 4)?,
             grad: storage(gpu, "density gradients", v4)?,
+            poslo: storage(gpu, "position remainders", v4)?,
+            save_lo: storage(gpu, "saved position remainders", v4)?,
             staging: gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("step info read-back"),
                 size: (INFO * 4) as u64,
@@ -219,31 +228,38 @@ impl GpuBackend {
         let grid = Grid::new(params.dim, lo, hi, 2.0 * h + skin, domain.periodic_x);
         let origin = grid.origin();
         let size = grid.size();
-        // Cell and offset of a point, x wrapped into a periodic domain.
-        let place = |p: [f64; 3]| -> (u32, [f32; 3]) {
+        let quantum: [f64; 3] = std::array::from_fn(|a| size[a] / QUANTA);
+        // Cell, offset (quanta) and the fraction of a quantum of a point, x
+        // wrapped into a periodic domain.
+        let place = |p: [f64; 3]| -> (u32, [i32; 3], [f32; 3]) {
             let p = [domain.wrap_x(p[0]), p[1], p[2]];
             let c = grid.coords(p);
-            let mut off = [0.0f32; 3];
+            let mut off = [0i32; 3];
+            let mut frac = [0.0f32; 3];
             for a in 0..3 {
-                off[a] = (p[a] - (origin[a] + c[a] as f64 * size[a])) as f32;
+                let q = (p[a] - (origin[a] + c[a] as f64 * size[a])) / quantum[a];
+                off[a] = q.round() as i32;
+                frac[a] = (q - q.round()) as f32;
             }
-            (grid.index(c) as u32, off)
+            (grid.index(c) as u32, off, frac)
         };
         let noslip = params.wall == WallModel::NoSlip;
         let mut pos = Vec::with_capacity(n);
+        let mut poslo = Vec::with_capacity(n);
         let mut cell = Vec::with_capacity(n);
         let mut mirror = Vec::with_capacity(n);
         for i in 0..n {
-            let (c, o) = place(state.pos[i]);
-            pos.push([o[0], o[1], o[2], state.mass[i] as f32]);
+            let (c, o, f) = place(state.pos[i]);
+            pos.push([o[0], o[1], o[2], (state.mass[i] as f32).to_bits() as i32]);
+            poslo.push([f[0], f[1], f[2], 0.0]);
             cell.push(c);
             let m = if state.kind[i] == Kind::Wall && noslip {
                 let s = nearest_surface(&domain, state.pos[i]);
                 let p = state.pos[i];
-                let (mc, mo) = place([2.0 * s[0] - p[0], 2.0 * s[1] - p[1], 2.0 * s[2] - p[2]]);
-                [mo[0], mo[1], mo[2], f32::from_bits(mc)]
+                let (mc, mo, _) = place([2.0 * s[0] - p[0], 2.0 * s[1] - p[1], 2.0 * s[2] - p[2]]);
+                [mo[0], mo[1], mo[2], mc as i32]
             } else {
-                [0.0; 4]
+                [0; 4]
             };
             mirror.push(m);
         }
@@ -276,6 +292,7 @@ impl GpuBackend {
         let b = Buffers::new(&gpu, cap, grid.ncells(), regions.len())?;
         let q = &gpu.queue;
         q.write_buffer(&b.pos, 0, bytemuck::cast_slice(&pos));
+        q.write_buffer(&b.poslo, 0, bytemuck::cast_slice(&poslo));
         q.write_buffer(&b.vel, 0, bytemuck::cast_slice(&vel));
         q.write_buffer(&b.vel0, 0, bytemuck::cast_slice(&vel));
         q.write_buffer(&b.cell, 0, bytemuck::cast_slice(&cell));
@@ -344,7 +361,7 @@ impl GpuBackend {
                 0.0,
             ],
             pcell: [0, 0, 0, cap as u32],
-            poff: [0.0; 4],
+            poff: [0; 4],
             inflow: [
                 params.inflow.unwrap_or(0.0) as f32,
                 params.outlet_pressure as f32,
@@ -352,6 +369,7 @@ impl GpuBackend {
                 0.0,
             ],
             ids: [max_id as u32 + 1, 0, 0, 0],
+            quantum: [quantum[0] as f32, quantum[1] as f32, quantum[2] as f32, 0.0],
         };
         let mut uniforms = uniforms;
         let mut exchange = None;
@@ -361,16 +379,18 @@ impl GpuBackend {
             domain.inlet_buffer.as_ref(),
             domain.outlet_buffer.as_ref(),
         ) {
-            // A plane as (x cell, offset in it).
+            // A plane as (x cell, offset in it in quanta).
             let plane = |x: f64| {
                 let c = grid.coords([x, origin[1], origin[2]])[0];
-                (c as u32, (x - (origin[0] + c as f64 * size[0])) as f32)
+                let q = (x - (origin[0] + c as f64 * size[0])) / quantum[0];
+                (c as u32, q.round() as i32)
             };
             let (ci, oi) = plane(xi);
             let (co, oo) = plane(xo);
             let (ce, oe) = plane(ob.x.1);
             uniforms.pcell = [ci, co, ce, cap as u32];
-            uniforms.poff = [oi, oo, oe, (xi - ib.x.0) as f32];
+            let depth = ((xi - ib.x.0) / quantum[0]).round() as i32;
+            uniforms.poff = [oi, oo, oe, depth];
             exchange = Some(Exchanges {
                 counts: Exchange::default(),
                 per_step: inlet_count,
@@ -463,6 +483,7 @@ impl GpuBackend {
         let old = &self.b;
         for (from, to, size) in [
             (&old.pos, &nb.pos, 16),
+            (&old.poslo, &nb.poslo, 16),
             (&old.vel, &nb.vel, 16),
             (&old.pv, &nb.pv, 16),
             (&old.vel0, &nb.vel0, 16),
@@ -506,6 +527,7 @@ impl GpuBackend {
         let b = &self.b;
         for (buf, wide) in [
             (&b.pos, true),
+            (&b.poslo, true),
             (&b.vel, true),
             (&b.pv, true),
             (&b.vel0, true),
@@ -658,7 +680,8 @@ impl GpuBackend {
     fn download_state(&self, time: f64, step: u64) -> State {
         let n = self.n_alloc as usize;
         let g = &self.gpu;
-        let pos: Vec<[f32; 4]> = g.download(&self.b.pos, n);
+        let pos: Vec<[i32; 4]> = g.download(&self.b.pos, n);
+        let lo: Vec<[f32; 4]> = g.download(&self.b.poslo, n);
         let vel: Vec<[f32; 4]> = g.download(&self.b.vel, n);
         let pv: Vec<[f32; 4]> = g.download(&self.b.pv, n);
         let cell: Vec<u32> = g.download(&self.b.cell, n);
@@ -689,10 +712,9 @@ impl GpuBackend {
             let cc = [c / (ny * nz), (c / nz) % ny, c % nz];
             let mut p = [0.0; 3];
             for a in 0..3 {
-                p[a] = origin[a] + cc[a] as f64 * size[a] + pos[i][a] as f64;
-            }
-            if self.params.dim == 2 {
-                p[2] = pos[i][2] as f64;
+                let q = size[a] / QUANTA;
+                p[a] =
+                    origin[a] + cc[a] as f64 * size[a] + (pos[i][a] as f64 + lo[i][a] as f64) * q;
             }
             let drho = vel[i][3] as f64;
             s.pos.push(p);
@@ -716,6 +738,7 @@ impl GpuBackend {
     fn symplectic(&self) -> (wgpu::CommandEncoder, bool) {
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.copy(&mut enc, &self.b.pos, &self.b.save_pos);
+        self.copy(&mut enc, &self.b.poslo, &self.b.save_lo);
         self.copy(&mut enc, &self.b.vel, &self.b.vel0);
         self.copy(&mut enc, &self.b.vel, &self.b.save_vel);
         enc.clear_buffer(&self.b.info, 0, None);
@@ -740,6 +763,7 @@ impl GpuBackend {
             .write_buffer(&self.ubuf, 0, bytemuck::bytes_of(&self.uniforms));
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.copy(&mut enc, &self.b.pos, &self.b.save_pos);
+        self.copy(&mut enc, &self.b.poslo, &self.b.save_lo);
         self.copy(&mut enc, &self.b.vel, &self.b.save_vel);
         self.copy(&mut enc, &self.b.vel0, &self.b.save_prev);
         enc.clear_buffer(&self.b.info, 0, None);
@@ -778,6 +802,7 @@ impl Backend for GpuBackend {
             if let Some(f) = first_failure(&trial, &self.params, &self.domain) {
                 let mut enc = self.gpu.device.create_command_encoder(&Default::default());
                 self.copy(&mut enc, &self.b.save_pos, &self.b.pos);
+                self.copy(&mut enc, &self.b.save_lo, &self.b.poslo);
                 self.copy(&mut enc, &self.b.save_vel, &self.b.vel);
                 if verlet {
                     self.copy(&mut enc, &self.b.save_prev, &self.b.vel0);
@@ -900,6 +925,7 @@ fn bind(
         &b.id,
         &b.spawn,
         &b.grad,
+        &b.poslo,
     ];
     let entries: Vec<wgpu::BindGroupEntry> = bufs
         .iter()
@@ -939,7 +965,7 @@ fn pipes(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> Pipes {
     let g4 = gpu.module("gather", include_str!("gather.wgsl"));
     let g1 = gpu.module(
         "gather u32",
-        &include_str!("gather.wgsl").replace("vec4<f32>", "u32"),
+        &include_str!("gather.wgsl").replace("vec4<u32>", "u32"),
     );
     Pipes {
         rebin: p("rebin"),

@@ -1,9 +1,12 @@
 // The SPH step on the GPU: one entry point per stage of `engine/cpu.rs`,
-// the same formulas in f32. Positions are offsets from the lower corner of
-// the particle's cell (cells of 2h + skin), so a separation is a small
-// integer number of cells plus a difference of offsets ≤ a cell: a 1e-9 m
-// step in a 1e-3 m channel survives, where absolute f32 coordinates would
-// quantise it. Densities are deviations ρ − ρ0. Every entry point shares
+// the same formulas in f32. Positions are fixed-point offsets from the lower
+// corner of the particle's cell (cells of 2h + skin, 2^30 quanta per cell
+// side), plus the fraction of a quantum each coordinate's sum has carried:
+// a separation is a small integer number of cells plus an exact integer
+// difference of offsets, and a 1e-9 m step in a 1e-3 m channel is added
+// exactly (absolute f32 coordinates would move it by whole ulps of 4.7e-10
+// m; f32 offsets rounded the same step the same way each time, 7e-4 too
+// fast at 1e-5 m/s). Densities are deviations ρ − ρ0. Every entry point shares
 // one bind-group layout; threads are laid out in rows of P.misc.x
 // workgroups of 256.
 
@@ -34,17 +37,20 @@ struct Params {
     // Inlet/outlet: the x cell of the inlet plane, the outlet plane and the
     // outlet buffer's end; w = the capacity of the particle arrays.
     pcell: vec4<u32>,
-    // The planes' offsets in those cells; w = the inlet buffer's depth.
-    poff: vec4<f32>,
+    // The planes' offsets in those cells (quanta); w = the inlet buffer's
+    // depth (quanta).
+    poff: vec4<i32>,
     // Inlet velocity, outlet pressure, a new particle's mass, unused.
     inflow: vec4<f32>,
     // The id of the next particle created, unused ×3.
     ids: vec4<u32>,
+    // The quantum of the offsets per axis (cell size / 2^30), m; w unused.
+    quantum: vec4<f32>,
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
-// Offset in the cell xyz; w = mass.
-@group(0) @binding(1) var<storage, read_write> pos: array<vec4<f32>>;
+// Offset in the cell xyz, in quanta; w = mass (f32 bits).
+@group(0) @binding(1) var<storage, read_write> pos: array<vec4<i32>>;
 // Velocity xyz; w = ρ − ρ0.
 @group(0) @binding(2) var<storage, read_write> vel: array<vec4<f32>>;
 // What a neighbour shows: the velocity the viscous term sees (a no-slip
@@ -61,8 +67,8 @@ struct Params {
 // No-slip walls: the non-wall particles around each wall's mirror point.
 @group(0) @binding(9) var<storage, read_write> mstart: array<u32>;
 @group(0) @binding(10) var<storage, read_write> mnbr: array<u32>;
-// A wall particle's mirror point: offset xyz in its cell; w = the cell (bits).
-@group(0) @binding(11) var<storage, read_write> mirror: array<vec4<f32>>;
+// A wall particle's mirror point: offset xyz in its cell (quanta); w = the cell.
+@group(0) @binding(11) var<storage, read_write> mirror: array<vec4<i32>>;
 // [0] max |a|, [1] max μ, [2] max |v|·√3 (f32 bits, ≥ 0, so the u32 order
 // is the f32 order), [3] failure flag, [4] dt; this step's [5] created,
 // [6] fluid → outlet, [7] removed, [8] inlet → fluid.
@@ -79,6 +85,8 @@ struct Params {
 @group(0) @binding(17) var<storage, read_write> spawn: array<u32>;
 // Renormalised density gradient (fluid, with density diffusion on).
 @group(0) @binding(18) var<storage, read_write> grad: array<vec4<f32>>;
+// The fraction of a quantum each coordinate's sum carries, in [−½, ½].
+@group(0) @binding(19) var<storage, read_write> poslo: array<vec4<f32>>;
 
 const FLUID: u32 = 0u;
 const WALL: u32 = 1u;
@@ -106,9 +114,13 @@ fn cell_index(c: vec3<i32>) -> u32 {
     return (u32(c.x) * P.n.y + u32(c.y)) * P.n.z + u32(c.z);
 }
 
+fn mass(j: u32) -> f32 {
+    return bitcast<f32>(pos[j].w);
+}
+
 // ri − rj for particles at (cell ci, offset oi) and (cj, oj) in adjacent
 // cells, across the periodic seam if there is one (≥ 3 cells along x).
-fn separation(ci: vec3<i32>, oi: vec3<f32>, cj: vec3<i32>, oj: vec3<f32>) -> vec3<f32> {
+fn separation(ci: vec3<i32>, oi: vec3<i32>, cj: vec3<i32>, oj: vec3<i32>) -> vec3<f32> {
     var d = ci - cj;
     if (P.flags.y == 1u) {
         let nx = i32(P.n.x);
@@ -118,11 +130,7 @@ fn separation(ci: vec3<i32>, oi: vec3<f32>, cj: vec3<i32>, oj: vec3<f32>) -> vec
             d.x += nx;
         }
     }
-    return vec3<f32>(d) * P.size.xyz + (oi - oj);
-}
-
-fn sep_ij(i: u32, j: u32) -> vec3<f32> {
-    return separation(coords(cell[i]), pos[i].xyz, coords(cell[j]), pos[j].xyz);
+    return vec3<f32>(d) * P.size.xyz + vec3<f32>(oi - oj) * P.quantum.xyz;
 }
 
 // Wendland C2: W(r) and F with ∇W = F r.
@@ -183,7 +191,7 @@ fn is_bad(x: f32) -> bool {
 // particle lists (dest 1) or the mirror lists (dest 2). Returns (count,
 // 1 if a non-wall particle was among them). Cells are visited in the CPU's
 // order, so the lists are the CPU's lists.
-fn visit(c: vec3<i32>, o: vec3<f32>, skip: u32, fluid_only: bool, base: u32, dest: u32) -> vec2<u32> {
+fn visit(c: vec3<i32>, o: vec3<i32>, skip: u32, fluid_only: bool, base: u32, dest: u32) -> vec2<u32> {
     var count = 0u;
     var nonwall = 0u;
     let r2max = P.stepc.w;
@@ -336,16 +344,17 @@ fn rebin(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wi
     var o = pos[i];
     let n = vec3<i32>(P.n.xyz);
     for (var a = 0; a < 3; a++) {
-        let shift = i32(floor(o[a] / P.size[a]));
+        // floor(o / 2^30) (an arithmetic shift).
+        let shift = o[a] >> 30u;
         if (shift == 0) {
             continue;
         }
         if (a == 0 && P.flags.y == 1u) {
             c[a] = ((c[a] + shift) % n[a] + n[a]) % n[a];
-            o[a] -= f32(shift) * P.size[a];
+            o[a] -= shift << 30u;
         } else {
             let to = clamp(c[a] + shift, 0, n[a] - 1);
-            o[a] -= f32(to - c[a]) * P.size[a];
+            o[a] -= (to - c[a]) << 30u;
             c[a] = to;
         }
     }
@@ -378,7 +387,7 @@ fn count_lists(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_
     var mc = 0u;
     if (k == (WALL | ACTIVE) && P.flags.z == 1u) {
         let m = mirror[i];
-        mc = visit(coords(bitcast<u32>(m.w)), m.xyz, NONE, true, 0u, 0u).x;
+        mc = visit(coords(u32(m.w)), m.xyz, NONE, true, 0u, 0u).x;
     } else if (k == INLET || k == OUTLET) {
         let m = plane_mirror(i);
         mc = visit(m.c, m.o, NONE, true, 0u, 0u).x;
@@ -396,7 +405,7 @@ fn fill_lists(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_i
     let k = kind[i];
     if (k == (WALL | ACTIVE) && P.flags.z == 1u) {
         let m = mirror[i];
-        visit(coords(bitcast<u32>(m.w)), m.xyz, NONE, true, mstart[i], 2u);
+        visit(coords(u32(m.w)), m.xyz, NONE, true, mstart[i], 2u);
     } else if (k == INLET || k == OUTLET) {
         let m = plane_mirror(i);
         visit(m.c, m.o, NONE, true, mstart[i], 2u);
@@ -418,13 +427,13 @@ fn eos(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid:
 }
 
 // x of particle i past a plane at x cell `pc`, offset `po` in it.
-fn beyond(i: u32, pc: u32, po: f32) -> f32 {
-    return f32(coords(cell[i]).x - i32(pc)) * P.size.x + (pos[i].x - po);
+fn beyond(i: u32, pc: u32, po: i32) -> f32 {
+    return f32(coords(cell[i]).x - i32(pc)) * P.size.x + f32(pos[i].x - po) * P.quantum.x;
 }
 
 struct Point {
     c: vec3<i32>,
-    o: vec3<f32>,
+    o: vec3<i32>,
 }
 
 // A buffer particle's mirror image across its plane (inlet or outlet).
@@ -437,10 +446,11 @@ fn plane_mirror(i: u32) -> Point {
     }
     var c = coords(cell[i]);
     var o = pos[i].xyz;
-    let x = po - beyond(i, pc, po);
+    // Metres past the lower corner of the plane's cell.
+    let x = f32(po) * P.quantum.x - beyond(i, pc, po);
     let shift = i32(floor(x / P.size.x));
     c.x = clamp(i32(pc) + shift, 0, i32(P.n.x) - 1);
-    o.x = x - f32(c.x - i32(pc)) * P.size.x;
+    o.x = i32(round((x - f32(c.x - i32(pc)) * P.size.x) / P.quantum.x));
     return Point(c, o);
 }
 
@@ -452,7 +462,7 @@ struct Fit {
     b: array<vec4<f32>, 4>,
 }
 
-fn accumulate(i: u32, cm: vec3<i32>, om: vec3<f32>, fluid_only: bool) -> Fit {
+fn accumulate(i: u32, cm: vec3<i32>, om: vec3<i32>, fluid_only: bool) -> Fit {
     var fit: Fit;
     let inv_h = P.kern.z;
     let r2max = P.kern.w;
@@ -471,7 +481,7 @@ fn accumulate(i: u32, cm: vec3<i32>, om: vec3<f32>, fluid_only: bool) -> Fit {
         if (r2 >= r2max) {
             continue;
         }
-        let wt = kernel_w(sqrt(r2)) * pos[f].w / (P.phys.x + vel[f].w);
+        let wt = kernel_w(sqrt(r2)) * mass(f) / (P.phys.x + vel[f].w);
         let phi = vec4<f32>(1.0, d * inv_h);
         let val = vec4<f32>(pv[f].w, vel[f].xyz);
         for (var r = 0; r < 4; r++) {
@@ -589,7 +599,7 @@ fn walls(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wi
         return;
     }
     let m = mirror[w];
-    let cm = coords(bitcast<u32>(m.w));
+    let cm = coords(u32(m.w));
     let fit = accumulate(w, cm, m.xyz, false);
     let off = separation(coords(cell[w]), pos[w].xyz, cm, m.xyz) * P.kern.z;
     let r = solve(fit, off);
@@ -632,7 +642,7 @@ fn gradients(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id
         if (r2 >= r2max) {
             continue;
         }
-        let ga = grad_factor(sqrt(r2)) * d * (pos[j].w / (P.phys.x + vel[j].w));
+        let ga = grad_factor(sqrt(r2)) * d * (mass(j) / (P.phys.x + vel[j].w));
         g += ga * (vel[j].w - di);
         m0 -= ga.x * d;
         m1 -= ga.y * d;
@@ -705,7 +715,7 @@ fn interact_one(i: u32) -> vec2<f32> {
             continue;
         }
         let vj = vel[j];
-        let m_j = pos[j].w;
+        let m_j = mass(j);
         let rho_j = P.phys.x + vj.w;
         let inv_rho_j = 1.0 / rho_j;
         let vol_j = m_j * inv_rho_j;
@@ -802,6 +812,17 @@ fn timestep() {
     atomicStore(&info[4], bitcast<u32>(dt));
 }
 
+// Move particle i by `inc` metres: whole quanta into the offset, the rest
+// carried (x − round(x) is exact in f32 and no compiler can fold it away,
+// where a compensated f32 sum was folded to nothing on lavapipe).
+fn advance(i: u32, inc: vec3<f32>) {
+    let x = inc / P.quantum.xyz + poslo[i].xyz;
+    let r = round(x);
+    poslo[i] = vec4<f32>(x - r, 0.0);
+    let o = pos[i];
+    pos[i] = vec4<i32>(o.xyz + vec3<i32>(r), o.w);
+}
+
 fn step_dt() -> f32 {
     return bitcast<f32>(atomicLoad(&info[4]));
 }
@@ -828,11 +849,11 @@ fn predict(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) 
         return;
     }
     if (k != FLUID) {
-        pos[i] = vec4<f32>(pos[i].xyz + half * v.xyz, pos[i].w);
+        advance(i, half * v.xyz);
         return;
     }
     v.w += half * r.w;
-    pos[i] = vec4<f32>(pos[i].xyz + half * v.xyz, pos[i].w);
+    advance(i, half * v.xyz);
     v = vec4<f32>(v.xyz + half * r.xyz, v.w);
     vel[i] = v;
 }
@@ -846,7 +867,7 @@ fn correct_one(i: u32) -> f32 {
     let r = rate[i];
     let v = vel[i];
     if (k > WALL) {
-        pos[i] = vec4<f32>(pos[i].xyz + half * v.xyz, pos[i].w);
+        advance(i, half * v.xyz);
         return speed(v.xyz) * sqrt(3.0);
     }
     let v0 = vel0[i];
@@ -860,7 +881,7 @@ fn correct_one(i: u32) -> f32 {
         return 0.0;
     }
     let nv = v0.xyz + dt * r.xyz;
-    pos[i] = vec4<f32>(pos[i].xyz + half * nv, pos[i].w);
+    advance(i, half * nv);
     vel[i] = vec4<f32>(nv, d);
     return max(speed(nv), speed(v0.xyz)) * sqrt(3.0);
 }
@@ -882,7 +903,7 @@ fn verlet_one(i: u32) -> f32 {
     let k = kind[i] & KIND;
     let v = vel[i];
     if (k > WALL) {
-        pos[i] = vec4<f32>(pos[i].xyz + dt * v.xyz, pos[i].w);
+        advance(i, dt * v.xyz);
         vel0[i] = v;
         return speed(v.xyz) * sqrt(3.0);
     }
@@ -903,7 +924,7 @@ fn verlet_one(i: u32) -> f32 {
         return 0.0;
     }
     let nv = base.xyz + kdt * r.xyz;
-    pos[i] = vec4<f32>(pos[i].xyz + dt * v.xyz + 0.5 * dt * dt * r.xyz, pos[i].w);
+    advance(i, dt * v.xyz + 0.5 * dt * dt * r.xyz);
     vel[i] = vec4<f32>(nv, nd);
     return max(speed(nv), speed(v.xyz)) * sqrt(3.0);
 }
@@ -930,14 +951,16 @@ fn check(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wi
     let k = kind[i] & KIND;
     let o = pos[i];
     let v = vel[i];
-    var bad = is_bad(o.x) || is_bad(o.y) || is_bad(o.z) || is_bad(v.x) || is_bad(v.y)
+    let fr = poslo[i];
+    var bad = is_bad(fr.x) || is_bad(fr.y) || is_bad(fr.z) || is_bad(v.x) || is_bad(v.y)
         || is_bad(v.z) || is_bad(v.w);
     let derived = k > WALL || (k == WALL && P.flags.z == 1u);
     if (!derived && abs(v.w / P.phys.x) > P.check.y) {
         bad = true;
     }
     if (k == FLUID && !bad) {
-        var x = P.origin.xyz + vec3<f32>(coords(cell[i])) * P.size.xyz + o.xyz;
+        var x = P.origin.xyz + vec3<f32>(coords(cell[i])) * P.size.xyz
+            + vec3<f32>(o.xyz) * P.quantum.xyz;
         if (P.origin.w > 0.0) {
             let l = P.origin.w;
             x.x = P.origin.x + (x.x - P.origin.x) - floor((x.x - P.origin.x) / l) * l;
@@ -1010,7 +1033,8 @@ fn create(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) w
         return;
     }
     let o = pos[i];
-    pos[slot] = vec4<f32>(o.x - P.poff.w, o.y, o.z, P.inflow.z);
+    pos[slot] = vec4<i32>(o.x - P.poff.w, o.y, o.z, bitcast<i32>(P.inflow.z));
+    poslo[slot] = poslo[i];
     cell[slot] = cell[i];
     let v = vec4<f32>(P.inflow.x, 0.0, 0.0, 0.0);
     vel[slot] = v;
