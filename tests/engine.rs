@@ -121,6 +121,11 @@ fn plates_startup(which: On) {
             .zip(&p.u)
             .map(|(y, u)| (u - an.u_startup(y - y0, t)).abs())
             .fold(0.0, f64::max);
+        eprintln!(
+            "{}: t = {t:.3} s: max error {:.3}% of u_max",
+            b.describe(),
+            100.0 * err / an.u_max()
+        );
         assert!(
             err < 0.02 * an.u_max(),
             "t = {t}: max error {:.3}% of u_max",
@@ -143,6 +148,11 @@ fn plates_startup(which: On) {
     let v = q / GAP;
     let dh = 2.0 * GAP;
     let f_re = 2.0 * g * dh * dh / (v * NU);
+    eprintln!(
+        "{}: u_max/analytic − 1 = {:+.3}%, f·Re = {f_re:.2}",
+        b.describe(),
+        100.0 * (umax / centre - 1.0)
+    );
     assert!((f_re / 96.0 - 1.0).abs() < 0.015, "f·Re = {f_re}");
 }
 
@@ -185,6 +195,11 @@ fn square_duct(which: On) {
         g,
         nu: NU,
     };
+    eprintln!(
+        "{}: Q/eq. (15b) − 1 = {:+.3}%",
+        b.describe(),
+        100.0 * (q / an.flow_rate() - 1.0)
+    );
     assert!(
         (q / an.flow_rate() - 1.0).abs() < 0.02,
         "Q = {q:e} vs {:e}",
