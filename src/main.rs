@@ -201,40 +201,91 @@ fn run(
     });
     let Some(sweep) = case.sweep.clone() else {
         return match run_one(&case, &set, &out, threads, backend, quiet) {
-            Ok(r) => exit_for(&r.outcome),
+            Ok((r, summary)) => {
+                print!("{summary}");
+                exit_for(&r.outcome)
+            }
             Err(code) => ExitCode::from(code),
         };
     };
     // A sweep: one run per value, each in its own directory, then the fit.
     let name = chan::sweep::param_name(sweep.param);
-    let mut points = Vec::new();
+    let mut cases = Vec::new();
     for (k, &v) in sweep.values.iter().enumerate() {
         let mut pc = chan::sweep::apply(&case, sweep.param, v);
         pc.name = format!("{}_{name}{}", case.name, k + 1);
-        let pset = match chan::geometry::build(&pc) {
-            Ok(s) => s,
+        match chan::geometry::build(&pc) {
+            Ok(s) => cases.push((v, pc, s, out.join(format!("{name}_{}", k + 1)))),
             Err(e) => {
                 eprintln!("error: sweep point {name} = {v:e}: {e} ({})", e.help);
                 return ExitCode::from(EXIT_CASE);
             }
-        };
+        }
+    }
+    // On the CPU the points run side by side, the cores shared out: one
+    // point on fewer threads scales better than one on all of them. A GPU
+    // takes them one at a time.
+    let on_gpu = match backend {
+        BackendChoice::Cpu => false,
+        BackendChoice::Gpu => true,
+        BackendChoice::Auto => chan::gpu::Gpu::hardware().is_ok(),
+    };
+    let cores = if threads > 0 {
+        threads
+    } else {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    };
+    let jobs = if on_gpu {
+        1
+    } else {
+        cores.min(cases.len()).max(1)
+    };
+    let per_job = if jobs > 1 {
+        (cores / jobs).max(1)
+    } else {
+        threads
+    };
+    if jobs > 1 {
         eprintln!(
-            "sweep point {}/{}: {name} = {v:e}",
-            k + 1,
-            sweep.values.len()
+            "sweep of {name}: {} points, {jobs} at a time on {per_job} thread(s) each",
+            cases.len()
         );
-        let dir = out.join(format!("{name}_{}", k + 1));
-        let r = match run_one(&pc, &pset, &dir, threads, backend, quiet) {
-            Ok(r) => r,
-            Err(code) => return ExitCode::from(code),
+    }
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<std::sync::Mutex<Option<Result<chan::run::RunResult, u8>>>> =
+        cases.iter().map(|_| std::sync::Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..jobs {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                let Some((v, pc, pset, dir)) = cases.get(k) else {
+                    break;
+                };
+                eprintln!("sweep point {}/{}: {name} = {v:e}", k + 1, cases.len());
+                let r = run_one(pc, pset, dir, per_job, backend, quiet || jobs > 1).map(
+                    |(r, summary)| {
+                        print!("{summary}");
+                        r
+                    },
+                );
+                *results[k].lock().unwrap() = Some(r);
+            });
+        }
+    });
+    let mut points = Vec::new();
+    for ((v, pc, pset, _), r) in cases.iter().zip(results) {
+        let r = match r.into_inner().unwrap() {
+            Some(Ok(r)) => r,
+            Some(Err(code)) => return ExitCode::from(code),
+            None => unreachable!("every point ran"),
         };
-        points.push(chan::sweep::point(v, &pc, &pset.domain, &r));
         if !matches!(
             r.outcome,
             chan::run::Outcome::EndTime | chan::run::Outcome::Steady { .. }
         ) {
             return exit_for(&r.outcome);
         }
+        points.push(chan::sweep::point(*v, pc, &pset.domain, &r));
     }
     match chan::sweep::write_summary(&out, &case, sweep.param, &points) {
         Ok(Some(c)) => println!(
@@ -253,7 +304,8 @@ fn run(
     ExitCode::SUCCESS
 }
 
-/// Run one case into `out` and print its comparisons.
+/// Run one case into `out`; returns its result and the comparisons to
+/// print (one block, so parallel sweep points do not interleave).
 fn run_one(
     case: &chan::case::Case,
     set: &chan::geometry::ParticleSet,
@@ -261,7 +313,8 @@ fn run_one(
     threads: usize,
     choice: BackendChoice,
     quiet: bool,
-) -> Result<chan::run::RunResult, u8> {
+) -> Result<(chan::run::RunResult, String), u8> {
+    use std::fmt::Write as _;
     let params = chan::engine::Params::new(case);
     let mut backend = backend(choice, &params, set, threads)?;
     let c = set.counts();
@@ -286,9 +339,11 @@ fn run_one(
         eprintln!("error: cannot write the report in {}: {e}", out.display());
         EXIT_IO
     })?;
+    let mut summary = String::new();
     for c in &report.comparisons {
-        match (c.analytic, c.rel_error) {
-            (Some(a), Some(e)) => println!(
+        let _ = match (c.analytic, c.rel_error) {
+            (Some(a), Some(e)) => writeln!(
+                summary,
                 "  {:<28} {:>12.5e} {} (analytic {:.5e}, {:+.2}%)",
                 c.name,
                 c.measured,
@@ -296,16 +351,18 @@ fn run_one(
                 a,
                 e * 100.0
             ),
-            _ => println!("  {:<28} {:>12.5e} {}", c.name, c.measured, c.unit),
-        }
+            _ => writeln!(summary, "  {:<28} {:>12.5e} {}", c.name, c.measured, c.unit),
+        };
     }
     if let (Some(e), Some(b)) = (result.exchange, result.mass_balance()) {
-        println!(
+        let _ = writeln!(
+            summary,
             "  buffers: {} created, {} entered the fluid, {} left it, {} removed; fluid {} → {}; balance {b} particles",
             e.created, e.entered, e.left, e.removed, result.fluid, result.fluid_final
         );
     }
-    println!(
+    let _ = writeln!(
+        summary,
         "{}: t = {:.4} s in {} steps, {:.1} s wall, {:.3e} particle-steps/s; results in {}",
         case.name,
         result.time,
@@ -314,7 +371,7 @@ fn run_one(
         result.particle_steps_per_second(),
         out.display()
     );
-    Ok(result)
+    Ok((result, summary))
 }
 
 /// The backend asked for: `gpu` fails (exit 2) when no adapter can run the

@@ -230,7 +230,7 @@ fn bad_case_writes_nothing() {
 fn sweep_runs_every_point_and_fits_f_re() {
     let dir = tempfile::tempdir().unwrap();
     let src = PLATES.replace("end 0.05 s", "end 0.15 s") + "sweep force 0.01 m/s2, 0.03 m/s2\n";
-    std::fs::write(dir.path().join("s.chan"), src).unwrap();
+    std::fs::write(dir.path().join("s.chan"), &src).unwrap();
     let out = chan(&["run", "s.chan", "--quiet"], dir.path());
     assert!(
         out.status.success(),
@@ -255,6 +255,26 @@ fn sweep_runs_every_point_and_fits_f_re() {
         .map(|p| p["flow_rate"].as_f64().unwrap())
         .collect();
     assert!((q[1] / q[0] / 3.0 - 1.0).abs() < 0.005, "{q:?}");
+    // With two cores the points ran side by side, one thread each; one
+    // after the other (one thread in all) gives the same numbers, bit for bit.
+    let err = String::from_utf8_lossy(&out.stderr);
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) >= 2 {
+        assert!(err.contains("2 at a time on 1 thread(s) each"), "{err}");
+    }
+    let seq = tempfile::tempdir().unwrap();
+    std::fs::write(seq.path().join("s.chan"), &src).unwrap();
+    let out = chan(&["run", "s.chan", "--quiet", "--threads", "1"], seq.path());
+    assert!(out.status.success());
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("at a time"));
+    let one: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(seq.path().join("res/sweep.json")).unwrap())
+            .unwrap();
+    for k in 0..2 {
+        assert_eq!(
+            one["points"][k]["flow_rate"],
+            json["points"][k]["flow_rate"]
+        );
+    }
 }
 
 /// Ctrl-C: the run stops at the next step with exit code 130, and the frames
