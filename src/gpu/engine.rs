@@ -951,17 +951,7 @@ fn pipes(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> Pipes {
             bind_group_layouts: &[Some(layout)],
             immediate_size: 0,
         });
-    let p = |entry: &str| {
-        gpu.device
-            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
-                layout: Some(&pl),
-                module: &m,
-                entry_point: Some(entry),
-                compilation_options: Default::default(),
-                cache: None,
-            })
-    };
+    let p = |entry: &str| gpu.pipeline_with(Some(&pl), &m, entry);
     let g4 = gpu.module("gather", include_str!("gather.wgsl"));
     let g1 = gpu.module(
         "gather u32",

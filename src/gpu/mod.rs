@@ -194,10 +194,20 @@ impl Gpu {
         module: &wgpu::ShaderModule,
         entry: &str,
     ) -> wgpu::ComputePipeline {
+        self.pipeline_with(None, module, entry)
+    }
+
+    /// The same with a given layout (shared by several entry points).
+    pub(crate) fn pipeline_with(
+        &self,
+        layout: Option<&wgpu::PipelineLayout>,
+        module: &wgpu::ShaderModule,
+        entry: &str,
+    ) -> wgpu::ComputePipeline {
         self.device
             .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(entry),
-                layout: None,
+                layout,
                 module,
                 entry_point: Some(entry),
                 compilation_options: Default::default(),
