@@ -248,3 +248,86 @@ fn one_evaluation_matches_the_cpu_3d() {
         assert!(a < 1e-4 && d < 1e-4, "3D {what}: {a:e}, {d:e}");
     }
 }
+
+/// Whole steps on both backends, both integrators (Verlet with its full
+/// step every 5, so both branches run): velocities, densities and
+/// displacements after 60 steps agree to 1e-4 of their largest value.
+#[test]
+fn steps_match_the_cpu_with_both_integrators() {
+    for (extra, what) in [
+        (
+            "physics { boundary dbc }\ntime { integrator verlet every 5 end 1 s }",
+            "Verlet, DBC",
+        ),
+        (
+            "time { integrator symplectic end 1 s }",
+            "symplectic, no-slip",
+        ),
+    ] {
+        let Some(g) = gpu() else {
+            return;
+        };
+        let c = plates(20, 12, extra);
+        let set = geometry::build(&c).expect("builds");
+        let d = &set.domain;
+        let state = stirred(&set, 3);
+        let start: std::collections::HashMap<u32, [f64; 3]> = state
+            .id
+            .iter()
+            .copied()
+            .zip(state.pos.iter().copied())
+            .collect();
+        let mut cpu = CpuBackend::new(Params::new(&c), d.clone(), state.clone(), 0);
+        let mut gpu = GpuBackend::new(g, Params::new(&c), d.clone(), state).expect("GPU backend");
+        for _ in 0..60 {
+            cpu.step().unwrap_or_else(|f| panic!("{f}"));
+            gpu.step().unwrap_or_else(|f| panic!("{f}"));
+        }
+        assert!(
+            (gpu.time() / cpu.time() - 1.0).abs() < 1e-6,
+            "{what}: times"
+        );
+        let (a, b) = (cpu.state().clone(), gpu.state().clone());
+        let mut at = vec![usize::MAX; a.len()];
+        for (k, &id) in b.id.iter().enumerate() {
+            at[id as usize] = k;
+        }
+        let (mut dv, mut mv, mut dd, mut md) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut dx, mut mx) = (0.0f64, 0.0f64);
+        for i in 0..a.len() {
+            let k = at[a.id[i] as usize];
+            for c in 0..3 {
+                dv = dv.max((b.vel[k][c] - a.vel[i][c]).abs());
+                mv = mv.max(a.vel[i][c].abs());
+                dx = dx.max((b.pos[k][c] - a.pos[i][c]).abs());
+                // Periodic in x: the displacement is small, so fold the seam.
+                let l = d.periodic_x.map_or(f64::INFINITY, |(x0, x1)| x1 - x0);
+                let mut m = a.pos[i][c] - start[&a.id[i]][c];
+                if m.abs() > 0.5 * l {
+                    m -= m.signum() * l;
+                }
+                mx = mx.max(m.abs());
+            }
+            dd = dd.max((b.drho[k] - a.drho[i]).abs());
+            md = md.max(a.drho[i].abs());
+        }
+        eprintln!(
+            "{what}: velocity {:.2e}, density {:.2e}, displacement {:.2e} (of the max; it is {:.2e} dp)",
+            dv / mv,
+            dd / md,
+            dx / mx,
+            mx / d.dp
+        );
+        assert!(
+            dv / mv < 1e-4 && dd / md < 1e-4,
+            "{what}: {:e} {:e}",
+            dv / mv,
+            dd / md
+        );
+        assert!(
+            dx / mx < 1e-4,
+            "{what}: displacements differ by {:e}",
+            dx / mx
+        );
+    }
+}
