@@ -296,13 +296,13 @@ fn steps_match_the_cpu_with_both_integrators() {
         let (mut dx, mut mx) = (0.0f64, 0.0f64);
         for i in 0..a.len() {
             let k = at[a.id[i] as usize];
-            for c in 0..3 {
+            for (c, x0) in start[&a.id[i]].into_iter().enumerate() {
                 dv = dv.max((b.vel[k][c] - a.vel[i][c]).abs());
                 mv = mv.max(a.vel[i][c].abs());
                 dx = dx.max((b.pos[k][c] - a.pos[i][c]).abs());
                 // Periodic in x: the displacement is small, so fold the seam.
                 let l = d.periodic_x.map_or(f64::INFINITY, |(x0, x1)| x1 - x0);
-                let mut m = a.pos[i][c] - start[&a.id[i]][c];
+                let mut m = a.pos[i][c] - x0;
                 if m.abs() > 0.5 * l {
                     m -= m.signum() * l;
                 }
