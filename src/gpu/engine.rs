@@ -927,19 +927,7 @@ fn bind(
         &b.grad,
         &b.poslo,
     ];
-    let entries: Vec<wgpu::BindGroupEntry> = bufs
-        .iter()
-        .enumerate()
-        .map(|(i, buf)| wgpu::BindGroupEntry {
-            binding: i as u32,
-            resource: buf.as_entire_binding(),
-        })
-        .collect();
-    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("sph"),
-        layout,
-        entries: &entries,
-    })
+    gpu.bind_layout(layout, &bufs)
 }
 
 fn pipes(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> Pipes {

@@ -223,9 +223,19 @@ impl Gpu {
             })
     }
 
+    /// Buffers bound at 0, 1, 2, … in the layout the pipeline's shader implies.
     pub(crate) fn bind(
         &self,
         pipeline: &wgpu::ComputePipeline,
+        buffers: &[&wgpu::Buffer],
+    ) -> wgpu::BindGroup {
+        self.bind_layout(&pipeline.get_bind_group_layout(0), buffers)
+    }
+
+    /// Buffers bound at 0, 1, 2, … in a given layout.
+    pub(crate) fn bind_layout(
+        &self,
+        layout: &wgpu::BindGroupLayout,
         buffers: &[&wgpu::Buffer],
     ) -> wgpu::BindGroup {
         let entries: Vec<wgpu::BindGroupEntry> = buffers
@@ -238,7 +248,7 @@ impl Gpu {
             .collect();
         self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: None,
-            layout: &pipeline.get_bind_group_layout(0),
+            layout,
             entries: &entries,
         })
     }
