@@ -98,8 +98,8 @@ struct Buffers {
     vel0: wgpu::Buffer,
     regions: wgpu::Buffer,
     cell_end: wgpu::Buffer,
-    /// Copies for undoing a failed step: positions; velocities (Verlet: and
-    /// the previous step's).
+    /// Copies for undoing a failed step: positions; Verlet's velocities and
+    /// the previous step's (symplectic undoes from vel0).
     save_pos: wgpu::Buffer,
     save_vel: wgpu::Buffer,
     save_prev: wgpu::Buffer,
@@ -735,13 +735,20 @@ impl GpuBackend {
         s
     }
 
-    fn symplectic(&self) -> (wgpu::CommandEncoder, bool) {
+    /// A step's encoder: positions saved for undoing a failed step, the
+    /// step's maxima and counters cleared.
+    fn begin_step(&self) -> wgpu::CommandEncoder {
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         self.copy(&mut enc, &self.b.pos, &self.b.save_pos);
         self.copy(&mut enc, &self.b.poslo, &self.b.save_lo);
-        self.copy(&mut enc, &self.b.vel, &self.b.vel0);
-        self.copy(&mut enc, &self.b.vel, &self.b.save_vel);
         enc.clear_buffer(&self.b.info, 0, None);
+        enc
+    }
+
+    /// vel0 holds the step's start velocities, which also undo a failed one.
+    fn symplectic(&self) -> (wgpu::CommandEncoder, bool) {
+        let mut enc = self.begin_step();
+        self.copy(&mut enc, &self.b.vel, &self.b.vel0);
         self.record_rates(&mut enc);
         self.dispatch_one(&mut enc, &self.pipes.timestep);
         self.dispatch(&mut enc, &self.pipes.predict);
@@ -761,12 +768,9 @@ impl GpuBackend {
         self.gpu
             .queue
             .write_buffer(&self.ubuf, 0, bytemuck::bytes_of(&self.uniforms));
-        let mut enc = self.gpu.device.create_command_encoder(&Default::default());
-        self.copy(&mut enc, &self.b.pos, &self.b.save_pos);
-        self.copy(&mut enc, &self.b.poslo, &self.b.save_lo);
+        let mut enc = self.begin_step();
         self.copy(&mut enc, &self.b.vel, &self.b.save_vel);
         self.copy(&mut enc, &self.b.vel0, &self.b.save_prev);
-        enc.clear_buffer(&self.b.info, 0, None);
         self.record_rates(&mut enc);
         self.dispatch_one(&mut enc, &self.pipes.timestep);
         self.dispatch(&mut enc, &self.pipes.verlet);
@@ -783,9 +787,9 @@ impl Backend for GpuBackend {
     fn step(&mut self) -> Result<StepInfo, Failure> {
         self.cache = None;
         if self.dirty || self.moved > 0.5 * self.skin {
-            // A sort fails only for sizes the device cannot hold; the lists
-            // grow little between sorts, so this is a case the device
-            // outgrew mid-run: report it as a failure of the run.
+            // A sort fails only for arrays the device cannot hold (the lists
+            // fall back to walking the cells): a case that outgrew the
+            // device mid-run, which the Failure reasons do not cover.
             if let Err(e) = self.sort() {
                 panic!("re-sorting the particles on the GPU: {e}");
             }
@@ -803,9 +807,11 @@ impl Backend for GpuBackend {
                 let mut enc = self.gpu.device.create_command_encoder(&Default::default());
                 self.copy(&mut enc, &self.b.save_pos, &self.b.pos);
                 self.copy(&mut enc, &self.b.save_lo, &self.b.poslo);
-                self.copy(&mut enc, &self.b.save_vel, &self.b.vel);
                 if verlet {
+                    self.copy(&mut enc, &self.b.save_vel, &self.b.vel);
                     self.copy(&mut enc, &self.b.save_prev, &self.b.vel0);
+                } else {
+                    self.copy(&mut enc, &self.b.vel0, &self.b.vel);
                 }
                 self.gpu.queue.submit([enc.finish()]);
                 return Err(f);
