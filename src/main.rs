@@ -327,6 +327,12 @@ fn run_one(
         backend.describe()
     );
     eprintln!("{}", params.sound_reason);
+    if params.shifting {
+        eprintln!(
+            "packing: transport-velocity shifting (p_b = {:.3e} Pa) and relaxation toward the summation density",
+            params.background_pressure()
+        );
+    }
     let opts = chan::run::RunOptions {
         out: out.to_path_buf(),
         progress: !quiet && std::io::stderr().is_terminal(),

@@ -314,6 +314,12 @@ fn analyse(case: &Case, result: &RunResult) -> Analysis {
         notes.push(
             "with an inlet, every station should carry the inflow u·A (mass conservation)".into(),
         );
+        notes.push(
+            "with an inlet, particles are shifted by a transport velocity (background pressure \
+             ρ0c0²) and densities relax slowly toward the summation density, so the void the \
+             plug inflow opens at the walls fills (docs/physics.md, \"Packing\")"
+                .into(),
+        );
         Some((
             result
                 .inflow

@@ -83,6 +83,13 @@ fn stirred(set: &ParticleSet, seed: u64) -> State {
 
 /// max |gpu − cpu| / max |cpu| of the accelerations and density rates.
 fn compare(cpu: &Rates, gpu: &Rates) -> (f64, f64) {
+    let c = compare_all(cpu, gpu);
+    (c[0], c[1])
+}
+
+/// The same for accelerations, density rates, shifting accelerations and
+/// kernel sums (these two 0 where the CPU has no shifting).
+fn compare_all(cpu: &Rates, gpu: &Rates) -> [f64; 4] {
     let n = cpu.id.len();
     assert_eq!(gpu.id.len(), n);
     let mut at = vec![usize::MAX; n];
@@ -90,6 +97,7 @@ fn compare(cpu: &Rates, gpu: &Rates) -> (f64, f64) {
         at[id as usize] = k;
     }
     let (mut da, mut ma, mut dd, mut md) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    let (mut ds, mut ms, mut dw, mut mw) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
     for i in 0..n {
         let k = at[cpu.id[i] as usize];
         for c in 0..3 {
@@ -98,13 +106,29 @@ fn compare(cpu: &Rates, gpu: &Rates) -> (f64, f64) {
         }
         dd = dd.max((gpu.ddrho[k] - cpu.ddrho[i]).abs());
         md = md.max(cpu.ddrho[i].abs());
+        for c in 0..4 {
+            let (x, y) = (cpu.shift[i][c], gpu.shift[k][c]);
+            let (d, m) = if c < 3 {
+                (&mut ds, &mut ms)
+            } else {
+                (&mut dw, &mut mw)
+            };
+            *d = d.max((x - y).abs());
+            *m = m.max(x.abs());
+        }
     }
-    (da / ma, dd / md)
+    let rel = |d: f64, m: f64| if m > 0.0 { d / m } else { 0.0 };
+    [da / ma, dd / md, rel(ds, ms), rel(dw, mw)]
 }
 
 /// The worse of the GPU's two ways to find neighbours (lists, and walking
 /// the cells, which big cases use) against the CPU.
 fn one_evaluation(c: &Case, seed: u64) -> Option<(f64, f64)> {
+    one_evaluation_all(c, seed).map(|r| (r[0], r[1]))
+}
+
+/// The same, also for the shifting terms.
+fn one_evaluation_all(c: &Case, seed: u64) -> Option<[f64; 4]> {
     let g = gpu()?;
     let set = geometry::build(c).expect("builds");
     let state = stirred(&set, seed);
@@ -113,12 +137,13 @@ fn one_evaluation(c: &Case, seed: u64) -> Option<(f64, f64)> {
         GpuBackend::new(g, Params::new(c), set.domain.clone(), state).expect("GPU backend");
     let reference = cpu.evaluate_rates();
     assert!(gpu.uses_lists());
-    let (a, d) = compare(&reference, &gpu.evaluate_rates());
+    let l = compare_all(&reference, &gpu.evaluate_rates());
     gpu.set_lists(false).unwrap();
     assert!(!gpu.uses_lists());
-    let (a2, d2) = compare(&reference, &gpu.evaluate_rates());
-    eprintln!("  lists: {a:.2e}, {d:.2e}; cells: {a2:.2e}, {d2:.2e}");
-    Some((a.max(a2), d.max(d2)))
+    let c = compare_all(&reference, &gpu.evaluate_rates());
+    let e = |r: [f64; 4]| r.map(|x| format!("{x:.2e}")).join(", ");
+    eprintln!("  lists: {}; cells: {}", e(l), e(c));
+    Some([0, 1, 2, 3].map(|k| l[k].max(c[k])))
 }
 
 #[test]
@@ -155,12 +180,26 @@ fn one_evaluation_matches_the_cpu_2d() {
         change > 0.01,
         "diffusion changes the density rates by {change:e}"
     );
-    // With inlet and outlet buffers: their pressure and velocity fits too.
-    let Some((a, d)) = one_evaluation(&case(DEVELOPING), 5) else {
+    // With inlet and outlet buffers: their pressure and velocity fits too,
+    // and the shifting (on with an inlet: its acceleration and kernel sums).
+    let c = case(DEVELOPING);
+    let set = geometry::build(&c).unwrap();
+    let r =
+        CpuBackend::new(Params::new(&c), set.domain.clone(), stirred(&set, 5), 0).evaluate_rates();
+    assert!(
+        r.shift.iter().any(|s| s[0] != 0.0) && r.shift.iter().any(|s| s[3] > 0.0),
+        "the inlet case shifts"
+    );
+    let Some([a, d, s, w]) = one_evaluation_all(&c, 5) else {
         return;
     };
-    eprintln!("2D inlet/outlet: acceleration {a:.2e}, density rate {d:.2e} (of the max)");
-    assert!(a < 1e-4 && d < 1e-4, "2D inlet/outlet: {a:e}, {d:e}");
+    eprintln!(
+        "2D inlet/outlet: acceleration {a:.2e}, density rate {d:.2e}, shifting {s:.2e}, kernel sum {w:.2e} (of the max)"
+    );
+    assert!(
+        a < 1e-4 && d < 1e-4 && s < 1e-4 && w < 1e-5,
+        "2D inlet/outlet: {a:e}, {d:e}, {s:e}, {w:e}"
+    );
 }
 
 const DEVELOPING: &str = "case dev

@@ -8,7 +8,9 @@ use super::grid::Grid;
 use super::{first_failure, nearest_surface, Backend, Failure, Params, Rates, State, StepInfo};
 use crate::case::{Integrator, ViscosityModel, WallModel};
 use crate::geometry::{Domain, Kind};
-use crate::physics::{boundary::MirrorFit, continuity, diffusion, momentum, timestep, viscosity};
+use crate::physics::{
+    boundary::MirrorFit, continuity, diffusion, momentum, shifting, timestep, viscosity,
+};
 use rayon::prelude::*;
 
 pub struct CpuBackend {
@@ -21,8 +23,15 @@ pub struct CpuBackend {
     /// Rates of the last evaluation.
     acc: Vec<[f64; 3]>,
     ddrho: Vec<f64>,
+    /// Shifting acceleration (transport velocity) of the last evaluation.
+    shift: Vec<[f64; 3]>,
+    /// Σⱼ mⱼWᵢⱼ of the last evaluation (fluid, shifting on).
+    wsum: Vec<f64>,
+    /// The same sum over a perfect lattice.
+    lattice_sum: f64,
     /// Velocity a wall particle shows the viscous term (no-slip model).
     wall_v: Vec<[f64; 3]>,
+
     /// A wall particle's mirror image across the wall surface (no-slip).
     mirror: Vec<[f64; 3]>,
     /// Symplectic: the state at the start of the step.
@@ -133,6 +142,8 @@ struct Interaction<'a> {
     c0: f64,
     viscous: ViscosityModel,
     noslip: bool,
+    /// Background pressure of the transport velocity (0 = off).
+    pb: f64,
 }
 
 impl Interaction<'_> {
@@ -144,8 +155,12 @@ impl Interaction<'_> {
         i: usize,
         acc_i: &mut [f64; 3],
         ddrho_i: &mut f64,
+        shift_i: &mut [f64; 3],
+        sum_i: &mut f64,
     ) -> Limits {
         let pi = &self.props[i];
+        *shift_i = [0.0; 3];
+        *sum_i = 0.0;
         if pi.buffer || (pi.wall && (self.noslip || !self.active_wall[i])) {
             *acc_i = [0.0; 3];
             *ddrho_i = 0.0;
@@ -162,6 +177,8 @@ impl Interaction<'_> {
         let mut dr = 0.0f64;
         let mut diff = 0.0f64;
         let mut mu_max = 0.0f64;
+        let mut sh = [0.0f64; 3];
+        let mut mw = 0.0f64;
         let p_over_i = pi.p * pi.inv_rho;
         let list = &self.nbr[self.nbr_start[i] as usize..self.nbr_start[i + 1] as usize];
         {
@@ -189,6 +206,13 @@ impl Interaction<'_> {
                 dr += continuity::rate(pj.vol, vij_d * f);
                 if !fluid_i {
                     continue;
+                }
+                if self.pb > 0.0 {
+                    let ws = shifting::pair(pi.vol, pj.vol, f);
+                    for c in 0..D {
+                        sh[c] += ws * d[c];
+                    }
+                    mw += pj.m * kernel.w(r2.sqrt());
                 }
                 let r2e = r2 + self.eta2;
                 let rho_sum = pi.rho + pj.rho;
@@ -248,10 +272,53 @@ impl Interaction<'_> {
             a[c] += self.g[c] + visc[c] * scale;
         }
         *acc_i = a;
+        if self.pb > 0.0 {
+            *shift_i = shifting::acceleration(self.pb, pi.m, sh);
+            *sum_i = mw;
+        }
         Limits {
             force: (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt(),
             mu: mu_max,
         }
+    }
+}
+
+/// One step's relaxation of the fluid densities toward the summation
+/// density of the last evaluation, before the step is checked.
+struct Relaxation<'a> {
+    on: bool,
+    a: f64,
+    rho0: f64,
+    lattice: f64,
+    wsum: &'a [f64],
+}
+
+impl<'a> Relaxation<'a> {
+    fn new(p: &Params, lattice: f64, wsum: &'a [f64], dt: f64) -> Self {
+        Relaxation {
+            on: p.shifting,
+            a: shifting::rate(dt, p.eos.c0, p.h()),
+            rho0: p.rho0(),
+            lattice,
+            wsum,
+        }
+    }
+
+    fn apply(&self, pool: &rayon::ThreadPool, s: &mut State) {
+        if !self.on {
+            return;
+        }
+        pool.install(|| {
+            s.drho
+                .par_iter_mut()
+                .zip(s.kind.par_iter())
+                .zip(self.wsum.par_iter())
+                .for_each(|((d, &k), &mw)| {
+                    if k == Kind::Fluid {
+                        *d = shifting::relax(*d, mw, self.lattice, self.rho0, self.a);
+                    }
+                });
+        });
     }
 }
 
@@ -300,7 +367,11 @@ impl CpuBackend {
             grid,
             acc: vec![[0.0; 3]; n],
             ddrho: vec![0.0; n],
+            shift: vec![[0.0; 3]; n],
+            wsum: vec![0.0; n],
+            lattice_sum: 0.0,
             wall_v: vec![[0.0; 3]; n],
+
             pos0: Vec::new(),
             vel0: Vec::new(),
             drho0: Vec::new(),
@@ -334,6 +405,8 @@ impl CpuBackend {
             });
         }
         b.sort();
+        let m0 = b.params.rho0() * b.params.dp.powi(b.params.dim as i32);
+        b.lattice_sum = shifting::lattice_sum(&b.params.kernel, b.params.dp, b.params.dim, m0);
         b
     }
 
@@ -408,6 +481,7 @@ impl CpuBackend {
         }
         let n = s.len();
         self.acc.resize(n, [0.0; 3]);
+        self.shift.resize(n, [0.0; 3]);
         self.ddrho.resize(n, 0.0);
     }
 
@@ -427,6 +501,12 @@ impl CpuBackend {
             id: self.state.id.clone(),
             acc: self.acc.clone(),
             ddrho: self.ddrho.clone(),
+            shift: self
+                .shift
+                .iter()
+                .zip(&self.wsum)
+                .map(|(a, &w)| [a[0], a[1], a[2], w])
+                .collect(),
         }
     }
 
@@ -726,19 +806,25 @@ impl CpuBackend {
             c0: eos.c0,
             viscous: prm.viscosity,
             noslip,
+            pb: prm.background_pressure(),
         };
         let acc = &mut self.acc;
         let ddrho = &mut self.ddrho;
+        let shift = &mut self.shift;
+        let wsum = &mut self.wsum;
+        wsum.resize(acc.len(), 0.0);
         let dim = prm.dim;
         self.pool.install(|| {
             acc.par_iter_mut()
                 .zip(ddrho.par_iter_mut())
+                .zip(shift.par_iter_mut())
+                .zip(wsum.par_iter_mut())
                 .enumerate()
-                .map(|(i, (acc_i, ddrho_i))| {
+                .map(|(i, (((acc_i, ddrho_i), shift_i), sum_i))| {
                     if dim == 2 {
-                        cx.particle::<2>(i, acc_i, ddrho_i)
+                        cx.particle::<2>(i, acc_i, ddrho_i, shift_i, sum_i)
                     } else {
-                        cx.particle::<3>(i, acc_i, ddrho_i)
+                        cx.particle::<3>(i, acc_i, ddrho_i, shift_i, sum_i)
                     }
                 })
                 .reduce(Limits::default, |x, y| Limits {
@@ -810,7 +896,8 @@ impl CpuBackend {
         let rho0 = self.params.rho0();
         let vmax = {
             let s = &mut self.state;
-            let (acc, ddrho, vel0, drho0) = (&self.acc, &self.ddrho, &self.vel0, &self.drho0);
+            let (acc, ddrho, vel0, drho0, shift) =
+                (&self.acc, &self.ddrho, &self.vel0, &self.drho0, &self.shift);
             self.pool.install(|| {
                 s.pos
                     .par_iter_mut()
@@ -840,8 +927,10 @@ impl CpuBackend {
                         let mut vm = 0.0f64;
                         for c in 0..3 {
                             v[c] = vel0[i][c] + dt * acc[i][c];
-                            p[c] += half * v[c];
-                            vm = vm.max(v[c].abs()).max(vel0[i][c].abs());
+                            p[c] += half * v[c] + half * dt * shift[i][c];
+                            vm = vm
+                                .max(v[c].abs() + (half * shift[i][c]).abs())
+                                .max(vel0[i][c].abs());
                         }
                         vm * 3f64.sqrt()
                     })
@@ -851,6 +940,8 @@ impl CpuBackend {
         self.moved += vmax * dt;
         self.state.time += dt;
         self.state.step += 1;
+        Relaxation::new(&self.params, self.lattice_sum, &self.wsum, dt)
+            .apply(&self.pool, &mut self.state);
         if let Some(f) = self.check() {
             std::mem::swap(&mut self.state.pos, &mut self.pos0);
             std::mem::swap(&mut self.state.vel, &mut self.vel0);
@@ -872,8 +963,13 @@ impl CpuBackend {
             self.verlet_count = 0;
         }
         let s = &self.state;
-        let (acc, ddrho, vel_prev, drho_prev) =
-            (&self.acc, &self.ddrho, &self.vel_prev, &self.drho_prev);
+        let (acc, ddrho, vel_prev, drho_prev, shift) = (
+            &self.acc,
+            &self.ddrho,
+            &self.vel_prev,
+            &self.drho_prev,
+            &self.shift,
+        );
         // New state into fresh arrays, so a failed step leaves the old one.
         let next: Vec<([f64; 3], [f64; 3], f64, f64)> = self.pool.install(|| {
             (0..s.len())
@@ -907,9 +1003,11 @@ impl CpuBackend {
                     let mut nv = v;
                     let mut vm = 0.0f64;
                     for c in 0..3 {
-                        np[c] = p[c] + dt * v[c] + 0.5 * dt * dt * acc[i][c];
+                        np[c] = p[c] + dt * v[c] + 0.5 * dt * dt * (acc[i][c] + shift[i][c]);
                         nv[c] = base_v[c] + k * acc[i][c];
-                        vm = vm.max(nv[c].abs()).max(v[c].abs());
+                        vm = vm
+                            .max(nv[c].abs())
+                            .max(v[c].abs() + (0.5 * dt * (acc[i][c] + shift[i][c])).abs());
                     }
                     (np, nv, nd, vm * 3f64.sqrt())
                 })
@@ -925,6 +1023,8 @@ impl CpuBackend {
         }
         trial.time += dt;
         trial.step += 1;
+        Relaxation::new(&self.params, self.lattice_sum, &self.wsum, dt)
+            .apply(&self.pool, &mut trial);
         let old = std::mem::replace(&mut self.state, trial);
         if let Some(f) = self.check() {
             self.state = old;

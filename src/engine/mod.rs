@@ -100,6 +100,8 @@ pub struct Rates {
     pub id: Vec<u32>,
     pub acc: Vec<[f64; 3]>,
     pub ddrho: Vec<f64>,
+    /// Shifting acceleration xyz and Σⱼ mⱼWᵢⱼ (0 where shifting is off).
+    pub shift: Vec<[f64; 4]>,
 }
 
 /// A backend advances the state; the time loop, probes and outputs are the

@@ -5,6 +5,7 @@ use crate::analytic;
 use crate::case::{Case, Integrator, SoundSpeed, ViscosityModel, WallModel, XBoundary};
 use crate::physics::eos::Eos;
 use crate::physics::kernel::Kernel;
+use crate::physics::shifting;
 
 #[derive(Debug, Clone)]
 pub struct Params {
@@ -30,6 +31,10 @@ pub struct Params {
     /// Inlet velocity and outlet pressure of an inlet/outlet case.
     pub inflow: Option<f64>,
     pub outlet_pressure: f64,
+    /// Transport-velocity shifting and summation relaxation
+    /// (physics/shifting.rs): on for inlet/outlet cases, whose inflow opens
+    /// voids at the walls; periodic cases have none to fill.
+    pub shifting: bool,
 }
 
 impl Params {
@@ -59,6 +64,7 @@ impl Params {
                 XBoundary::InletOutlet { outlet, .. } => outlet.pressure,
                 XBoundary::Periodic => 0.0,
             },
+            shifting: !case.is_periodic(),
         }
     }
     pub fn h(&self) -> f64 {
@@ -66,6 +72,14 @@ impl Params {
     }
     pub fn rho0(&self) -> f64 {
         self.eos.rho0
+    }
+    /// The background pressure of the shifting, Pa (0: off).
+    pub fn background_pressure(&self) -> f64 {
+        if self.shifting {
+            shifting::BACKGROUND * self.eos.rho0 * self.eos.c0 * self.eos.c0
+        } else {
+            0.0
+        }
     }
 }
 

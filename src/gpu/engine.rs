@@ -55,7 +55,7 @@ struct GatherParams {
 const QUANTA: f64 = (1u64 << 30) as f64;
 
 /// Storage buffers of the shared layout (binding 0 is the uniform block).
-const STORAGE: u32 = 19;
+const STORAGE: u32 = 20;
 /// Words of the per-step read-back: info[0..9].
 const INFO: usize = 9;
 
@@ -109,6 +109,8 @@ struct Buffers {
     grad: wgpu::Buffer,
     poslo: wgpu::Buffer,
     save_lo: wgpu::Buffer,
+    /// Shifting acceleration xyz; w = Σⱼ mⱼWᵢⱼ (physics/shifting.rs).
+    shift: wgpu::Buffer,
     staging: wgpu::Buffer,
 }
 
@@ -142,6 +144,7 @@ impl Buffers {
             grad: storage(gpu, "density gradients", v4)?,
             poslo: storage(gpu, "position remainders", v4)?,
             save_lo: storage(gpu, "saved position remainders", v4)?,
+            shift: storage(gpu, "shifting", v4)?,
             staging: gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("step info read-back"),
                 size: (INFO * 4) as u64,
@@ -358,7 +361,7 @@ impl GpuBackend {
                 (0.5 * params.dp) as f32,
                 0.05,
                 (params.delta * h * params.eos.c0) as f32,
-                0.0,
+                params.background_pressure() as f32,
             ],
             pcell: [0, 0, 0, cap as u32],
             poff: [0; 4],
@@ -366,10 +369,16 @@ impl GpuBackend {
                 params.inflow.unwrap_or(0.0) as f32,
                 params.outlet_pressure as f32,
                 m0 as f32,
-                0.0,
+                crate::physics::shifting::lattice_sum(&k, params.dp, params.dim, m0) as f32,
             ],
             ids: [max_id as u32 + 1, 0, 0, 0],
-            quantum: [quantum[0] as f32, quantum[1] as f32, quantum[2] as f32, 0.0],
+            quantum: [
+                quantum[0] as f32,
+                quantum[1] as f32,
+                quantum[2] as f32,
+                // The relaxed fraction per second (shifting::rate / dt).
+                crate::physics::shifting::rate(1.0, params.eos.c0, h) as f32,
+            ],
         };
         let mut uniforms = uniforms;
         let mut exchange = None;
@@ -667,6 +676,7 @@ impl GpuBackend {
         let n = self.n as usize;
         let rate: Vec<[f32; 4]> = self.gpu.download(&self.b.rate, n);
         let id: Vec<u32> = self.gpu.download(&self.b.id, n);
+        let shift: Vec<[f32; 4]> = self.gpu.download(&self.b.shift, n);
         Rates {
             id,
             acc: rate
@@ -674,6 +684,10 @@ impl GpuBackend {
                 .map(|r| [r[0] as f64, r[1] as f64, r[2] as f64])
                 .collect(),
             ddrho: rate.iter().map(|r| r[3] as f64).collect(),
+            shift: shift
+                .iter()
+                .map(|r| [r[0] as f64, r[1] as f64, r[2] as f64, r[3] as f64])
+                .collect(),
         }
     }
 
@@ -932,6 +946,7 @@ fn bind(
         &b.spawn,
         &b.grad,
         &b.poslo,
+        &b.shift,
     ];
     gpu.bind_layout(layout, &bufs)
 }

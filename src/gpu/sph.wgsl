@@ -32,7 +32,7 @@ struct Params {
     // cases whose lists exceed the device's buffers).
     misc: vec4<u32>,
     // Wall-check margin (dp/2), density limit (0.05), δ·h·c0 of the density
-    // diffusion (0: off), unused.
+    // diffusion (0: off), the shifting's background pressure (0: off).
     check: vec4<f32>,
     // Inlet/outlet: the x cell of the inlet plane, the outlet plane and the
     // outlet buffer's end; w = the capacity of the particle arrays.
@@ -40,11 +40,13 @@ struct Params {
     // The planes' offsets in those cells (quanta); w = the inlet buffer's
     // depth (quanta).
     poff: vec4<i32>,
-    // Inlet velocity, outlet pressure, a new particle's mass, unused.
+    // Inlet velocity, outlet pressure, a new particle's mass, Σ m₀W over a
+    // perfect lattice (the summation density's reference).
     inflow: vec4<f32>,
     // The id of the next particle created, unused ×3.
     ids: vec4<u32>,
-    // The quantum of the offsets per axis (cell size / 2^30), m; w unused.
+    // The quantum of the offsets per axis (cell size / 2^30), m; w = the
+    // fraction of the density relaxed toward summation per second.
     quantum: vec4<f32>,
 }
 
@@ -87,6 +89,8 @@ struct Params {
 @group(0) @binding(18) var<storage, read_write> grad: array<vec4<f32>>;
 // The fraction of a quantum each coordinate's sum carries, in [−½, ½].
 @group(0) @binding(19) var<storage, read_write> poslo: array<vec4<f32>>;
+// Shifting acceleration xyz; w = Σⱼ mⱼWᵢⱼ (physics/shifting.rs).
+@group(0) @binding(20) var<storage, read_write> shift: array<vec4<f32>>;
 
 const FLUID: u32 = 0u;
 const WALL: u32 = 1u;
@@ -672,6 +676,7 @@ fn interact_one(i: u32) -> vec2<f32> {
     let ki = kind[i];
     let k = ki & KIND;
     let noslip = P.flags.z == 1u;
+    shift[i] = vec4<f32>(0.0);
     if (k > WALL || (k == WALL && (noslip || ki != (WALL | ACTIVE)))) {
         rate[i] = vec4<f32>(0.0);
         return vec2<f32>(0.0);
@@ -694,6 +699,10 @@ fn interact_one(i: u32) -> vec2<f32> {
     var dr = 0.0;
     var diff = 0.0;
     var mu_max = 0.0;
+    let pb = P.check.w;
+    let vol_i = mass(i) * inv_rho_i;
+    var sh = vec3<f32>(0.0);
+    var mw = 0.0;
     let dhc = P.check.z;
     var gi = vec3<f32>(0.0);
     if (dhc > 0.0 && fluid_i) {
@@ -723,6 +732,10 @@ fn interact_one(i: u32) -> vec2<f32> {
         dr += vol_j * dot(vi.xyz - vj.xyz, d) * f;
         if (!fluid_i) {
             continue;
+        }
+        if (pb > 0.0) {
+            sh += (vol_i * vol_i + vol_j * vol_j) * f * d;
+            mw += m_j * kernel_w(sqrt(r2));
         }
         let r2e = r2 + eta2;
         let rho_sum = rho_i + rho_j;
@@ -767,6 +780,9 @@ fn interact_one(i: u32) -> vec2<f32> {
     }
     acc += P.force.xyz + visc * scale;
     rate[i] = vec4<f32>(acc, ddrho);
+    if (pb > 0.0) {
+        shift[i] = vec4<f32>(-pb / mass(i) * sh, mw);
+    }
     return vec2<f32>(length(acc), mu_max);
 }
 
@@ -821,6 +837,16 @@ fn advance(i: u32, inc: vec3<f32>) {
     poslo[i] = vec4<f32>(x - r, 0.0);
     let o = pos[i];
     pos[i] = vec4<i32>(o.xyz + vec3<i32>(r), o.w);
+}
+
+// A fluid density deviation a step's fraction toward the summation
+// density of the last evaluation (physics/shifting.rs, relax).
+fn relaxed(i: u32, d: f32, dt: f32) -> f32 {
+    if (P.check.w == 0.0) {
+        return d;
+    }
+    let a = P.quantum.w * dt;
+    return d + a * (P.phys.x * (shift[i].w / P.inflow.w - 1.0) - d);
 }
 
 fn step_dt() -> f32 {
@@ -881,9 +907,10 @@ fn correct_one(i: u32) -> f32 {
         return 0.0;
     }
     let nv = v0.xyz + dt * r.xyz;
-    advance(i, half * nv);
-    vel[i] = vec4<f32>(nv, d);
-    return max(speed(nv), speed(v0.xyz)) * sqrt(3.0);
+    let sh = half * dt * shift[i].xyz;
+    advance(i, half * nv + sh);
+    vel[i] = vec4<f32>(nv, relaxed(i, d, dt));
+    return max(speed(abs(nv) + abs(sh / dt)), speed(v0.xyz)) * sqrt(3.0);
 }
 
 @compute @workgroup_size(256)
@@ -924,9 +951,10 @@ fn verlet_one(i: u32) -> f32 {
         return 0.0;
     }
     let nv = base.xyz + kdt * r.xyz;
-    advance(i, dt * v.xyz + 0.5 * dt * dt * r.xyz);
-    vel[i] = vec4<f32>(nv, nd);
-    return max(speed(nv), speed(v.xyz)) * sqrt(3.0);
+    let a = 0.5 * dt * (r.xyz + shift[i].xyz);
+    advance(i, dt * (v.xyz + a));
+    vel[i] = vec4<f32>(nv, relaxed(i, nd, dt));
+    return max(speed(nv), speed(abs(v.xyz) + abs(a))) * sqrt(3.0);
 }
 
 @compute @workgroup_size(256)

@@ -8,5 +8,6 @@ pub mod diffusion;
 pub mod eos;
 pub mod kernel;
 pub mod momentum;
+pub mod shifting;
 pub mod timestep;
 pub mod viscosity;
