@@ -118,8 +118,8 @@ impl Sim {
 
 /// Developing flow between plates, 20 particles across, Re = 2: past the
 /// entrance length (~0.7 gap) the profile is Poiseuille's for the inflow, and
-/// every station carries the inflow. Measured: stations +0.20/−0.09/−0.27%;
-/// profile within 0.56% of u_max at 1.5 gaps from the inlet, 0.73% at 2
+/// every station carries the inflow. Measured: stations +0.32/+0.15/+0.03%;
+/// profile within 0.39% of u_max at 1.5 gaps from the inlet, 0.40% at 2
 /// gaps, where it is asserted (1.6/1.4% without the shifting: the near-wall
 /// rows were disordered where the plug inflow met the wall).
 #[test]
@@ -176,7 +176,8 @@ time { end 1 s }
 /// Sudden expansion 1:2 (gap 0.2 mm → 0.4 mm, centred), Re = 2 in the
 /// narrow part: the flow rate is the same before and after the step, the
 /// corners behind the step recirculate, and no fluid enters a wall (checked
-/// every 10 steps by `Sim::run`). Measured: stations +0.61/+0.03/−0.05%.
+/// every 10 steps by `Sim::run`). Measured: stations +0.64/+0.45/+0.08%;
+/// no fluid particle went past a wall surface.
 /// The sound speed keeps the viscous drop at
 /// 1% of ρ0c² (auto: 0.2%, 2.2× more steps); conservation does not depend
 /// on it.
@@ -239,7 +240,7 @@ time { end 1 s }
 }
 
 /// A developing square duct, 10 particles across, Re = 2: the mean velocity
-/// in the developed part is the inlet's. Measured: −0.52/−0.63%.
+/// in the developed part is the inlet's. Measured: +0.38/+0.40%.
 #[test]
 fn developing_duct_3d_keeps_the_mean_velocity() {
     let mut sim = Sim::new(
@@ -267,9 +268,11 @@ time { end 1 s }
 /// the flow rates before and after the step are equal.
 ///
 /// Measured over 10 column passages after 0.06 s: +1.27% before and +0.30%
-/// after the step (of the inflow), after/before −0.96%; after 0.02 s it was
-/// −1.14% (+1.83/+0.68%), and +3.3% before the shifting. The margin is
-/// thin, the narrow part reads high, and the run takes ~15 min on 2 cores:
+/// after the step (of the inflow), after/before −0.96% (+3.3% before the
+/// shifting). The flow is not steady yet: more mass crosses the narrow part
+/// than enters (+1.1…+2.0% at 0.04–0.06 s) while the far end of the wide
+/// part still fills; the wide part takes 0.16 s to flow through, and a run
+/// to steady state would take ~40 min. This one takes ~15 min on 2 cores:
 /// too long for CI, so it stays out of the default run (issue 5). Run it
 /// with `cargo test --release --test inflow -- --ignored`.
 #[test]
