@@ -304,6 +304,15 @@ fn analyse(case: &Case, result: &RunResult) -> Analysis {
     let mut notes = Vec::new();
     let mut out = Vec::new();
     let reference = reference(case, result, &mut notes);
+    // Params::new turns the shifting on exactly for these cases.
+    if !case.is_periodic() {
+        notes.push(
+            "with an inlet, particles are shifted by a transport velocity (background pressure \
+             ρ0c0²) and densities relax slowly toward the summation density, so the void the \
+             plug inflow opens at the walls fills (docs/physics.md, \"Packing\")"
+                .into(),
+        );
+    }
     let q_unit = if case.dim == 2 { "m²/s" } else { "m³/s" };
     let fr = &result.flow_rates;
 
@@ -313,12 +322,6 @@ fn analyse(case: &Case, result: &RunResult) -> Analysis {
     } else if !case.is_periodic() {
         notes.push(
             "with an inlet, every station should carry the inflow u·A (mass conservation)".into(),
-        );
-        notes.push(
-            "with an inlet, particles are shifted by a transport velocity (background pressure \
-             ρ0c0²) and densities relax slowly toward the summation density, so the void the \
-             plug inflow opens at the walls fills (docs/physics.md, \"Packing\")"
-                .into(),
         );
         Some((
             result

@@ -31,7 +31,6 @@ pub struct CpuBackend {
     lattice_sum: f64,
     /// Velocity a wall particle shows the viscous term (no-slip model).
     wall_v: Vec<[f64; 3]>,
-
     /// A wall particle's mirror image across the wall surface (no-slip).
     mirror: Vec<[f64; 3]>,
     /// Symplectic: the state at the start of the step.
@@ -371,7 +370,6 @@ impl CpuBackend {
             wsum: vec![0.0; n],
             lattice_sum: 0.0,
             wall_v: vec![[0.0; 3]; n],
-
             pos0: Vec::new(),
             vel0: Vec::new(),
             drho0: Vec::new(),
@@ -482,6 +480,7 @@ impl CpuBackend {
         let n = s.len();
         self.acc.resize(n, [0.0; 3]);
         self.shift.resize(n, [0.0; 3]);
+        self.wsum.resize(n, 0.0);
         self.ddrho.resize(n, 0.0);
     }
 
@@ -812,7 +811,6 @@ impl CpuBackend {
         let ddrho = &mut self.ddrho;
         let shift = &mut self.shift;
         let wsum = &mut self.wsum;
-        wsum.resize(acc.len(), 0.0);
         let dim = prm.dim;
         self.pool.install(|| {
             acc.par_iter_mut()

@@ -676,7 +676,9 @@ fn interact_one(i: u32) -> vec2<f32> {
     let ki = kind[i];
     let k = ki & KIND;
     let noslip = P.flags.z == 1u;
-    shift[i] = vec4<f32>(0.0);
+    if (P.check.w > 0.0) {
+        shift[i] = vec4<f32>(0.0);
+    }
     if (k > WALL || (k == WALL && (noslip || ki != (WALL | ACTIVE)))) {
         rate[i] = vec4<f32>(0.0);
         return vec2<f32>(0.0);
