@@ -269,11 +269,13 @@ time { end 1 s }
 ///
 /// Measured over 10 column passages after 0.06 s: +1.27% before and +0.30%
 /// after the step (of the inflow), after/before −0.96% (+3.3% before the
-/// shifting). The flow is not steady yet: more mass crosses the narrow part
-/// than enters (+1.1…+2.0% at 0.04–0.06 s) while the far end of the wide
-/// part still fills; the wide part takes 0.16 s to flow through, and a run
-/// to steady state would take ~40 min. This one takes ~15 min on 2 cores:
-/// too long for CI, so it stays out of the default run (issue 5). Run it
+/// shifting). The narrow part reads high in steady state: its mass flux
+/// Σ m·u reads +1.2…+2.1% of the inflow at 0.05–0.25 mm at both 0.04–0.06 s
+/// and 0.10–0.12 s, with the same particles per column, so the particles
+/// move slower than u: the shift carries them upstream along the packing's
+/// gradient there (98.6 → 99.8 per column of 100 from 0.05 to 0.15 mm,
+/// while the density is +0.6…+0.25% above ρ0). The run takes ~15 min on 2
+/// cores: too long for CI, so it stays out of the default run (issue 5). Run it
 /// with `cargo test --release --test inflow -- --ignored`.
 #[test]
 #[ignore = "~15 min on 2 cores; passes with a thin margin (−0.96% against 1%)"]
