@@ -270,7 +270,7 @@ time { end 1 s }
 /// Measured over 10 column passages after 0.06 s: +1.27% before and +0.30%
 /// after the step (of the inflow), after/before −0.96% (+3.3% before the
 /// shifting). The narrow part reads high in steady state: its mass flux
-/// Σ m·u reads +1.2…+2.1% of the inflow at 0.05–0.25 mm at both 0.04–0.06 s
+/// Σ m·u reads +1.1…+2.1% of the inflow at 0.05–0.25 mm at both 0.04–0.06 s
 /// and 0.10–0.12 s, with the same particles per column, so the particles
 /// move slower than u: the shift carries them upstream along the packing's
 /// gradient there (98.6 → 99.8 per column of 100 from 0.05 to 0.15 mm,
