@@ -84,3 +84,29 @@ fn buffers_conserve_particles_and_keep_the_inlet_density() {
     ids.dedup();
     assert_eq!(ids.len(), s.len());
 }
+
+/// The summation density's reference is right: on the initial lattice every
+/// fluid particle's kernel sum, walls and buffers included, equals the
+/// perfect-lattice sum the relaxation normalises by, so a particle at rest
+/// on the lattice relaxes toward ρ0 exactly, also next to walls and planes.
+#[test]
+fn the_initial_lattice_is_at_the_summation_reference() {
+    let case = developing();
+    let set = geometry::build(&case).unwrap();
+    let p = Params::new(&case);
+    let m0 = p.rho0() * p.dp * p.dp;
+    let lattice = chan::physics::shifting::lattice_sum(&p.kernel, p.dp, 2, m0);
+    let mut b = CpuBackend::new(p, set.domain.clone(), State::from_particles(&set), 0);
+    let r = b.evaluate_rates();
+    let s = b.state();
+    let mut worst = 0.0f64;
+    let mut fluid = 0;
+    for k in 0..s.len() {
+        if s.kind[k] == Kind::Fluid {
+            fluid += 1;
+            worst = worst.max((r.shift[k][3] / lattice - 1.0).abs());
+        }
+    }
+    assert!(fluid > 0);
+    assert!(worst < 1e-9, "kernel sums off the lattice's by {worst:e}");
+}

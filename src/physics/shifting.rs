@@ -8,7 +8,7 @@
 //! neither alone does (measured in the notes of issue 5):
 //! - a background pressure p_b moves particles into holes. In the momentum
 //!   equation it adds a spurious stress in shear (the developed profile went
-//!   4–6% off Poiseuille), so it enters only the advection: particles move
+//!   2.6–6.3% off Poiseuille), so it enters only the advection: particles move
 //!   by ½·dt²·a_b on top of their velocity, and the velocity, the
 //!   momentum and the continuity equation stay as they are;
 //! - the filled packing must also register in the density, or the count
@@ -84,7 +84,7 @@ mod tests {
         let lat = lattice_sum(&k, dp, 2, m0);
         // On the lattice the density stays put; a neighbourhood short of
         // particles (95% of the sum) relaxes toward 5% below ρ0.
-        assert_eq!(relax(0.3, lat, lat, 1000.0, 0.0), 0.3);
+        assert!((relax(0.3, lat, lat, 1000.0, 0.1) - 0.27).abs() < 1e-12);
         assert!(relax(0.0, lat, lat, 1000.0, 0.1).abs() < 1e-9);
         let d = relax(0.0, 0.95 * lat, lat, 1000.0, 0.1);
         assert!((d + 5.0).abs() < 1e-9, "{d}");
