@@ -329,7 +329,7 @@ fn run_one(
     eprintln!("{}", params.sound_reason);
     if params.shifting {
         eprintln!(
-            "packing: transport-velocity shifting (p_b = {:.3e} Pa) and relaxation toward the summation density",
+            "packing: transport-velocity shifting (p_b = {:.3e} Pa, no net shift through a cross section) and relaxation toward the summation density",
             params.background_pressure()
         );
     }

@@ -137,10 +137,14 @@ impl ProfileProbe {
     }
 }
 
-/// Flow rate through the section at x: Σ uᵢVᵢ w(Δxᵢ) / dp.
+/// Flow rate through the section at x: the mass flux over ρ0,
+/// Σ uᵢmᵢ w(Δxᵢ) / (ρ0 dp), the volume rate of the incompressible fluid
+/// the weakly compressible one stands for. Mass is what the particles
+/// conserve exactly (the inlet feeds ρ0·V·A); the SPH volumes mᵢ/ρᵢ carry
+/// the compressibility instead: where the pressure drop raises ρ by 0.5%,
+/// Σ uᵢVᵢ reads 0.5% low though the same mass passes.
 pub fn flow_rate(domain: &Domain, s: &State, x: f64) -> f64 {
     let dp = domain.dp;
-    let rho0 = domain.rho0;
     let mut q = 0.0;
     for i in 0..s.len() {
         if s.kind[i] != Kind::Fluid {
@@ -148,10 +152,10 @@ pub fn flow_rate(domain: &Domain, s: &State, x: f64) -> f64 {
         }
         let w = hat(dx(domain, s.pos[i][0], x), dp);
         if w > 0.0 {
-            q += w * s.vel[i][0] * s.mass[i] / (rho0 + s.drho[i]);
+            q += w * s.vel[i][0] * s.mass[i];
         }
     }
-    q / dp
+    q / (domain.rho0 * dp)
 }
 
 /// The walls bounding the profile's line at its station: (low, high) along

@@ -308,7 +308,8 @@ fn analyse(case: &Case, result: &RunResult) -> Analysis {
     if !case.is_periodic() {
         notes.push(
             "with an inlet, particles are shifted by a transport velocity (background pressure \
-             ρ0c0²) and densities relax slowly toward the summation density, so the void the \
+             ρ0c0², its mean along the channel removed over each cross section, so it carries no \
+             flow) and densities relax slowly toward the summation density, so the void the \
              plug inflow opens at the walls fills (docs/physics.md, \"Packing\")"
                 .into(),
         );

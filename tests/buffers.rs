@@ -21,7 +21,7 @@ time { end 1 s }
 
 /// Particles enter at exactly ρ0·V·A, every one is accounted for, the fluid
 /// count stays put, and the density next to the inlet stays within 0.5%
-/// (measured: 0.45%, at the wall corners where the plug inflow meets the
+/// (measured: 0.43%, at the wall corners where the plug inflow meets the
 /// no-slip wall; 0.41% without the shifting, which would drain the channel).
 #[test]
 fn buffers_conserve_particles_and_keep_the_inlet_density() {

@@ -200,6 +200,27 @@ fn one_evaluation_matches_the_cpu_2d() {
         a < 1e-4 && d < 1e-4 && s < 1e-4 && w < 1e-5,
         "2D inlet/outlet: {a:e}, {d:e}, {s:e}, {w:e}"
     );
+    // Both remove the shift's streamwise mean over each slab, so the
+    // fluid's streamwise shifts sum to zero (the fluid masses are equal).
+    let state = stirred(&set, 5);
+    let fluid: Vec<u32> = (0..state.len())
+        .filter(|&i| state.kind[i] == chan::geometry::Kind::Fluid)
+        .map(|i| state.id[i])
+        .collect();
+    let mut gpu = GpuBackend::new(gpu().unwrap(), Params::new(&c), set.domain.clone(), state)
+        .expect("GPU backend");
+    for (name, r) in [("CPU", &r), ("GPU", &gpu.evaluate_rates())] {
+        let mut at = std::collections::HashMap::new();
+        for (k, &id) in r.id.iter().enumerate() {
+            at.insert(id, k);
+        }
+        let (sum, abs) = fluid.iter().fold((0.0, 0.0), |(s, a), id| {
+            let x = r.shift[at[id]][0];
+            (s + x, a + x.abs())
+        });
+        eprintln!("{name}: Σ streamwise shift / Σ |…| = {:.2e}", sum / abs);
+        assert!((sum / abs).abs() < 1e-5, "{name}: {sum:e} of {abs:e}");
+    }
 }
 
 const DEVELOPING: &str = "case dev

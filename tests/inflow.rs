@@ -118,10 +118,11 @@ impl Sim {
 
 /// Developing flow between plates, 20 particles across, Re = 2: past the
 /// entrance length (~0.7 gap) the profile is Poiseuille's for the inflow, and
-/// every station carries the inflow. Measured: stations +0.32/+0.15/+0.03%;
-/// profile within 0.39% of u_max at 1.5 gaps from the inlet, 0.40% at 2
-/// gaps, where it is asserted (1.6/1.4% without the shifting: the near-wall
-/// rows were disordered where the plug inflow met the wall).
+/// every station carries the inflow. Measured: stations −0.07/−0.08/−0.08%
+/// (+0.32/+0.15/+0.03% while the shift still carried fluid downstream of
+/// the inlet); profile within 0.48% of u_max at 1.5 gaps from the inlet,
+/// 0.43% at 2 gaps, where it is asserted (1.6/1.4% without the shifting:
+/// the near-wall rows were disordered where the plug inflow met the wall).
 #[test]
 fn developing_plates_reach_poiseuille_and_carry_the_inflow() {
     let mut sim = Sim::new(
@@ -176,8 +177,9 @@ time { end 1 s }
 /// Sudden expansion 1:2 (gap 0.2 mm → 0.4 mm, centred), Re = 2 in the
 /// narrow part: the flow rate is the same before and after the step, the
 /// corners behind the step recirculate, and no fluid enters a wall (checked
-/// every 10 steps by `Sim::run`). Measured: stations +0.64/+0.45/+0.08%;
-/// no fluid particle went past a wall surface.
+/// every 10 steps by `Sim::run`). Measured: stations +0.06/+0.13/+0.21%
+/// (+0.64/+0.45/+0.08% while the shift still carried fluid); no fluid
+/// particle went past a wall surface.
 /// The sound speed keeps the viscous drop at
 /// 1% of ρ0c² (auto: 0.2%, 2.2× more steps); conservation does not depend
 /// on it.
@@ -240,7 +242,8 @@ time { end 1 s }
 }
 
 /// A developing square duct, 10 particles across, Re = 2: the mean velocity
-/// in the developed part is the inlet's. Measured: +0.38/+0.40%.
+/// in the developed part is the inlet's. Measured: +0.63/+0.77% (mass flux;
+/// the SPH volumes read ~0.3% less, the density being above ρ0 there).
 #[test]
 fn developing_duct_3d_keeps_the_mean_velocity() {
     let mut sim = Sim::new(
@@ -267,18 +270,17 @@ time { end 1 s }
 /// A sudden expansion of a square duct (0.2 mm → 0.4 mm, 10 → 20 across):
 /// the flow rates before and after the step are equal.
 ///
-/// Measured over 10 column passages after 0.06 s: +1.27% before and +0.30%
-/// after the step (of the inflow), after/before −0.96% (+3.3% before the
-/// shifting). The narrow part reads high in steady state: its mass flux
-/// Σ m·u reads +1.1…+2.1% of the inflow at 0.05–0.25 mm at both 0.04–0.06 s
-/// and 0.10–0.12 s, with the same particles per column, so the particles
-/// move slower than u: the shift carries them upstream along the packing's
-/// gradient there (98.6 → 99.8 per column of 100 from 0.05 to 0.15 mm,
-/// while the density is +0.6…+0.25% above ρ0). The run takes ~15 min on 2
-/// cores: too long for CI, so it stays out of the default run (issue 5). Run it
-/// with `cargo test --release --test inflow -- --ignored`.
+/// Measured over 10 column passages after 0.06 s: −0.31% before and +0.19%
+/// after the step (of the inflow), after/before +0.49%. Before the shift's
+/// streamwise mean was removed per slab (physics/shifting.rs) it carried
+/// the particles upstream in the narrow part (they ran 1–2% slower than u)
+/// and this read −0.96% (+3.3% without any shifting). The run takes ~18 min
+/// on 2 cores: at the coarsest resolution `chan check` accepts (10 across)
+/// it does not fit the suite's budget, so it is a validation run outside
+/// the default one. Run it with
+/// `cargo test --release --test inflow -- --ignored`.
 #[test]
-#[ignore = "~15 min on 2 cores; passes with a thin margin (−0.96% against 1%)"]
+#[ignore = "~18 min on 2 cores (a validation run): +0.49% against 1%"]
 fn sudden_expansion_3d_conserves_the_flow() {
     let mut sim = Sim::new(
         "case exp3
@@ -313,15 +315,17 @@ time { end 1 s }
 }
 
 /// A run of ten times the time the steady monitor needed keeps the fluid
-/// count at its initial value within 0.5%: no draining, no piling up.
-/// Measured: steady at 1.62 s, and to 16.2 s the count per passage stays
-/// within 0.19% of 600 (without the shifting of physics/shifting.rs it
+/// count at its initial value within 0.5%: no draining, no piling up, and
+/// the stations carry the inflow. Measured: steady at 0.81 s, and to 8.1 s
+/// the count per passage stays within 0.25% of 600 (without the shifting of
+/// physics/shifting.rs it
 /// drained by 3.3%: a void next to the walls just downstream of the inlet,
 /// where the plug inflow meets the no-slip wall). The count is averaged over
 /// each column passage, since a whole inlet layer enters at once (a
 /// sawtooth of one layer, 20 of 600 particles here). The steady tolerance
 /// (1%) is above the flow rate's scatter over the monitor's chunks (which a
-/// tighter one would wait on by chance). ~3 min on 2 cores.
+/// tighter one would wait on by chance). The stations read +0.03/+0.01/
+/// +0.07% over the run after steady. ~3 min on 2 cores.
 #[test]
 fn ten_times_the_time_to_steady_keeps_the_particle_count() {
     use chan::run::{self, Outcome, RunOptions};
@@ -361,9 +365,15 @@ output { flowrate at x = 0.3 mm }
     let t_steady = r.time;
     let (mut sum, mut w, mut next) = (0.0, 0.0, b.state().time + period);
     let mut worst = 0.0f64;
+    let stations = [0.1e-3, 0.3e-3, 0.5e-3];
+    let (mut q, mut qw) = ([0.0; 3], 0.0);
     while b.state().time < 10.0 * t_steady {
         let dt = b.step().unwrap_or_else(|f| panic!("{f}")).dt;
         let s = b.state();
+        for (k, &x) in stations.iter().enumerate() {
+            q[k] += dt * flow_rate(&set.domain, s, x);
+        }
+        qw += dt;
         let fluid = s.kind.iter().filter(|&&k| k == Kind::Fluid).count();
         sum += fluid as f64 * dt;
         w += dt;
@@ -380,4 +390,17 @@ output { flowrate at x = 0.3 mm }
         100.0 * worst
     );
     assert!(worst < 0.005, "fluid count drifted by {worst} of {n0}");
+    // In so slow a flow (c0 ≈ 470 V) an unchecked streamwise shift is
+    // large against u: the stations read +2.4 / +1.5 / +0.3% before its
+    // mean over each slab was removed (physics/shifting.rs).
+    let inlet = set.domain.segments.first().unwrap();
+    let q_in = params.inflow.unwrap() * (inlet.y.1 - inlet.y.0);
+    for (x, q) in stations.iter().zip(q) {
+        let e = q / qw / q_in - 1.0;
+        eprintln!(
+            "Q at x = {x:e} over the run after steady: {:+.3}%",
+            100.0 * e
+        );
+        assert!(e.abs() < 0.01, "flow rate at x = {x} off by {e}");
+    }
 }

@@ -29,6 +29,8 @@ pub struct CpuBackend {
     wsum: Vec<f64>,
     /// The same sum over a perfect lattice.
     lattice_sum: f64,
+    /// Where the shift's mean streamwise part is removed (shifting on).
+    slabs: Option<shifting::Slabs>,
     /// Velocity a wall particle shows the viscous term (no-slip model).
     wall_v: Vec<[f64; 3]>,
     /// A wall particle's mirror image across the wall surface (no-slip).
@@ -340,6 +342,7 @@ impl CpuBackend {
         let skin = 0.1 * h;
         let (lo, hi) = domain.bounds;
         let grid = Grid::new(params.dim, lo, hi, 2.0 * h + skin, domain.periodic_x);
+        let slabs = params.slabs(&grid);
         let n = state.len();
         let mirror = state
             .pos
@@ -369,6 +372,7 @@ impl CpuBackend {
             shift: vec![[0.0; 3]; n],
             wsum: vec![0.0; n],
             lattice_sum: 0.0,
+            slabs,
             wall_v: vec![[0.0; 3]; n],
             pos0: Vec::new(),
             vel0: Vec::new(),
@@ -812,7 +816,7 @@ impl CpuBackend {
         let shift = &mut self.shift;
         let wsum = &mut self.wsum;
         let dim = prm.dim;
-        self.pool.install(|| {
+        let lim = self.pool.install(|| {
             acc.par_iter_mut()
                 .zip(ddrho.par_iter_mut())
                 .zip(shift.par_iter_mut())
@@ -829,7 +833,17 @@ impl CpuBackend {
                     force: x.force.max(y.force),
                     mu: x.mu.max(y.mu),
                 })
-        })
+        });
+        if let Some(sl) = &self.slabs {
+            let s = &self.state;
+            sl.remove_mean(
+                |i| s.kind[i] == Kind::Fluid,
+                |i| s.pos[i][0],
+                &s.mass,
+                &mut self.shift,
+            );
+        }
+        lim
     }
 
     fn dt(&self, lim: Limits) -> f64 {

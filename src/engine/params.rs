@@ -73,6 +73,12 @@ impl Params {
     pub fn rho0(&self) -> f64 {
         self.eos.rho0
     }
+    /// The slabs over which the shift's streamwise mean is removed, on the
+    /// neighbour grid's cell columns (None: shifting off).
+    pub fn slabs(&self, grid: &super::grid::Grid) -> Option<shifting::Slabs> {
+        self.shifting
+            .then(|| shifting::Slabs::new(grid.origin()[0], grid.size()[0], grid.n[0], self.dp))
+    }
     /// The background pressure of the shifting, Pa (0: off).
     pub fn background_pressure(&self) -> f64 {
         if self.shifting {

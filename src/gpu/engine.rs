@@ -55,7 +55,7 @@ struct GatherParams {
 const QUANTA: f64 = (1u64 << 30) as f64;
 
 /// Storage buffers of the shared layout (binding 0 is the uniform block).
-const STORAGE: u32 = 20;
+const STORAGE: u32 = 21;
 /// Words of the per-step read-back: info[0..9].
 const INFO: usize = 9;
 
@@ -66,6 +66,8 @@ struct Pipes {
     eos: wgpu::ComputePipeline,
     walls: wgpu::ComputePipeline,
     interact: wgpu::ComputePipeline,
+    slab_sum: wgpu::ComputePipeline,
+    slab_remove: wgpu::ComputePipeline,
     timestep: wgpu::ComputePipeline,
     predict: wgpu::ComputePipeline,
     correct: wgpu::ComputePipeline,
@@ -111,11 +113,19 @@ struct Buffers {
     save_lo: wgpu::Buffer,
     /// Shifting acceleration xyz; w = Σⱼ mⱼWᵢⱼ (physics/shifting.rs).
     shift: wgpu::Buffer,
+    /// Per slab across the channel: Σ m·w·shiftₓ, Σ m·w (physics/shifting.rs, Slabs).
+    slab: wgpu::Buffer,
     staging: wgpu::Buffer,
 }
 
 impl Buffers {
-    fn new(gpu: &Gpu, cap: usize, ncells: usize, regions: usize) -> Result<Buffers, GpuError> {
+    fn new(
+        gpu: &Gpu,
+        cap: usize,
+        ncells: usize,
+        regions: usize,
+        slabs: usize,
+    ) -> Result<Buffers, GpuError> {
         let v4 = (cap * 16) as u64;
         let u1 = (cap * 4) as u64;
         Ok(Buffers {
@@ -145,6 +155,7 @@ impl Buffers {
             poslo: storage(gpu, "position remainders", v4)?,
             save_lo: storage(gpu, "saved position remainders", v4)?,
             shift: storage(gpu, "shifting", v4)?,
+            slab: storage(gpu, "slab sums", slabs as u64 * 8)?,
             staging: gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("step info read-back"),
                 size: (INFO * 4) as u64,
@@ -292,7 +303,14 @@ impl GpuBackend {
         // Room for a step's new inlet particles and for the fluid count to
         // drift; `sort` grows the arrays if a case needs more.
         let cap = n + 2 * inlet_count + n / 20 + 256;
-        let b = Buffers::new(&gpu, cap, grid.ncells(), regions.len())?;
+        let slabs = params.slabs(&grid);
+        let b = Buffers::new(
+            &gpu,
+            cap,
+            grid.ncells(),
+            regions.len(),
+            slabs.map_or(0, |s| s.n),
+        )?;
         let q = &gpu.queue;
         q.write_buffer(&b.pos, 0, bytemuck::cast_slice(&pos));
         q.write_buffer(&b.poslo, 0, bytemuck::cast_slice(&poslo));
@@ -371,7 +389,13 @@ impl GpuBackend {
                 m0 as f32,
                 crate::physics::shifting::lattice_sum(&k, params.dp, params.dim, m0) as f32,
             ],
-            ids: [max_id as u32 + 1, 0, 0, 0],
+            // Slabs: count and per cell column (0: shifting off).
+            ids: [
+                max_id as u32 + 1,
+                slabs.map_or(0, |s| s.n as u32),
+                slabs.map_or(0, |s| s.per_cell as u32),
+                0,
+            ],
             quantum: [
                 quantum[0] as f32,
                 quantum[1] as f32,
@@ -486,6 +510,7 @@ impl GpuBackend {
             cap,
             self.grid.ncells(),
             self.uniforms.misc[1] as usize * 2,
+            self.uniforms.ids[1] as usize,
         )?;
         let n = self.n_alloc as u64;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
@@ -626,6 +651,15 @@ impl GpuBackend {
             self.dispatch(enc, &self.pipes.gradients);
         }
         self.dispatch(enc, &self.pipes.interact);
+        let slabs = self.uniforms.ids[1];
+        if slabs > 0 {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&self.pipes.slab_sum);
+            pass.set_bind_group(0, &self.bind, &[]);
+            pass.dispatch_workgroups(slabs, 1, 1);
+            drop(pass);
+            self.dispatch(enc, &self.pipes.slab_remove);
+        }
     }
 
     /// Role changes (after the check; they do nothing after a failed step),
@@ -947,6 +981,7 @@ fn bind(
         &b.grad,
         &b.poslo,
         &b.shift,
+        &b.slab,
     ];
     gpu.bind_layout(layout, &bufs)
 }
@@ -973,6 +1008,8 @@ fn pipes(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> Pipes {
         eos: p("eos"),
         walls: p("walls"),
         interact: p("interact"),
+        slab_sum: p("slab_sum"),
+        slab_remove: p("slab_remove"),
         timestep: p("timestep"),
         predict: p("predict"),
         correct: p("correct"),

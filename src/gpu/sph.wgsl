@@ -43,7 +43,8 @@ struct Params {
     // Inlet velocity, outlet pressure, a new particle's mass, Σ m₀W over a
     // perfect lattice (the summation density's reference).
     inflow: vec4<f32>,
-    // The id of the next particle created, unused ×3.
+    // The id of the next particle created; the slabs' count and number per
+    // cell column (0: shifting off); unused.
     ids: vec4<u32>,
     // The quantum of the offsets per axis (cell size / 2^30), m; w = the
     // fraction of the density relaxed toward summation per second.
@@ -91,6 +92,8 @@ struct Params {
 @group(0) @binding(19) var<storage, read_write> poslo: array<vec4<f32>>;
 // Shifting acceleration xyz; w = Σⱼ mⱼWᵢⱼ (physics/shifting.rs).
 @group(0) @binding(20) var<storage, read_write> shift: array<vec4<f32>>;
+// Per slab across the channel: Σ m·w·shiftₓ, Σ m·w (physics/shifting.rs, Slabs).
+@group(0) @binding(21) var<storage, read_write> slab: array<vec2<f32>>;
 
 const FLUID: u32 = 0u;
 const WALL: u32 = 1u;
@@ -813,6 +816,79 @@ fn interact(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id)
         lim = interact_one(i);
     }
     reduce_max(lid.x, lim, 0u);
+}
+
+// 3b. The shift's mean streamwise part over each slab across the channel,
+// removed (physics/shifting.rs, Slabs::remove_mean). A particle's lower
+// slab and its weight on the upper one, from its x in slab units.
+fn slab_of(i: u32) -> vec2<f32> {
+    let k = f32(P.ids.z);
+    let x = f32(coords(cell[i]).x) + f32(pos[i].x) * (P.quantum.x / P.size.x);
+    let u = x * k - 0.5;
+    let b = clamp(floor(u), 0.0, f32(P.ids.y) - 2.0);
+    return vec2<f32>(b, clamp(u - b, 0.0, 1.0));
+}
+
+// One workgroup per slab: its sums over the cell columns it can reach (one
+// more each side for particles that moved since the last sort).
+@compute @workgroup_size(256)
+fn slab_sum(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let j = wid.x;
+    let k = f32(P.ids.z);
+    let nx = i32(P.n.x);
+    let per_col = P.n.y * P.n.z;
+    let c0 = clamp(i32(floor((f32(j) - 0.5) / k)) - 1, 0, nx - 1);
+    let c1 = clamp(i32(floor((f32(j) + 1.5) / k)) + 1, 0, nx - 1);
+    var first = 0u;
+    if (c0 > 0) {
+        first = cell_end[u32(c0) * per_col - 1u];
+    }
+    let last = cell_end[u32(c1 + 1) * per_col - 1u];
+    var s = vec2<f32>(0.0);
+    for (var i = first + lid.x; i < last; i += 256u) {
+        if ((kind[i] & KIND) == FLUID) {
+            let bf = slab_of(i);
+            let b = u32(bf.x);
+            var w = 0.0;
+            if (b == j) {
+                w = 1.0 - bf.y;
+            } else if (b + 1u == j) {
+                w = bf.y;
+            }
+            let mw = w * mass(i);
+            s += vec2<f32>(mw * shift[i].x, mw);
+        }
+    }
+    red[lid.x] = s;
+    workgroupBarrier();
+    for (var o = 128u; o > 0u; o >>= 1u) {
+        if (lid.x < o) {
+            red[lid.x] += red[lid.x + o];
+        }
+        workgroupBarrier();
+    }
+    if (lid.x == 0u) {
+        slab[j] = red[0];
+    }
+}
+
+fn slab_mean(j: u32) -> f32 {
+    let s = slab[j];
+    if (s.y > 0.0) {
+        return s.x / s.y;
+    }
+    return 0.0;
+}
+
+@compute @workgroup_size(256)
+fn slab_remove(@builtin(local_invocation_id) lid: vec3<u32>, @builtin(workgroup_id) wid: vec3<u32>) {
+    let i = index(lid, wid);
+    if (i >= P.n.w || (kind[i] & KIND) != FLUID) {
+        return;
+    }
+    let bf = slab_of(i);
+    let b = u32(bf.x);
+    shift[i].x -= (1.0 - bf.y) * slab_mean(b) + bf.y * slab_mean(b + 1u);
 }
 
 // 4. dt = min(CFL·min(√(h/|a|max), h/(c0 + μmax)), viscous limit).

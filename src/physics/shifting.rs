@@ -16,6 +16,19 @@
 //!   small fraction toward the kernel sum Σ mⱼWᵢⱼ, normalised by that sum
 //!   over a perfect lattice (so a lattice is at ρ0 exactly, next to walls
 //!   and buffers too, which are lattices).
+//!
+//! The shift must not carry fluid along the channel: a particle advances by
+//! u·dt plus its shift, so a shift with a mean streamwise part over a cross
+//! section is a mass flux the velocity does not show. Where the packing
+//! changes along x (the inlet lattice turning into disordered fluid) it
+//! did: particles ran 1–2% slower than u in a 3D expansion's narrow part,
+//! and a slow 2D channel's stations read +2.4% over the inflow. So the
+//! mass-weighted mean streamwise shift over each slab across the channel
+//! (about dp wide, see [`Slabs`]) is removed: the shift still rearranges
+//! particles within a cross section (into the voids next to the walls)
+//! but moves none through it. Removing the whole streamwise component
+//! instead (shifting only across the flow) fixed the flow rates too but
+//! let the slow channel's count drift 0.6%.
 
 /// p_b / (ρ0 c0²): Adami et al.'s p_b = ρ0c0².
 pub const BACKGROUND: f64 = 1.0;
@@ -37,6 +50,71 @@ pub fn pair(vol_i: f64, vol_j: f64, grad_f: f64) -> f64 {
 pub fn acceleration(pb: f64, m_i: f64, sum: [f64; 3]) -> [f64; 3] {
     let k = -pb / m_i;
     [k * sum[0], k * sum[1], k * sum[2]]
+}
+
+/// Slabs across the channel, about dp wide and aligned with the neighbour
+/// grid's cell columns (so the GPU finds a slab's particles in a run of
+/// whole columns). Slab j is centred at origin + (j + ½)·width; a particle
+/// belongs to the two slabs whose centres bracket it, with hat weights.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Slabs {
+    pub origin: f64,
+    pub width: f64,
+    /// Slabs per cell column.
+    pub per_cell: usize,
+    pub n: usize,
+}
+
+impl Slabs {
+    /// Slabs over `columns` cell columns of width `cell` from `origin`.
+    pub fn new(origin: f64, cell: f64, columns: usize, dp: f64) -> Self {
+        let per_cell = ((cell / dp).round() as usize).max(1);
+        Slabs {
+            origin,
+            width: cell / per_cell as f64,
+            per_cell,
+            n: (columns * per_cell).max(2),
+        }
+    }
+
+    /// The lower of the two slabs around x, and x's weight on the upper.
+    #[inline]
+    pub fn at(&self, x: f64) -> (usize, f64) {
+        let u = (x - self.origin) / self.width - 0.5;
+        let b = u.floor().clamp(0.0, (self.n - 2) as f64);
+        (b as usize, (u - b).clamp(0.0, 1.0))
+    }
+
+    /// Removes from each fluid particle's streamwise shift the mean of its
+    /// slabs (mass- and hat-weighted), so Σ m·w·shiftₓ over each slab is 0.
+    pub fn remove_mean(
+        &self,
+        fluid: impl Fn(usize) -> bool,
+        x: impl Fn(usize) -> f64,
+        m: &[f64],
+        shift: &mut [[f64; 3]],
+    ) {
+        let mut sum = vec![[0.0f64; 2]; self.n];
+        for i in 0..m.len() {
+            if fluid(i) {
+                let (b, f) = self.at(x(i));
+                for (j, w) in [(b, 1.0 - f), (b + 1, f)] {
+                    sum[j][0] += w * m[i] * shift[i][0];
+                    sum[j][1] += w * m[i];
+                }
+            }
+        }
+        let mean: Vec<f64> = sum
+            .iter()
+            .map(|s| if s[1] > 0.0 { s[0] / s[1] } else { 0.0 })
+            .collect();
+        for (i, s) in shift.iter_mut().enumerate() {
+            if fluid(i) {
+                let (b, f) = self.at(x(i));
+                s[0] -= (1.0 - f) * mean[b] + f * mean[b + 1];
+            }
+        }
+    }
 }
 
 /// Σⱼ m₀Wᵢⱼ over a perfect lattice of spacing dp around a particle, itself
@@ -94,5 +172,43 @@ mod tests {
         let s = pair(v, v, k.grad_factor(dp)) * -dp;
         let a = acceleration(1.0, m0, [s, 0.0, 0.0]);
         assert!(a[0] < 0.0);
+    }
+
+    #[test]
+    fn slabs_keep_the_shift_across_and_remove_its_mean_along() {
+        let dp = 1e-5;
+        let sl = Slabs::new(0.0, 2.9 * dp, 10, dp);
+        assert_eq!(sl.per_cell, 3);
+        assert!((sl.width - 2.9 * dp / 3.0).abs() < 1e-18);
+        // A particle on a slab centre belongs to it alone.
+        let (b, f) = sl.at(4.5 * sl.width);
+        assert_eq!(b, 4);
+        assert!(f.abs() < 1e-9);
+        // Particles along x, with and without walls among them.
+        let n = 200;
+        let x: Vec<f64> = (0..n)
+            .map(|i| (i / 4) as f64 * sl.width * 0.5 + 0.3 * dp)
+            .collect();
+        let m = vec![2.0; n];
+        let fluid: Vec<bool> = (0..n).map(|i| i % 7 != 3).collect();
+        // A uniform upstream shift goes entirely; the shift across stays.
+        let mut sh = vec![[-1.0, 0.25, 0.0]; n];
+        sl.remove_mean(|i| fluid[i], |i| x[i], &m, &mut sh);
+        for i in (0..n).filter(|&i| fluid[i]) {
+            assert!(sh[i][0].abs() < 1e-12, "particle {i}: {}", sh[i][0]);
+            assert_eq!(sh[i][1], 0.25);
+        }
+        // Any shift: no net streamwise shift is left over the fluid.
+        let mut sh: Vec<[f64; 3]> = (0..n)
+            .map(|i| [-1.0 + (i as f64 * 0.37).sin(), 0.0, 0.0])
+            .collect();
+        sl.remove_mean(|i| fluid[i], |i| x[i], &m, &mut sh);
+        let total: f64 = (0..n).filter(|&i| fluid[i]).map(|i| sh[i][0]).sum();
+        assert!(total.abs() < 1e-12 * n as f64, "{total}");
+        assert_eq!(
+            sh[3][0],
+            -1.0 + (3.0f64 * 0.37).sin(),
+            "a wall is left alone"
+        );
     }
 }
