@@ -836,12 +836,15 @@ impl CpuBackend {
         });
         if let Some(sl) = &self.slabs {
             let s = &self.state;
-            sl.remove_mean(
-                |i| s.kind[i] == Kind::Fluid,
-                |i| s.pos[i][0],
-                &s.mass,
-                &mut self.shift,
-            );
+            let shift = &mut self.shift;
+            self.pool.install(|| {
+                sl.remove_mean(
+                    |i| s.kind[i] == Kind::Fluid,
+                    |i| s.pos[i][0],
+                    &s.mass,
+                    shift,
+                )
+            });
         }
         lim
     }

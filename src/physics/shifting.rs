@@ -86,34 +86,61 @@ impl Slabs {
     }
 
     /// Removes from each fluid particle's streamwise shift the mean of its
-    /// slabs (mass- and hat-weighted), so Σ m·w·shiftₓ over each slab is 0.
+    /// slabs (mass- and hat-weighted), so Σ m·w·shiftₓ over the fluid is 0.
+    /// The sums go over fixed chunks of particles in parallel, then chunk
+    /// by chunk in order, so the result does not depend on the thread count.
     pub fn remove_mean(
         &self,
-        fluid: impl Fn(usize) -> bool,
-        x: impl Fn(usize) -> f64,
+        fluid: impl Fn(usize) -> bool + Sync,
+        x: impl Fn(usize) -> f64 + Sync,
         m: &[f64],
         shift: &mut [[f64; 3]],
     ) {
-        let mut sum = vec![[0.0f64; 2]; self.n];
-        for i in 0..m.len() {
-            if fluid(i) {
-                let (b, f) = self.at(x(i));
-                for (j, w) in [(b, 1.0 - f), (b + 1, f)] {
-                    sum[j][0] += w * m[i] * shift[i][0];
-                    sum[j][1] += w * m[i];
+        use rayon::prelude::*;
+        const CHUNK: usize = 8192;
+        let sh: &[[f64; 3]] = shift;
+        // Each chunk's sums over the slabs it touches (from its first one).
+        let parts: Vec<(usize, Vec<[f64; 2]>)> = (0..m.len().div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let range = c * CHUNK..((c + 1) * CHUNK).min(m.len());
+                let (mut lo, mut hi) = (usize::MAX, 0);
+                for i in range.clone().filter(|&i| fluid(i)) {
+                    let b = self.at(x(i)).0;
+                    lo = lo.min(b);
+                    hi = hi.max(b + 1);
                 }
+                if lo > hi {
+                    return (0, Vec::new());
+                }
+                let mut sum = vec![[0.0f64; 2]; hi - lo + 1];
+                for i in range.filter(|&i| fluid(i)) {
+                    let (b, f) = self.at(x(i));
+                    for (j, w) in [(b - lo, 1.0 - f), (b + 1 - lo, f)] {
+                        sum[j][0] += w * m[i] * sh[i][0];
+                        sum[j][1] += w * m[i];
+                    }
+                }
+                (lo, sum)
+            })
+            .collect();
+        let mut sum = vec![[0.0f64; 2]; self.n];
+        for (lo, part) in parts {
+            for (k, s) in part.iter().enumerate() {
+                sum[lo + k][0] += s[0];
+                sum[lo + k][1] += s[1];
             }
         }
         let mean: Vec<f64> = sum
             .iter()
             .map(|s| if s[1] > 0.0 { s[0] / s[1] } else { 0.0 })
             .collect();
-        for (i, s) in shift.iter_mut().enumerate() {
+        shift.par_iter_mut().enumerate().for_each(|(i, s)| {
             if fluid(i) {
                 let (b, f) = self.at(x(i));
                 s[0] -= (1.0 - f) * mean[b] + f * mean[b + 1];
             }
-        }
+        });
     }
 }
 
