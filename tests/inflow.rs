@@ -242,8 +242,14 @@ time { end 1 s }
 }
 
 /// A developing square duct, 10 particles across, Re = 2: the mean velocity
-/// in the developed part is the inlet's. Measured: +0.63/+0.77% (mass flux;
-/// the SPH volumes read ~0.3% less, the density being above ρ0 there).
+/// in the developed part (0.25, 0.35 mm) is the inlet's within 1.5%, and
+/// within 1% at 0.05–0.15 mm, where the packing still changes along x. This
+/// is the cross section of the 3D expansion's narrow part (whose own test
+/// is a validation run): there a shift with a streamwise mean carried the
+/// particles upstream of u, and these stations read +1.45/+1.41/+1.33%
+/// (+1.05/+0.81% further on). Measured: −0.09/−0.51/−0.07% and
+/// +0.63/+0.77% (mass flux; the SPH volumes read ~0.3% less, the density
+/// being above ρ0 there).
 #[test]
 fn developing_duct_3d_keeps_the_mean_velocity() {
     let mut sim = Sim::new(
@@ -258,12 +264,13 @@ physics { sound 0.5 m/s }
 time { end 1 s }
 ",
     );
-    let stations = [0.25e-3, 0.35e-3];
+    let stations = [0.05e-3, 0.1e-3, 0.15e-3, 0.25e-3, 0.35e-3];
     let win = sim.run(0.01, 10.0, &stations, &mut []);
     for (x, q) in stations.iter().zip(&win.q) {
         let e = q / sim.q_in - 1.0;
         eprintln!("mean velocity at x = {x:e}: {:+.3}%", 100.0 * e);
-        assert!(e.abs() < 0.015, "mean velocity at x = {x} off by {e}");
+        let tol = if *x < 0.2e-3 { 0.01 } else { 0.015 };
+        assert!(e.abs() < tol, "mean velocity at x = {x} off by {e}");
     }
 }
 
