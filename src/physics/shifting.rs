@@ -86,7 +86,8 @@ impl Slabs {
     }
 
     /// Removes from each fluid particle's streamwise shift the mean of its
-    /// slabs (mass- and hat-weighted), so Σ m·w·shiftₓ over the fluid is 0.
+    /// slabs (mass- and hat-weighted, blended by its hat weights), so no
+    /// slab keeps a mean and Σ m·shiftₓ over the fluid is exactly 0.
     /// The sums go over fixed chunks of particles in parallel, then chunk
     /// by chunk in order, so the result does not depend on the thread count.
     pub fn remove_mean(
