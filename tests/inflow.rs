@@ -325,9 +325,9 @@ time { end 1 s }
 /// count at its initial value within 0.5%: no draining, no piling up, and
 /// the stations carry the inflow. Measured: steady at 0.81 s, and to 8.1 s
 /// the count per passage stays within 0.25% of 600 (without the shifting of
-/// physics/shifting.rs it
-/// drained by 3.3%: a void next to the walls just downstream of the inlet,
-/// where the plug inflow meets the no-slip wall). The count is averaged over
+/// physics/shifting.rs it drained by 3.3%: a void next to the walls just
+/// downstream of the inlet, where the plug inflow meets the no-slip wall).
+/// The count is averaged over
 /// each column passage, since a whole inlet layer enters at once (a
 /// sawtooth of one layer, 20 of 600 particles here). The steady tolerance
 /// (1%) is above the flow rate's scatter over the monitor's chunks (which a

@@ -480,10 +480,20 @@ impl GpuBackend {
     }
 
     fn dispatch_one(&self, enc: &mut wgpu::CommandEncoder, pipe: &wgpu::ComputePipeline) {
+        self.dispatch_groups(enc, pipe, 1);
+    }
+
+    /// `groups` workgroups in a row (the entry point indexes by workgroup).
+    fn dispatch_groups(
+        &self,
+        enc: &mut wgpu::CommandEncoder,
+        pipe: &wgpu::ComputePipeline,
+        groups: u32,
+    ) {
         let mut pass = enc.begin_compute_pass(&Default::default());
         pass.set_pipeline(pipe);
         pass.set_bind_group(0, &self.bind, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
+        pass.dispatch_workgroups(groups, 1, 1);
     }
 
     fn copy(&self, enc: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer) {
@@ -653,11 +663,7 @@ impl GpuBackend {
         self.dispatch(enc, &self.pipes.interact);
         let slabs = self.uniforms.ids[1];
         if slabs > 0 {
-            let mut pass = enc.begin_compute_pass(&Default::default());
-            pass.set_pipeline(&self.pipes.slab_sum);
-            pass.set_bind_group(0, &self.bind, &[]);
-            pass.dispatch_workgroups(slabs, 1, 1);
-            drop(pass);
+            self.dispatch_groups(enc, &self.pipes.slab_sum, slabs);
             self.dispatch(enc, &self.pipes.slab_remove);
         }
     }
