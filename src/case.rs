@@ -4,7 +4,7 @@
 //! them reads the text again. Spans are kept only where a later stage may still
 //! need to point back at the source (a segment, a probe), as byte ranges.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// A byte range in the source text, for diagnostics raised after checking.
@@ -56,7 +56,7 @@ pub struct Segment {
 }
 
 /// A cross-section, in m. `width` is along y; `height` along z (3D only).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Section {
     /// 2D: the gap between the two walls, along y.
     Gap(f64),

@@ -9,6 +9,7 @@
 #![allow(clippy::result_large_err)]
 
 pub mod analytic;
+pub mod batch;
 pub mod case;
 pub mod check;
 pub mod diagnostic;
@@ -17,6 +18,7 @@ pub mod geometry;
 pub mod gpu;
 pub mod output;
 pub mod physics;
+pub mod plot;
 pub mod probes;
 pub mod report;
 pub mod run;
@@ -24,4 +26,5 @@ pub mod summary;
 pub mod sweep;
 pub mod syntax;
 pub mod units;
+pub mod validate;
 pub mod vtk;

@@ -1,5 +1,6 @@
 //! The `chan` command line.
 
+use chan::batch::Job;
 use chan::check;
 use chan::diagnostic::{self, Severity};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -67,6 +68,33 @@ enum Command {
         #[arg(short, long)]
         quiet: bool,
     },
+    /// Reproduce the paper: run the cases a manifest lists and write
+    /// validation.md with its figures from their reports.
+    Validate {
+        /// The manifest (examples/paper.toml).
+        manifest: PathBuf,
+        /// Where the runs go, one directory per case.
+        #[arg(long, default_value = "target/validation")]
+        work: PathBuf,
+        /// Where validation.md and validation/*.svg go.
+        #[arg(long, default_value = "docs")]
+        docs: PathBuf,
+        /// Read back runs that finished instead of running them again.
+        #[arg(long)]
+        reuse: bool,
+        /// Run only these cases (comma-separated names); the others are
+        /// read back where their runs are there.
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+        /// CPU threads (default: every core).
+        #[arg(long, default_value_t = 0)]
+        threads: usize,
+        #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+        backend: BackendChoice,
+        /// No progress bars.
+        #[arg(short, long)]
+        quiet: bool,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -115,6 +143,25 @@ fn main() -> ExitCode {
             backend,
             quiet,
         } => run(&file, out, threads, backend, quiet, color),
+        Command::Validate {
+            manifest,
+            work,
+            docs,
+            reuse,
+            only,
+            threads,
+            backend,
+            quiet,
+        } => validate(chan::validate::Options {
+            manifest,
+            work,
+            docs,
+            reuse,
+            only,
+            threads,
+            backend: backend.into(),
+            quiet,
+        }),
     }
 }
 
@@ -200,92 +247,51 @@ fn run(
         chan::run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed)
     });
     let Some(sweep) = case.sweep.clone() else {
-        return match run_one(&case, &set, &out, threads, backend, quiet) {
-            Ok((r, summary)) => {
-                print!("{summary}");
-                exit_for(&r.outcome)
+        let job = Job { case, set, out };
+        return match chan::batch::run_one(&job, threads, backend.into(), quiet) {
+            Ok(d) => {
+                print!("{}", d.summary);
+                exit_for(&d.result.outcome)
             }
-            Err(code) => ExitCode::from(code),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(EXIT_IO)
+            }
         };
     };
     // A sweep: one run per value, each in its own directory, then the fit.
     let name = chan::sweep::param_name(sweep.param);
-    let mut cases = Vec::new();
+    let mut jobs = Vec::new();
     for (k, &v) in sweep.values.iter().enumerate() {
         let mut pc = chan::sweep::apply(&case, sweep.param, v);
         pc.name = format!("{}_{name}{}", case.name, k + 1);
         match chan::geometry::build(&pc) {
-            Ok(s) => cases.push((v, pc, s, out.join(format!("{name}_{}", k + 1)))),
+            Ok(s) => jobs.push(Job {
+                case: pc,
+                set: s,
+                out: out.join(format!("{name}_{}", k + 1)),
+            }),
             Err(e) => {
                 eprintln!("error: sweep point {name} = {v:e}: {e} ({})", e.help);
                 return ExitCode::from(EXIT_CASE);
             }
         }
     }
-    // On the CPU the points run side by side, the cores shared out: one
-    // point on fewer threads scales better than one on all of them. A GPU
-    // takes them one at a time.
-    let on_gpu = match backend {
-        BackendChoice::Cpu => false,
-        BackendChoice::Gpu => true,
-        BackendChoice::Auto => chan::gpu::Gpu::hardware().is_ok(),
-    };
-    let cores = if threads > 0 {
-        threads
-    } else {
-        std::thread::available_parallelism().map_or(1, |n| n.get())
-    };
-    let jobs = if on_gpu {
-        1
-    } else {
-        cores.min(cases.len()).max(1)
-    };
-    let per_job = if jobs > 1 {
-        (cores / jobs).max(1)
-    } else {
-        threads
-    };
-    if jobs > 1 {
-        eprintln!(
-            "sweep of {name}: {} points, {jobs} at a time on {per_job} thread(s) each",
-            cases.len()
-        );
-    }
-    let next = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<std::sync::Mutex<Option<Result<chan::run::RunResult, u8>>>> =
-        cases.iter().map(|_| std::sync::Mutex::new(None)).collect();
-    std::thread::scope(|scope| {
-        for _ in 0..jobs {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                let Some((v, pc, pset, dir)) = cases.get(k) else {
-                    break;
-                };
-                eprintln!("sweep point {}/{}: {name} = {v:e}", k + 1, cases.len());
-                let r = run_one(pc, pset, dir, per_job, backend, quiet || jobs > 1).map(
-                    |(r, summary)| {
-                        print!("{summary}");
-                        r
-                    },
-                );
-                *results[k].lock().unwrap() = Some(r);
-            });
-        }
-    });
+    eprintln!("sweep of {name}: {} points", jobs.len());
+    let results = chan::batch::run_all(&jobs, threads, backend.into(), quiet);
     let mut points = Vec::new();
-    for ((v, pc, pset, _), r) in cases.iter().zip(results) {
-        let r = match r.into_inner().unwrap() {
-            Some(Ok(r)) => r,
-            Some(Err(code)) => return ExitCode::from(code),
-            None => unreachable!("every point ran"),
+    for ((job, &v), r) in jobs.iter().zip(&sweep.values).zip(results) {
+        let d = match r {
+            Ok(d) => d,
+            Err(e) => {
+                eprintln!("error: {e}");
+                return ExitCode::from(EXIT_IO);
+            }
         };
-        if !matches!(
-            r.outcome,
-            chan::run::Outcome::EndTime | chan::run::Outcome::Steady { .. }
-        ) {
-            return exit_for(&r.outcome);
+        if !d.result.outcome.finished() {
+            return exit_for(&d.result.outcome);
         }
-        points.push(chan::sweep::point(*v, pc, &pset.domain, &r));
+        points.push(chan::sweep::point(v, &job.case, &job.set.domain, &d.report));
     }
     match chan::sweep::write_summary(&out, &case, sweep.param, &points) {
         Ok(Some(c)) => println!(
@@ -304,124 +310,30 @@ fn run(
     ExitCode::SUCCESS
 }
 
-/// Run one case into `out`; returns its result and the comparisons to
-/// print (one block, so parallel sweep points do not interleave).
-fn run_one(
-    case: &chan::case::Case,
-    set: &chan::geometry::ParticleSet,
-    out: &Path,
-    threads: usize,
-    choice: BackendChoice,
-    quiet: bool,
-) -> Result<(chan::run::RunResult, String), u8> {
-    use std::fmt::Write as _;
-    let params = chan::engine::Params::new(case);
-    let mut backend = backend(choice, &params, set, threads)?;
-    let c = set.counts();
-    eprintln!(
-        "{}: {} particles ({} fluid, {} wall) on {}",
-        case.name,
-        set.len(),
-        c.fluid,
-        c.wall,
-        backend.describe()
-    );
-    eprintln!("{}", params.sound_reason);
-    if params.shifting {
-        eprintln!(
-            "packing: transport-velocity shifting (p_b = {:.3e} Pa, no net shift through a cross section) and relaxation toward the summation density",
-            params.background_pressure()
-        );
+impl From<BackendChoice> for chan::batch::Where {
+    fn from(c: BackendChoice) -> Self {
+        match c {
+            BackendChoice::Auto => chan::batch::Where::Auto,
+            BackendChoice::Cpu => chan::batch::Where::Cpu,
+            BackendChoice::Gpu => chan::batch::Where::Gpu,
+        }
     }
-    let opts = chan::run::RunOptions {
-        out: out.to_path_buf(),
-        progress: !quiet && std::io::stderr().is_terminal(),
-    };
-    let result = chan::run::run(case, set, &params, backend.as_mut(), &opts).map_err(|e| {
-        eprintln!("error: {e}");
-        EXIT_IO
-    })?;
-    let report = chan::report::write_report(out, case, &result).map_err(|e| {
-        eprintln!("error: cannot write the report in {}: {e}", out.display());
-        EXIT_IO
-    })?;
-    let mut summary = String::new();
-    for c in &report.comparisons {
-        let _ = match (c.analytic, c.rel_error) {
-            (Some(a), Some(e)) => writeln!(
-                summary,
-                "  {:<28} {:>12.5e} {} (analytic {:.5e}, {:+.2}%)",
-                c.name,
-                c.measured,
-                c.unit,
-                a,
-                e * 100.0
-            ),
-            _ => writeln!(summary, "  {:<28} {:>12.5e} {}", c.name, c.measured, c.unit),
-        };
-    }
-    if let (Some(e), Some(b)) = (result.exchange, result.mass_balance()) {
-        let _ = writeln!(
-            summary,
-            "  buffers: {} created, {} entered the fluid, {} left it, {} removed; fluid {} → {}; balance {b} particles",
-            e.created, e.entered, e.left, e.removed, result.fluid, result.fluid_final
-        );
-    }
-    let _ = writeln!(
-        summary,
-        "{}: t = {:.4} s in {} steps, {:.1} s wall, {:.3e} particle-steps/s; results in {}",
-        case.name,
-        result.time,
-        result.steps,
-        result.wall_seconds,
-        result.particle_steps_per_second(),
-        out.display()
-    );
-    Ok((result, summary))
 }
 
-/// The backend asked for: `gpu` fails (exit 2) when no adapter can run the
-/// case; `auto` says why it falls back to the CPU.
-fn backend(
-    choice: BackendChoice,
-    params: &chan::engine::Params,
-    set: &chan::geometry::ParticleSet,
-    threads: usize,
-) -> Result<Box<dyn chan::engine::Backend>, u8> {
-    use chan::gpu::{engine::GpuBackend, Gpu};
-    let state = || chan::engine::State::from_particles(set);
-    let gpu = match choice {
-        BackendChoice::Cpu => None,
-        BackendChoice::Gpu => Some(Gpu::new()),
-        BackendChoice::Auto => Some(Gpu::hardware()),
-    };
-    let fallback = match gpu {
-        None => None,
-        Some(device) => {
-            match device
-                .and_then(|g| GpuBackend::new(g, params.clone(), set.domain.clone(), state()))
-            {
-                Ok(b) => return Ok(Box::new(b)),
-                Err(e) if matches!(choice, BackendChoice::Gpu) => {
-                    eprintln!(
-                        "error: --backend gpu: {e}; `--backend cpu` runs the case on the CPU"
-                    );
-                    return Err(EXIT_IO);
-                }
-                Err(chan::gpu::GpuError::NoAdapter(_)) => Some("no hardware GPU found".to_string()),
-                Err(e) => Some(e.to_string()),
-            }
+fn validate(opts: chan::validate::Options) -> ExitCode {
+    let _ = ctrlc::set_handler(|| {
+        chan::run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed)
+    });
+    match chan::validate::validate(&opts) {
+        Ok((_, path)) => {
+            println!("wrote {}", path.display());
+            ExitCode::SUCCESS
         }
-    };
-    if let Some(e) = fallback {
-        eprintln!("backend: {e}; running on the CPU");
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(EXIT_IO)
+        }
     }
-    Ok(Box::new(chan::engine::cpu::CpuBackend::new(
-        params.clone(),
-        set.domain.clone(),
-        state(),
-        threads,
-    )))
 }
 
 fn exit_for(outcome: &chan::run::Outcome) -> ExitCode {

@@ -12,13 +12,14 @@
 use crate::analytic::{self, Duct, Plates};
 use crate::case::{Case, Section};
 use crate::output::write_atomic;
+use crate::plot::{axis_label, exponent, length, num, range, tick_formatter, PlotResult};
 use crate::run::{Outcome, ProfileSeries, RunResult};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
 
 /// One measured quantity and, where one exists, its analytic value.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Comparison {
     pub name: String,
     pub measured: f64,
@@ -45,7 +46,7 @@ impl Comparison {
 }
 
 /// The case facts a reader of the report needs.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct CaseSummary {
     pub name: String,
     pub dim: usize,
@@ -64,7 +65,7 @@ pub struct CaseSummary {
 }
 
 /// The last averaged flow rate at each station.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FinalFlowRates {
     pub time: f64,
     pub stations: Vec<f64>,
@@ -72,7 +73,7 @@ pub struct FinalFlowRates {
 }
 
 /// The last averaged profile of a probe, with the analytic one at its bins.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FinalProfile {
     /// 1-based, as in the profile CSV and the SVG names.
     pub probe: usize,
@@ -87,7 +88,7 @@ pub struct FinalProfile {
 }
 
 /// Everything in `report.json`.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Report {
     pub case: CaseSummary,
     pub outcome: Outcome,
@@ -775,119 +776,6 @@ fn section(s: Section) -> String {
         Section::Rect { width, height } => format!("{} × {}", length(width), length(height)),
     }
 }
-
-/// A readable number: 4 significant digits, exponent form outside 0.01..1e5.
-fn num(v: f64) -> String {
-    if !v.is_finite() {
-        return format!("{v}");
-    }
-    if v == 0.0 {
-        return "0".into();
-    }
-    let a = v.abs();
-    let trim = |s: &str| -> String {
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s.to_string()
-        }
-    };
-    if (1e-2..1e5).contains(&a) {
-        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
-        trim(&format!("{v:.decimals$}"))
-    } else {
-        let s = format!("{v:.4e}");
-        let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
-        format!("{}e{exp}", trim(mantissa))
-    }
-}
-
-/// A length in mm, for station and section names.
-fn length(m: f64) -> String {
-    let mm = m * 1e3;
-    let s = format!("{mm:.4}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    format!("{} mm", if s == "-0" { "0" } else { s })
-}
-
-// ---- plots ----
-
-/// A power of ten (a multiple of 3) that brings `max_abs` into 1..1000.
-fn exponent(max_abs: f64) -> i32 {
-    if !(max_abs.is_finite() && max_abs > 0.0) {
-        return 0;
-    }
-    ((max_abs.log10() / 3.0).floor() * 3.0) as i32
-}
-
-/// "u (10⁻⁶ m/s)", or with a prefix for plain metres: "y (mm)".
-fn axis_label(what: &str, exp: i32, unit: &str) -> String {
-    if exp == 0 {
-        return format!("{what} ({unit})");
-    }
-    if unit == "m" {
-        match exp {
-            -3 => return format!("{what} (mm)"),
-            -6 => return format!("{what} (µm)"),
-            _ => {}
-        }
-    }
-    let sup: String = exp
-        .to_string()
-        .chars()
-        .map(|c| match c {
-            '-' => '⁻',
-            d => ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹']
-                [d.to_digit(10).unwrap_or(0) as usize],
-        })
-        .collect();
-    format!("{what} (10{sup} {unit})")
-}
-
-/// Tick text with as many decimals as the axis span needs.
-fn tick_formatter(span: f64) -> impl Fn(&f64) -> String {
-    let decimals = if span > 0.0 && span.is_finite() {
-        (1 - span.log10().floor() as i32).clamp(0, 6) as usize
-    } else {
-        3
-    };
-    move |v: &f64| {
-        let s = format!("{v:.decimals$}");
-        let s = if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s
-        };
-        if s == "-0" {
-            "0".into()
-        } else {
-            s
-        }
-    }
-}
-
-/// A finite range around `values` (and `extra`), padded by `pad` of its span.
-fn range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
-    let (lo, hi) = values
-        .filter(|v| v.is_finite())
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-            (a.min(v), b.max(v))
-        });
-    if !lo.is_finite() {
-        return (0.0, 1.0);
-    }
-    let span = hi - lo;
-    if span <= 0.0 {
-        let d = if lo == 0.0 { 1.0 } else { 0.1 * lo.abs() };
-        return (lo - d, hi + d);
-    }
-    // A side at zero stays there: profiles and flow rates start from rest.
-    let lo = if lo == 0.0 { 0.0 } else { lo - pad * span };
-    let hi = if hi == 0.0 { 0.0 } else { hi + pad * span };
-    (lo, hi)
-}
-
-type PlotResult = Result<String, String>;
 
 fn profile_svg(fp: &FinalProfile, line: Option<&Line>, case: &str) -> PlotResult {
     use plotters::prelude::*;

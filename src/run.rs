@@ -8,7 +8,7 @@ use crate::geometry::{Domain, Kind, ParticleSet};
 use crate::output::write_atomic;
 use crate::probes::{self, Profile, ProfileProbe};
 use crate::vtk::{self, Collection, PointArray, Values};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -25,7 +25,7 @@ pub struct RunOptions {
 }
 
 /// How a run ended.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Outcome {
     /// Reached the end time.
@@ -41,6 +41,13 @@ pub enum Outcome {
         step: u64,
         id: u32,
     },
+}
+
+impl Outcome {
+    /// Ran to its end time or to steady state (not interrupted, no blow-up).
+    pub fn finished(&self) -> bool {
+        matches!(self, Outcome::EndTime | Outcome::Steady { .. })
+    }
 }
 
 #[derive(Debug, Clone, Serialize)]

@@ -4,8 +4,8 @@
 use crate::case::{Case, SoundSpeed, SweepParam, XBoundary};
 use crate::geometry::Domain;
 use crate::output::write_atomic;
-use crate::run::RunResult;
-use serde::Serialize;
+use crate::report::Report;
+use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -40,7 +40,7 @@ pub fn param_name(p: SweepParam) -> &'static str {
 }
 
 /// One point of a sweep, as measured.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct Point {
     pub value: f64,
     /// Final flow rate, mean over the stations.
@@ -54,13 +54,13 @@ pub struct Point {
     pub wall_seconds: f64,
 }
 
-/// Measure a point: V̄ over the built section of a single-segment channel.
-pub fn point(value: f64, case: &Case, domain: &Domain, r: &RunResult) -> Point {
+/// Measure a point from its report: V̄ over the built section of a
+/// single-segment channel.
+pub fn point(value: f64, case: &Case, domain: &Domain, r: &Report) -> Point {
     let q = r
-        .flow_rates
-        .final_mean
+        .final_flow_rates
         .as_ref()
-        .or(r.flow_rates.values.last())
+        .map(|f| &f.values)
         .filter(|v| !v.is_empty())
         .map(|v| v.iter().sum::<f64>() / v.len() as f64);
     let single = domain.segments.len() == 1;
@@ -82,7 +82,7 @@ pub fn point(value: f64, case: &Case, domain: &Domain, r: &RunResult) -> Point {
         mean_velocity: v,
         re,
         f,
-        time: r.time,
+        time: r.simulated_time,
         steps: r.steps,
         wall_seconds: r.wall_seconds,
     }
@@ -100,13 +100,14 @@ pub fn fit_f_re(points: &[Point]) -> Option<f64> {
     (den > 0.0).then(|| num / den)
 }
 
-#[derive(Serialize)]
-struct Summary<'a> {
-    case: &'a str,
-    param: &'a str,
-    points: &'a [Point],
-    f_re_fit: Option<f64>,
-    f_re_exact: Option<f64>,
+/// Everything in `sweep.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Summary {
+    pub case: String,
+    pub param: String,
+    pub points: Vec<Point>,
+    pub f_re_fit: Option<f64>,
+    pub f_re_exact: Option<f64>,
 }
 
 /// sweep.json, sweep.csv and sweep.md in `dir`.
@@ -121,9 +122,9 @@ pub fn write_summary(
         .then(|| crate::analytic::f_re(&case.channel.segments[0].section));
     let name = param_name(param);
     let summary = Summary {
-        case: &case.name,
-        param: name,
-        points,
+        case: case.name.clone(),
+        param: name.into(),
+        points: points.to_vec(),
         f_re_fit: fit,
         f_re_exact: exact,
     };

@@ -225,6 +225,28 @@ fn bad_case_writes_nothing() {
     );
 }
 
+/// A periodic channel shorter than three neighbour cells is a diagnostic
+/// naming the segment, not a panic in the engine.
+#[test]
+fn too_short_a_periodic_channel_is_a_diagnostic() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("c.chan"),
+        PLATES
+            .replace("length 0.5 mm", "length 0.1 mm")
+            .replace("0.25 mm", "0.05 mm"),
+    )
+    .unwrap();
+    let out = chan(&["run", "c.chan"], dir.path());
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("at least three neighbour cells") && stderr.contains("longer"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("res").exists());
+}
+
 /// A sweep runs each point into its own directory and fits f = C/Re.
 #[test]
 fn sweep_runs_every_point_and_fits_f_re() {

@@ -1073,7 +1073,7 @@ fn buffers_and_walls_get_segment_tags_clamped() {
 // -------------------------------------------------------------- examples
 
 /// Each example against its paper N_p (Tables 1 and 3), read as
-/// docs/validation.md "Particle counts" finds it: 2D counts fluid particles
+/// docs/particle-counts.md finds it: 2D counts fluid particles
 /// only, 3D counts every particle (fluid, walls and buffers).
 #[test]
 fn example_counts_are_within_10_percent_of_the_papers_n_p() {
@@ -1090,7 +1090,7 @@ fn example_counts_are_within_10_percent_of_the_papers_n_p() {
     let mut bad = Vec::new();
     for (name, n_p, all) in table {
         // The paper's 12 mm module holds about half its stated N_p under any
-        // reading (docs/validation.md, "Particle counts"); the example keeps
+        // reading (docs/particle-counts.md); the example keeps
         // the stated geometry, so only its building is checked here.
         let exempt = name == "expansion_contraction3d";
         let path = format!("{}/examples/{name}.chan", env!("CARGO_MANIFEST_DIR"));

@@ -339,9 +339,15 @@ impl CpuBackend {
             .expect("thread pool");
         let threads = pool.current_num_threads();
         let h = params.h();
-        let skin = 0.1 * h;
+        let skin = crate::physics::kernel::SKIN * h;
         let (lo, hi) = domain.bounds;
-        let grid = Grid::new(params.dim, lo, hi, 2.0 * h + skin, domain.periodic_x);
+        let grid = Grid::new(
+            params.dim,
+            lo,
+            hi,
+            crate::physics::kernel::cell_size(h),
+            domain.periodic_x,
+        );
         let slabs = params.slabs(&grid);
         let n = state.len();
         let mirror = state

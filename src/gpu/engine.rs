@@ -237,9 +237,15 @@ impl GpuBackend {
         }
         let n = state.len();
         let h = params.h();
-        let skin = 0.1 * h;
+        let skin = crate::physics::kernel::SKIN * h;
         let (lo, hi) = domain.bounds;
-        let grid = Grid::new(params.dim, lo, hi, 2.0 * h + skin, domain.periodic_x);
+        let grid = Grid::new(
+            params.dim,
+            lo,
+            hi,
+            crate::physics::kernel::cell_size(h),
+            domain.periodic_x,
+        );
         let origin = grid.origin();
         let size = grid.size();
         let quantum: [f64; 3] = std::array::from_fn(|a| size[a] / QUANTA);

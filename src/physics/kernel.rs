@@ -2,6 +2,15 @@
 
 use std::f64::consts::PI;
 
+/// The neighbour grid's cells are 2h + SKIN·h: the skin lets particles move
+/// SKIN·h/2 before the lists must be rebuilt.
+pub const SKIN: f64 = 0.1;
+
+/// The neighbour grid's cell size for smoothing length h.
+pub fn cell_size(h: f64) -> f64 {
+    2.0 * h + SKIN * h
+}
+
 /// The kernel for one smoothing length and dimension, with its constants
 /// precomputed (it is evaluated for every pair, every step).
 #[derive(Debug, Clone, Copy)]

@@ -1,0 +1,214 @@
+//! Running built cases: one, or several side by side (a sweep's points, a
+//! validation's runs), on the backend asked for, each into its own
+//! directory with its report.
+
+use crate::case::Case;
+use crate::engine::{cpu::CpuBackend, Backend, Params, State};
+use crate::geometry::ParticleSet;
+use crate::gpu::{engine::GpuBackend, Gpu, GpuError};
+use crate::report::Report;
+use crate::run::RunResult;
+use std::fmt::Write as _;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+/// Where to run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Where {
+    /// A hardware GPU when there is one and the case runs on it, else the CPU.
+    Auto,
+    Cpu,
+    /// Any adapter wgpu finds, software ones too; an error when none runs it.
+    Gpu,
+}
+
+impl Where {
+    /// Whether runs go to a GPU (then one at a time).
+    pub fn on_gpu(self) -> bool {
+        match self {
+            Where::Cpu => false,
+            Where::Gpu => true,
+            Where::Auto => Gpu::hardware().is_ok(),
+        }
+    }
+}
+
+/// A built case and the directory its outputs go to.
+pub struct Job {
+    pub case: Case,
+    pub set: ParticleSet,
+    pub out: PathBuf,
+}
+
+/// A finished run: the result, its report, and the comparisons as text (one
+/// block, so that runs side by side do not interleave their output).
+pub struct Done {
+    pub result: RunResult,
+    pub report: Report,
+    pub summary: String,
+}
+
+/// The backend asked for; `Auto` says on stderr why it falls back to the CPU.
+pub fn backend(
+    choice: Where,
+    params: &Params,
+    set: &ParticleSet,
+    threads: usize,
+) -> Result<Box<dyn Backend>, String> {
+    let state = || State::from_particles(set);
+    let gpu = match choice {
+        Where::Cpu => None,
+        Where::Gpu => Some(Gpu::new()),
+        Where::Auto => Some(Gpu::hardware()),
+    };
+    if let Some(device) = gpu {
+        match device.and_then(|g| GpuBackend::new(g, params.clone(), set.domain.clone(), state())) {
+            Ok(b) => return Ok(Box::new(b)),
+            Err(e) if choice == Where::Gpu => {
+                return Err(format!(
+                    "--backend gpu: {e}; `--backend cpu` runs the case on the CPU"
+                ))
+            }
+            Err(GpuError::NoAdapter(_)) => {
+                eprintln!("backend: no hardware GPU found; running on the CPU")
+            }
+            Err(e) => eprintln!("backend: {e}; running on the CPU"),
+        }
+    }
+    Ok(Box::new(CpuBackend::new(
+        params.clone(),
+        set.domain.clone(),
+        state(),
+        threads,
+    )))
+}
+
+/// Run one job on `threads` CPU threads (0: every core) and write its report.
+pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<Done, String> {
+    let (case, set) = (&job.case, &job.set);
+    let params = Params::new(case);
+    let mut backend = backend(choice, &params, set, threads)?;
+    let c = set.counts();
+    eprintln!(
+        "{}: {} particles ({} fluid, {} wall) on {}",
+        case.name,
+        set.len(),
+        c.fluid,
+        c.wall,
+        backend.describe()
+    );
+    eprintln!("{}", params.sound_reason);
+    if params.shifting {
+        eprintln!(
+            "packing: transport-velocity shifting (p_b = {:.3e} Pa, no net shift through a cross section) and relaxation toward the summation density",
+            params.background_pressure()
+        );
+    }
+    let opts = crate::run::RunOptions {
+        out: job.out.clone(),
+        progress: !quiet && std::io::stderr().is_terminal(),
+    };
+    let result =
+        crate::run::run(case, set, &params, backend.as_mut(), &opts).map_err(|e| e.to_string())?;
+    let report = crate::report::write_report(&job.out, case, &result)
+        .map_err(|e| format!("cannot write the report in {}: {e}", job.out.display()))?;
+    let summary = summary(&result, &report, &job.out);
+    Ok(Done {
+        result,
+        report,
+        summary,
+    })
+}
+
+fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String {
+    let mut s = String::new();
+    for c in &report.comparisons {
+        let _ = match (c.analytic, c.rel_error) {
+            (Some(a), Some(e)) => writeln!(
+                s,
+                "  {:<28} {:>12.5e} {} (analytic {:.5e}, {:+.2}%)",
+                c.name,
+                c.measured,
+                c.unit,
+                a,
+                e * 100.0
+            ),
+            _ => writeln!(s, "  {:<28} {:>12.5e} {}", c.name, c.measured, c.unit),
+        };
+    }
+    if let (Some(e), Some(b)) = (result.exchange, result.mass_balance()) {
+        let _ = writeln!(
+            s,
+            "  buffers: {} created, {} entered the fluid, {} left it, {} removed; fluid {} → {}; balance {b} particles",
+            e.created, e.entered, e.left, e.removed, result.fluid, result.fluid_final
+        );
+    }
+    let _ = writeln!(
+        s,
+        "{}: t = {:.4} s in {} steps, {:.1} s wall, {:.3e} particle-steps/s; results in {}",
+        result.case,
+        result.time,
+        result.steps,
+        result.wall_seconds,
+        result.particle_steps_per_second(),
+        out.display()
+    );
+    s
+}
+
+/// Run the jobs, in order of the slice's results. On the CPU they run side
+/// by side with the cores shared out (one run on fewer threads scales better
+/// than one on all of them); a GPU takes them one at a time. Each summary is
+/// printed as its run ends.
+pub fn run_all(
+    jobs: &[Job],
+    threads: usize,
+    choice: Where,
+    quiet: bool,
+) -> Vec<Result<Done, String>> {
+    let cores = if threads > 0 {
+        threads
+    } else {
+        std::thread::available_parallelism().map_or(1, |n| n.get())
+    };
+    let side_by_side = if choice.on_gpu() {
+        1
+    } else {
+        cores.min(jobs.len()).max(1)
+    };
+    let per_job = if side_by_side > 1 {
+        (cores / side_by_side).max(1)
+    } else {
+        threads
+    };
+    if side_by_side > 1 {
+        eprintln!(
+            "{} runs, {side_by_side} at a time on {per_job} thread(s) each",
+            jobs.len()
+        );
+    }
+    let next = AtomicUsize::new(0);
+    let results: Vec<Mutex<Option<Result<Done, String>>>> =
+        jobs.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|scope| {
+        for _ in 0..side_by_side {
+            scope.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::Relaxed);
+                let Some(job) = jobs.get(k) else {
+                    break;
+                };
+                let r = run_one(job, per_job, choice, quiet || side_by_side > 1);
+                if let Ok(d) = &r {
+                    print!("{}", d.summary);
+                }
+                *results[k].lock().unwrap() = Some(r);
+            });
+        }
+    });
+    results
+        .into_iter()
+        .map(|m| m.into_inner().unwrap().expect("every job ran"))
+        .collect()
+}

@@ -1,0 +1,113 @@
+//! Number and length formats, and the axis helpers the SVG plots share
+//! (run reports and the validation report).
+
+/// A readable number: 4 significant digits, exponent form outside 0.01..1e5.
+pub fn num(v: f64) -> String {
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    let trim = |s: &str| -> String {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s.to_string()
+        }
+    };
+    if (1e-2..1e5).contains(&a) {
+        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+        trim(&format!("{v:.decimals$}"))
+    } else {
+        let s = format!("{v:.4e}");
+        let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
+        format!("{}e{exp}", trim(mantissa))
+    }
+}
+
+/// A length in mm, for station and section names.
+pub fn length(m: f64) -> String {
+    let mm = m * 1e3;
+    let s = format!("{mm:.4}");
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    format!("{} mm", if s == "-0" { "0" } else { s })
+}
+
+/// A power of ten (a multiple of 3) that brings `max_abs` into 1..1000.
+pub fn exponent(max_abs: f64) -> i32 {
+    if !(max_abs.is_finite() && max_abs > 0.0) {
+        return 0;
+    }
+    ((max_abs.log10() / 3.0).floor() * 3.0) as i32
+}
+
+/// "u (10⁻⁶ m/s)", or with a prefix for plain metres: "y (mm)".
+pub fn axis_label(what: &str, exp: i32, unit: &str) -> String {
+    if exp == 0 {
+        return format!("{what} ({unit})");
+    }
+    if unit == "m" {
+        match exp {
+            -3 => return format!("{what} (mm)"),
+            -6 => return format!("{what} (µm)"),
+            _ => {}
+        }
+    }
+    let sup: String = exp
+        .to_string()
+        .chars()
+        .map(|c| match c {
+            '-' => '⁻',
+            d => ['⁰', '¹', '²', '³', '⁴', '⁵', '⁶', '⁷', '⁸', '⁹']
+                [d.to_digit(10).unwrap_or(0) as usize],
+        })
+        .collect();
+    format!("{what} (10{sup} {unit})")
+}
+
+/// Tick text with as many decimals as the axis span needs.
+pub fn tick_formatter(span: f64) -> impl Fn(&f64) -> String {
+    let decimals = if span > 0.0 && span.is_finite() {
+        (1 - span.log10().floor() as i32).clamp(0, 6) as usize
+    } else {
+        3
+    };
+    move |v: &f64| {
+        let s = format!("{v:.decimals$}");
+        let s = if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        };
+        if s == "-0" {
+            "0".into()
+        } else {
+            s
+        }
+    }
+}
+
+/// A finite range around `values` (and `extra`), padded by `pad` of its span.
+pub fn range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
+    let (lo, hi) = values
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let span = hi - lo;
+    if span <= 0.0 {
+        let d = if lo == 0.0 { 1.0 } else { 0.1 * lo.abs() };
+        return (lo - d, hi + d);
+    }
+    // A side at zero stays there: profiles and flow rates start from rest.
+    let lo = if lo == 0.0 { 0.0 } else { lo - pad * span };
+    let hi = if hi == 0.0 { 0.0 } else { hi + pad * span };
+    (lo, hi)
+}
+
+pub type PlotResult = Result<String, String>;

@@ -1,0 +1,465 @@
+//! `docs/validation.md`: per case, the paper's figures, the reference,
+//! chan's value and error, the run's size and times, and the figures.
+
+use super::manifest::{Entry, Manifest, Quantity, Target};
+use super::measure::{self, Measured};
+use super::{figures, EntryRuns, Options, Run};
+use crate::output::write_atomic;
+use crate::plot::{length, num};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+fn pct(e: f64) -> String {
+    format!("{:+.2}%", e * 100.0)
+}
+
+fn quantity_name(q: Quantity, at: Option<f64>) -> String {
+    let at = at
+        .map(|x| format!(" at x = {}", length(x)))
+        .unwrap_or_default();
+    match q {
+        Quantity::FlowRate => "flow rate Q (mean over stations)".into(),
+        Quantity::StationFlowRate => format!("flow rate Q{at}"),
+        Quantity::MeanVelocity => format!("mean velocity V̄ = Q/A{at}"),
+        Quantity::StationSpread => "spread of Q over the stations, (max − min)/mean".into(),
+        Quantity::WallShear => "velocity derivative at the wall, du/dn".into(),
+        Quantity::FRe => "f·Re, least-squares fit f = C/Re".into(),
+        Quantity::Linearity => "Q/g against the first force's, worst station".into(),
+        Quantity::Lubrication => "flow rate Q (mean over stations)".into(),
+    }
+}
+
+/// A legend label.
+pub fn short_name(q: Quantity) -> &'static str {
+    match q {
+        Quantity::FlowRate => "flow rate",
+        Quantity::StationFlowRate => "station flow rate",
+        Quantity::MeanVelocity => "mean velocity",
+        Quantity::StationSpread => "station spread",
+        Quantity::WallShear => "wall velocity derivative",
+        Quantity::FRe => "f·Re",
+        Quantity::Linearity => "linearity",
+        Quantity::Lubrication => "against lubrication",
+    }
+}
+
+fn value(v: f64, unit: &str) -> String {
+    if unit.is_empty() {
+        num(v)
+    } else {
+        format!("{} {unit}", num(v))
+    }
+}
+
+/// "met", "missed" or "—" for a target's error.
+fn verdict(t: &Target, m: Option<&Measured>) -> &'static str {
+    match (t.within, m.and_then(|m| m.error)) {
+        (Some(w), Some(e)) if e.abs() <= w => "met",
+        (Some(_), Some(_)) => "**missed**",
+        (Some(_), None) => "not run",
+        (None, _) => "—",
+    }
+}
+
+/// Whether every targeted quantity of the entry was measured and met.
+fn all_met(e: &EntryRuns) -> Option<bool> {
+    let mut any = false;
+    for t in e.entry.target.iter().filter(|t| t.within.is_some()) {
+        any = true;
+        let m = measure::measure(e, t.quantity, t.at);
+        if verdict(t, m.as_ref()) != "met" {
+            return Some(false);
+        }
+    }
+    any.then_some(true)
+}
+
+fn paper_value(entry: &Entry, q: Quantity, at: Option<f64>) -> Option<String> {
+    let fraction = matches!(q, Quantity::StationSpread | Quantity::Linearity);
+    entry
+        .paper_value
+        .iter()
+        .find(|p| p.quantity == q && p.at.zip(at).is_none_or(|(a, b)| (a - b).abs() < 1e-12))
+        .map(|p| {
+            let v = if fraction {
+                format!("{:.1}%", p.value * 100.0)
+            } else {
+                value(p.value, &p.unit)
+            };
+            format!("{v}, {}", p.source)
+        })
+}
+
+/// Across the narrowest section of a run, in particles.
+fn across(run: &Run) -> usize {
+    run.job
+        .set
+        .domain
+        .segments
+        .iter()
+        .map(|s| {
+            let (a, b) = s.across();
+            if run.job.case.dim == 2 {
+                a
+            } else {
+                a.min(b)
+            }
+        })
+        .min()
+        .unwrap_or(0)
+}
+
+fn minutes(s: f64) -> String {
+    if s < 60.0 {
+        format!("{s:.1} s")
+    } else {
+        format!("{:.1} min", s / 60.0)
+    }
+}
+
+/// Wall time and threads of every run of the entry, summed.
+fn wall(e: &EntryRuns) -> Option<f64> {
+    let runs: Vec<&Run> = e.runs().collect();
+    if runs.iter().any(|r| r.report.is_none()) {
+        return None;
+    }
+    Some(
+        runs.iter()
+            .filter_map(|r| r.report.as_ref())
+            .map(|r| r.wall_seconds)
+            .sum(),
+    )
+}
+
+/// Write the document and its figures; returns the document's path.
+pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<PathBuf, String> {
+    let fig_dir = opts.docs.join("validation");
+    std::fs::create_dir_all(&fig_dir)
+        .map_err(|e| format!("cannot create {}: {e}", fig_dir.display()))?;
+    let mut s = String::new();
+    let manifest = opts.manifest.display();
+    let _ = writeln!(
+        s,
+        "# Validation against the paper\n\n\
+         <!-- Written by `chan validate {manifest}`: edit that file (the paper's figures and \
+         the targets) or src/validate/, not this page. -->\n\n\
+         {}, reproduced case by case. The paper's numbers and the targets (its errors \
+         divided by three) are in [`{manifest}`](../{manifest}); each case runs the example \
+         named, at the paper's spacing unless a coarser one is stated with its reason (the \
+         finest that runs in about 20 minutes on 2 CPU cores). The paper's GPU times are on \
+         {}; chan's wall times are for the machine and threads each run names.\n\n\
+         Rebuild this page: `cargo run --release -- validate {manifest}` runs every case \
+         into `{}` (hours on 2 cores); `--reuse` reads back the runs that finished, \
+         `--only NAME` reruns one case.\n",
+        m.paper,
+        m.paper_hardware,
+        opts.work.display()
+    );
+    let _ = writeln!(
+        s,
+        "Not covered here: the tests' own accuracy checks at CI resolutions \
+         ([test-accuracy.md](test-accuracy.md)) and how the particle counts compare with \
+         the paper's N_p ([particle-counts.md](particle-counts.md)).\n"
+    );
+
+    // Summary table.
+    let _ = writeln!(
+        s,
+        "## Summary\n\n\
+         | case | particles (paper N_p) | across | simulated: to steady (paper's end) | wall time (paper's GPU time) | targets |\n\
+         |---|---:|---:|---:|---:|---|"
+    );
+    for e in entries {
+        let base = e.baseline();
+        let r = base.and_then(|b| b.report.as_ref());
+        let parts = match r {
+            Some(r) => {
+                let runs = e.runs().count();
+                let t = match &r.outcome {
+                    crate::run::Outcome::Steady { .. } => format!("{} s", num(r.simulated_time)),
+                    _ => format!("{} s (not steady)", num(r.simulated_time)),
+                };
+                [
+                    format!(
+                        "{}{}",
+                        r.case.particles,
+                        e.entry
+                            .paper_np
+                            .map(|n| format!(" ({n})"))
+                            .unwrap_or_default()
+                    ),
+                    base.map(|b| across(b).to_string()).unwrap_or_default(),
+                    format!(
+                        "{t}{}",
+                        e.entry
+                            .paper_end_time
+                            .map(|t| format!(" ({} s)", num(t)))
+                            .unwrap_or_default()
+                    ),
+                    format!(
+                        "{} on {}{}{}",
+                        minutes(r.wall_seconds),
+                        r.backend.trim_start_matches("CPU, "),
+                        if runs > 1 {
+                            format!(
+                                "; {runs} runs, {} summed",
+                                wall(e).map(minutes).unwrap_or("—".into())
+                            )
+                        } else {
+                            String::new()
+                        },
+                        e.entry
+                            .paper_gpu_minutes
+                            .map(|g| format!(" ({} min)", num(g)))
+                            .unwrap_or_default()
+                    ),
+                ]
+            }
+            None => [
+                "not run".into(),
+                String::new(),
+                String::new(),
+                String::new(),
+            ],
+        };
+        let targets = match (r, all_met(e)) {
+            (None, _) => "—",
+            (_, Some(true)) => "all met",
+            (_, Some(false)) => "**not all met**",
+            (_, None) => "—",
+        };
+        let _ = writeln!(
+            s,
+            "| [{}](#{}) | {} | {} | {} | {} | {targets} |",
+            e.entry.title, e.entry.name, parts[0], parts[1], parts[2], parts[3]
+        );
+    }
+    let _ = writeln!(s);
+
+    for e in entries {
+        section(&mut s, e, &fig_dir)?;
+    }
+    let path = opts.docs.join("validation.md");
+    write_atomic(&path, s.as_bytes())
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    Ok(path)
+}
+
+fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> {
+    let en = &e.entry;
+    let _ = writeln!(
+        s,
+        "<a id=\"{}\"></a>\n## {}\n\nPaper: {}. Example: [`{}`](../{}).",
+        en.name,
+        en.title,
+        en.source,
+        e.example_path.display(),
+        e.example_path.display()
+    );
+    if !e.changes.is_empty() {
+        let _ = writeln!(
+            s,
+            "Run with {}{}.",
+            e.changes.join("; "),
+            en.spacing_why
+                .as_ref()
+                .map(|w| format!(": {w}"))
+                .unwrap_or_default()
+        );
+    }
+    let _ = writeln!(s);
+    let Some(base) = e.baseline() else {
+        return Ok(());
+    };
+    let Some(r) = base.report.as_ref() else {
+        let _ = writeln!(
+            s,
+            "Not run yet: `chan validate --only {}` runs it.\n",
+            en.name
+        );
+        return Ok(());
+    };
+    let _ = writeln!(
+        s,
+        "{} particles ({} fluid, {} wall), dp = {} m, {} across the narrowest section; \
+         {} after {} steps ({} s simulated{}); {} wall on {} ({:.2e} particle-steps/s).\n",
+        r.case.particles,
+        r.case.fluid,
+        r.case.walls,
+        num(r.case.dp),
+        across(base),
+        r.stopped_because,
+        r.steps,
+        num(r.simulated_time),
+        en.paper_end_time
+            .map(|t| format!(", the paper ran {} s", num(t)))
+            .unwrap_or_default(),
+        minutes(r.wall_seconds),
+        r.backend,
+        r.particle_steps_per_second
+    );
+    if !e.points.is_empty() {
+        let _ = writeln!(
+            s,
+            "The table and figures below are for the first of {} runs ({} = {}); the f–Re fit and the linearity use all of them.\n",
+            e.points.len(),
+            e.sweep.map(crate::sweep::param_name).unwrap_or(""),
+            e.points
+                .iter()
+                .map(|(v, _)| num(*v))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+
+    let _ = writeln!(
+        s,
+        "| quantity | chan | reference | error | paper | paper's error | target | |\n\
+         |---|---:|---:|---:|---|---:|---:|---|"
+    );
+    for t in &en.target {
+        let m = measure::measure(e, t.quantity, t.at);
+        // Spreads and deviations are fractions: shown as percentages.
+        let fraction = matches!(t.quantity, Quantity::StationSpread | Quantity::Linearity);
+        let (v, rf, err) = match &m {
+            Some(m) if fraction => (
+                format!("{:.3}%", m.value * 100.0),
+                m.reference_is.clone(),
+                m.error.map(pct).unwrap_or_default(),
+            ),
+            Some(m) => (
+                value(m.value, &m.unit),
+                m.reference
+                    .map(|r| format!("{} ({})", value(r, &m.unit), m.reference_is))
+                    .unwrap_or_default(),
+                m.error.map(pct).unwrap_or_default(),
+            ),
+            None => ("—".into(), String::new(), String::new()),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {v} | {rf} | {err} | {} | {} | {} | {} |",
+            quantity_name(t.quantity, t.at),
+            paper_value(en, t.quantity, t.at).unwrap_or_default(),
+            t.paper_error
+                .map(|p| format!("{:.2}%", p * 100.0))
+                .unwrap_or_default(),
+            t.within
+                .map(|w| format!("{:.1}%", w * 100.0))
+                .unwrap_or("shown".into()),
+            verdict(t, m.as_ref())
+        );
+    }
+    let _ = writeln!(s);
+
+    let mut figs = Vec::new();
+    let mut draw = |name: String, svg: Result<Option<String>, String>| -> Result<(), String> {
+        match svg {
+            Ok(Some(svg)) => {
+                let path = fig_dir.join(&name);
+                write_atomic(&path, svg.as_bytes())
+                    .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+                figs.push(name);
+            }
+            Ok(None) => {}
+            Err(err) => eprintln!("warning: {name} not drawn: {err}"),
+        }
+        Ok(())
+    };
+    draw(
+        format!("{}_profiles.svg", en.name),
+        figures::profiles(base, &en.title),
+    )?;
+    if let Some((c, exact, pts)) = measure::f_re(e) {
+        draw(
+            format!("{}_f_re.svg", en.name),
+            figures::f_re(&pts, c, exact, &en.title).map(Some),
+        )?;
+    }
+    let by_station = en.target.iter().any(|t| {
+        matches!(
+            t.quantity,
+            Quantity::StationFlowRate
+                | Quantity::StationSpread
+                | Quantity::Linearity
+                | Quantity::Lubrication
+        )
+    });
+    if by_station {
+        draw(
+            format!("{}_stations.svg", en.name),
+            figures::stations(e, &en.title),
+        )?;
+    }
+    if let Some(x) = en.cross_section {
+        draw(
+            format!("{}_cross_section.svg", en.name),
+            figures::cross_section(base, x, &en.title),
+        )?;
+    }
+    if !e.convergence.is_empty() {
+        convergence(s, e);
+        draw(
+            format!("{}_convergence.svg", en.name),
+            figures::convergence(&convergence_rows(e), &en.title),
+        )?;
+    }
+    for f in &figs {
+        let _ = writeln!(s, "![{f}](validation/{f})\n");
+    }
+    if let Some(d) = &en.discussion {
+        let _ = writeln!(s, "{}\n", d.trim().replace('\n', " "));
+    }
+    Ok(())
+}
+
+/// (dp, across, quantity, error) for each run of a convergence study,
+/// coarsest first; the quantities are the entry's targets that have an
+/// error against a reference.
+pub fn convergence_rows(e: &EntryRuns) -> Vec<(f64, usize, Quantity, f64)> {
+    let mut runs: Vec<(f64, &Run)> = e.convergence.iter().map(|(dp, r)| (*dp, r)).collect();
+    if let Some(b) = e.baseline() {
+        runs.push((b.job.case.particles.spacing, b));
+    }
+    runs.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let mut rows = Vec::new();
+    for t in &e.entry.target {
+        for (dp, run) in &runs {
+            if let Some(err) = measure::measure_run(run, t.quantity, t.at).and_then(|m| m.error) {
+                rows.push((*dp, across(run), t.quantity, err));
+            }
+        }
+    }
+    rows
+}
+
+fn convergence(s: &mut String, e: &EntryRuns) {
+    let rows = convergence_rows(e);
+    let _ = writeln!(
+        s,
+        "Convergence (the same case at {} spacings; observed order p = ln(e₁/e₂)/ln(dp₁/dp₂) \
+         between neighbours):\n\n| quantity | dp (m) | across | error | observed order |\n|---|---:|---:|---:|---:|",
+        rows.iter()
+            .map(|r| r.0.to_bits())
+            .collect::<std::collections::BTreeSet<_>>()
+            .len()
+    );
+    let mut prev: Option<(f64, Quantity, f64)> = None;
+    for &(dp, n, q, err) in &rows {
+        let order = match prev {
+            Some((dp0, q0, e0)) if q0 == q && e0 != 0.0 && err != 0.0 => {
+                format!("{:.2}", (e0.abs() / err.abs()).ln() / (dp0 / dp).ln())
+            }
+            _ => String::new(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {} | {n} | {} | {order} |",
+            quantity_name(q, None),
+            num(dp),
+            pct(err)
+        );
+        prev = Some((dp, q, err));
+    }
+    let _ = writeln!(s);
+}

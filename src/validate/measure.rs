@@ -1,0 +1,214 @@
+//! The quantities the manifest's targets name, measured from the runs'
+//! reports, each with its reference and error.
+
+use super::manifest::Quantity;
+use super::{EntryRuns, Run};
+use crate::case::XBoundary;
+use crate::report::{Comparison, Report};
+use crate::sweep::Point;
+
+/// A measured quantity against its reference.
+#[derive(Debug, Clone)]
+pub struct Measured {
+    pub value: f64,
+    pub reference: Option<f64>,
+    /// What the reference is: "eq. (15b)", "inflow V·A", ...
+    pub reference_is: String,
+    /// The error the target bounds, a fraction: (value − ref)/|ref|, or the
+    /// value itself for spreads and linearity deviations.
+    pub error: Option<f64>,
+    pub unit: String,
+}
+
+fn comparison(r: &Report, pred: impl Fn(&str) -> bool) -> Option<&Comparison> {
+    r.comparisons.iter().find(|c| pred(&c.name))
+}
+
+/// The index of station `x` in the report's flow rates.
+fn station(r: &Report, x: f64) -> Option<usize> {
+    r.final_flow_rates
+        .as_ref()?
+        .stations
+        .iter()
+        .position(|s| (s - x).abs() < 1e-9)
+}
+
+/// The reference label a comparison's name carries, "(inflow u·A)".
+fn label(name: &str, fallback: &str) -> String {
+    match (name.rfind('('), name.ends_with(')')) {
+        (Some(i), true) => name[i + 1..name.len() - 1].to_string(),
+        _ => fallback.to_string(),
+    }
+}
+
+/// The analytic reference's name, by dimension.
+fn exact_name(r: &Report) -> &'static str {
+    if r.case.dim == 2 {
+        "plane Poiseuille"
+    } else {
+        "eq. (15b)"
+    }
+}
+
+/// Q/A at station x for the run: the station's flow rate over the built
+/// section there, and its reference the same way.
+fn mean_velocity(run: &Run, r: &Report, x: f64) -> Option<Measured> {
+    let k = station(r, x)?;
+    let q = r.final_flow_rates.as_ref()?.values[k];
+    let reg = run.job.set.domain.region_at(x)?;
+    let area = if r.case.dim == 2 {
+        reg.y.1 - reg.y.0
+    } else {
+        (reg.y.1 - reg.y.0) * (reg.z.1 - reg.z.0)
+    };
+    let qc = r
+        .comparisons
+        .iter()
+        .filter(|c| c.name.starts_with("flow rate Q at x = "))
+        .nth(k)?;
+    Some(Measured {
+        value: q / area,
+        reference: qc.analytic.map(|a| a / area),
+        reference_is: label(&qc.name, "reference"),
+        error: qc.rel_error,
+        unit: "m/s".into(),
+    })
+}
+
+/// Measure `q` (at station `at`) over the entry's runs; None when the runs
+/// are missing or the report has no such value.
+pub fn measure(e: &EntryRuns, q: Quantity, at: Option<f64>) -> Option<Measured> {
+    if matches!(q, Quantity::FRe) {
+        return f_re(e).map(|(c, exact, _)| Measured {
+            value: c,
+            reference: Some(exact),
+            reference_is: "exact f·Re".into(),
+            error: Some((c - exact) / exact),
+            unit: String::new(),
+        });
+    }
+    if matches!(q, Quantity::Linearity) {
+        return linearity(e).map(|dev| Measured {
+            value: dev,
+            reference: Some(0.0),
+            reference_is: "Q ∝ g".into(),
+            error: Some(dev),
+            unit: String::new(),
+        });
+    }
+    let run = e.baseline()?;
+    measure_run(run, q, at)
+}
+
+/// A quantity of a single run (not the sweep ones).
+pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> {
+    let r = run.report.as_ref()?;
+    let from = |c: &Comparison, reference_is: String| Measured {
+        value: c.measured,
+        reference: c.analytic,
+        reference_is,
+        error: c.rel_error,
+        unit: c.unit.clone(),
+    };
+    match q {
+        Quantity::FlowRate => comparison(r, |n| {
+            n.starts_with("flow rate Q") && !n.contains(" at x = ") && !n.contains("lubrication")
+        })
+        .filter(|c| c.analytic.is_some())
+        .map(|c| from(c, label(&c.name, exact_name(r)))),
+        Quantity::Lubrication => comparison(r, |n| {
+            n.starts_with("flow rate Q, mean over stations") && n.contains("lubrication")
+        })
+        .map(|c| from(c, "lubrication estimate".into())),
+        Quantity::StationFlowRate => {
+            let k = station(r, at?)?;
+            r.comparisons
+                .iter()
+                .filter(|c| c.name.starts_with("flow rate Q at x = "))
+                .nth(k)
+                .map(|c| from(c, label(&c.name, "reference")))
+        }
+        Quantity::MeanVelocity => mean_velocity(run, r, at?),
+        Quantity::StationSpread => {
+            comparison(r, |n| n.starts_with("spread of Q")).map(|c| Measured {
+                value: c.measured,
+                reference: Some(0.0),
+                reference_is: "equal Q at every station".into(),
+                error: Some(c.measured),
+                unit: String::new(),
+            })
+        }
+        Quantity::WallShear => {
+            let c = comparison(r, |n| n.starts_with("wall shear rate"))?;
+            if c.analytic.is_some() {
+                return Some(from(c, exact_name(r).into()));
+            }
+            // An inlet channel of one section: the developed value for the
+            // inflow, 6·(Q/H)/H between plates.
+            let case = &run.job.case;
+            let inlet = matches!(case.x_boundary, XBoundary::InletOutlet { .. });
+            let reg = run.job.set.domain.segments.first()?;
+            let q_in = r
+                .comparisons
+                .iter()
+                .find(|c| c.name.starts_with("flow rate Q at x = "))?
+                .analytic?;
+            (inlet && r.case.dim == 2 && run.job.set.domain.segments.len() == 1).then(|| {
+                let h = reg.y.1 - reg.y.0;
+                let reference = 6.0 * q_in / (h * h);
+                Measured {
+                    value: c.measured,
+                    reference: Some(reference),
+                    reference_is: "developed plane Poiseuille of the inflow".into(),
+                    error: Some((c.measured - reference) / reference),
+                    unit: c.unit.clone(),
+                }
+            })
+        }
+        Quantity::FRe | Quantity::Linearity => None,
+    }
+}
+
+/// The sweep's points, measured as `chan run` measures them.
+pub fn points(e: &EntryRuns) -> Vec<Point> {
+    e.points
+        .iter()
+        .filter_map(|(v, run)| {
+            let r = run.report.as_ref()?;
+            Some(crate::sweep::point(
+                *v,
+                &run.job.case,
+                &run.job.set.domain,
+                r,
+            ))
+        })
+        .collect()
+}
+
+/// (fit, exact, points) of f = C/Re over the sweep; needs every point.
+pub fn f_re(e: &EntryRuns) -> Option<(f64, f64, Vec<Point>)> {
+    let pts = points(e);
+    if pts.len() < e.points.len() || pts.len() < 2 {
+        return None;
+    }
+    let c = crate::sweep::fit_f_re(&pts)?;
+    let case = &e.points.first()?.1.job.case;
+    let exact = crate::analytic::f_re(&case.channel.segments.first()?.section);
+    Some((c, exact, pts))
+}
+
+/// The largest |(Q/g) / (Q₀/g₀) − 1| over the stations and the points
+/// after the first: how far the flow rate is from linear in the force.
+pub fn linearity(e: &EntryRuns) -> Option<f64> {
+    let (v0, r0) = e.points.first().map(|(v, r)| (*v, r.report.as_ref()))?;
+    let q0 = &r0?.final_flow_rates.as_ref()?.values;
+    let mut worst: Option<f64> = None;
+    for (v, run) in e.points.iter().skip(1) {
+        let q = &run.report.as_ref()?.final_flow_rates.as_ref()?.values;
+        for (a, b) in q0.iter().zip(q) {
+            let dev = (b / v) / (a / v0) - 1.0;
+            worst = Some(worst.map_or(dev, |w: f64| if dev.abs() > w.abs() { dev } else { w }));
+        }
+    }
+    worst
+}

@@ -1,0 +1,270 @@
+//! `chan validate`: the paper's cases, run as a manifest lists them (an
+//! example, the spacing to run it at, sweeps, convergence spacings, the
+//! paper's own figures and the targets), then `docs/validation.md` and its
+//! SVG figures written from the runs' reports.
+//!
+//! Each run goes to its own directory under the work directory; with
+//! `reuse`, a run whose `report.json` describes the same case (name,
+//! spacing, particle count, body force) and finished is read back instead
+//! of run again, so the document can be rebuilt, or a few cases rerun,
+//! without rerunning all of them.
+
+pub mod doc;
+pub mod figures;
+pub mod manifest;
+pub mod measure;
+
+use crate::batch::{self, Job, Where};
+use crate::case::{Case, SweepParam, XBoundary};
+use crate::report::Report;
+use manifest::{Entry, Manifest};
+use std::path::{Path, PathBuf};
+
+/// What to run and where to write.
+pub struct Options {
+    pub manifest: PathBuf,
+    /// Run directories.
+    pub work: PathBuf,
+    /// Where `validation.md` and `validation/*.svg` go.
+    pub docs: PathBuf,
+    pub reuse: bool,
+    /// Run only these entries (by name); the others are read back when
+    /// their reports are there. Empty: all.
+    pub only: Vec<String>,
+    pub threads: usize,
+    pub backend: Where,
+    pub quiet: bool,
+}
+
+/// One run of an entry: its case and, once run or read back, its report.
+pub struct Run {
+    pub job: Job,
+    pub report: Option<Report>,
+    /// Read back from an earlier run rather than run now.
+    pub reused: bool,
+}
+
+/// The runs of one entry.
+pub struct EntryRuns {
+    pub entry: Entry,
+    /// The case as the example writes it (before any change of spacing).
+    pub example: Case,
+    /// The example's path: the manifest's directory joined with its name.
+    pub example_path: PathBuf,
+    /// What was changed for the validation run (spacing, module length).
+    pub changes: Vec<String>,
+    /// The swept parameter and its runs (value, run); empty without a sweep.
+    pub sweep: Option<SweepParam>,
+    pub points: Vec<(f64, Run)>,
+    /// The entry's case at the validation spacing, when not a sweep.
+    pub main: Option<Run>,
+    /// (spacing, run) at the convergence spacings.
+    pub convergence: Vec<(f64, Run)>,
+}
+
+impl EntryRuns {
+    /// The run the paper's baseline corresponds to: the case itself, or the
+    /// sweep's first point.
+    pub fn baseline(&self) -> Option<&Run> {
+        self.main.as_ref().or(self.points.first().map(|p| &p.1))
+    }
+    pub fn runs(&self) -> impl Iterator<Item = &Run> {
+        self.main
+            .iter()
+            .chain(self.points.iter().map(|p| &p.1))
+            .chain(self.convergence.iter().map(|c| &c.1))
+    }
+    fn runs_mut(&mut self) -> impl Iterator<Item = &mut Run> {
+        self.main
+            .iter_mut()
+            .chain(self.points.iter_mut().map(|p| &mut p.1))
+            .chain(self.convergence.iter_mut().map(|c| &mut c.1))
+    }
+}
+
+/// Run (or read back) every entry, then write the document. Returns the
+/// entries' runs and the document's path.
+pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
+    let manifest = Manifest::load(&opts.manifest)?;
+    for name in &opts.only {
+        if !manifest.cases.iter().any(|e| &e.name == name) {
+            let names: Vec<&str> = manifest.cases.iter().map(|e| e.name.as_str()).collect();
+            return Err(format!(
+                "--only {name}: no such entry in {}; the entries are {}",
+                opts.manifest.display(),
+                names.join(", ")
+            ));
+        }
+    }
+    let base = opts.manifest.parent().unwrap_or(Path::new("."));
+    let mut entries = Vec::new();
+    for entry in &manifest.cases {
+        entries.push(plan(entry, base, &opts.work)?);
+    }
+    for e in &mut entries {
+        let selected = opts.only.is_empty() || opts.only.contains(&e.entry.name);
+        // Read back what matches; run the rest when the entry is selected.
+        for run in e.runs_mut() {
+            if let Some(r) = read_back(&run.job) {
+                if opts.reuse || !selected {
+                    run.report = Some(r);
+                    run.reused = true;
+                }
+            }
+        }
+        if !selected {
+            continue;
+        }
+        let name = e.entry.name.clone();
+        let (todo, jobs): (Vec<&mut Run>, Vec<Job>) = e
+            .runs_mut()
+            .filter(|r| r.report.is_none())
+            .map(|r| {
+                let job = Job {
+                    case: r.job.case.clone(),
+                    set: r.job.set.clone(),
+                    out: r.job.out.clone(),
+                };
+                (r, job)
+            })
+            .unzip();
+        if jobs.is_empty() {
+            eprintln!("{name}: every run read back from {}", opts.work.display());
+            continue;
+        }
+        eprintln!("{name}: {} run(s)", jobs.len());
+        let results = batch::run_all(&jobs, opts.threads, opts.backend, opts.quiet);
+        for (run, r) in todo.into_iter().zip(results) {
+            match r {
+                Ok(d) => run.report = Some(d.report),
+                Err(e) => return Err(format!("{}: {e}", run.job.case.name)),
+            }
+        }
+    }
+    let path = doc::write(&manifest, &entries, opts)?;
+    Ok((entries, path))
+}
+
+/// The entry's runs: the example at the validation spacing, its sweep's
+/// points (the example's own sweep, or the manifest's `sweep_force`), and
+/// the convergence spacings.
+pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String> {
+    let example_path = base.join(&entry.example);
+    let example = load(&example_path)?;
+    let mut changes = Vec::new();
+    let case = match entry.spacing {
+        Some(dp) => at_spacing(&example, dp, &mut changes),
+        None => example.clone(),
+    };
+    let dir = work.join(&entry.name);
+    let mut out = EntryRuns {
+        entry: entry.clone(),
+        example: example.clone(),
+        example_path: example_path.clone(),
+        changes,
+        sweep: None,
+        points: Vec::new(),
+        main: None,
+        convergence: Vec::new(),
+    };
+    let sweep = match (&case.sweep, entry.sweep_force.is_empty()) {
+        (Some(s), _) => Some((s.param, s.values.clone())),
+        (None, false) => Some((SweepParam::Force, entry.sweep_force.clone())),
+        (None, true) => None,
+    };
+    let mut single = case.clone();
+    single.sweep = None;
+    single.name = entry.name.clone();
+    if let Some((param, values)) = sweep {
+        let pname = crate::sweep::param_name(param);
+        out.sweep = Some(param);
+        for (k, &v) in values.iter().enumerate() {
+            let mut pc = crate::sweep::apply(&single, param, v);
+            pc.name = format!("{}_{pname}{}", entry.name, k + 1);
+            out.points
+                .push((v, run(pc, dir.join(format!("{pname}_{}", k + 1)))?));
+        }
+    } else {
+        out.main = Some(run(single.clone(), dir.clone())?);
+    }
+    for (k, &dp) in entry.convergence.iter().enumerate() {
+        let mut notes = Vec::new();
+        let mut c = at_spacing(&single, dp, &mut notes);
+        c.name = format!("{}_dp{}", entry.name, k + 1);
+        out.convergence
+            .push((dp, run(c, dir.join(format!("dp_{}", k + 1)))?));
+    }
+    Ok(out)
+}
+
+fn run(case: Case, out: PathBuf) -> Result<Run, String> {
+    let set = crate::geometry::build(&case)
+        .map_err(|e| format!("{}: cannot be built: {e} ({})", case.name, e.help))?;
+    Ok(Run {
+        job: Job { case, set, out },
+        report: None,
+        reused: false,
+    })
+}
+
+/// Read and check an example; its diagnostics are errors here.
+pub fn load(path: &Path) -> Result<Case, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let (_, checked) = crate::check::check_bytes(&bytes);
+    checked.case.ok_or_else(|| {
+        let msgs: Vec<String> = checked
+            .diagnostics
+            .iter()
+            .map(|d| d.message.clone())
+            .collect();
+        format!(
+            "{} has errors (`chan check {}` shows them): {}",
+            path.display(),
+            path.display(),
+            msgs.join("; ")
+        )
+    })
+}
+
+/// The case at spacing `dp`. A periodic module must stay a whole number of
+/// spacings long, so its last segment is stretched to the nearest whole
+/// number (the change is said in `changes`).
+pub fn at_spacing(case: &Case, dp: f64, changes: &mut Vec<String>) -> Case {
+    let mut c = case.clone();
+    changes.push(format!(
+        "spacing {} m instead of the example's {} m",
+        crate::plot::num(dp),
+        crate::plot::num(case.particles.spacing)
+    ));
+    c.particles.spacing = dp;
+    if matches!(c.x_boundary, XBoundary::Periodic) {
+        let total: f64 = c.channel.segments.iter().map(|s| s.length).sum();
+        let n = (total / dp).round().max(1.0);
+        let stretch = n * dp - total;
+        if stretch.abs() > 1e-9 * total {
+            if let Some(last) = c.channel.segments.last_mut() {
+                last.length += stretch;
+                changes.push(format!(
+                    "segment `{}` {} long so that the periodic module is {n} spacings ({})",
+                    last.name,
+                    crate::plot::length(last.length),
+                    crate::plot::length(n * dp)
+                ));
+            }
+        }
+    }
+    c
+}
+
+/// The report in the job's directory, when it describes the job's case and
+/// the run finished.
+fn read_back(job: &Job) -> Option<Report> {
+    let text = std::fs::read_to_string(job.out.join("report.json")).ok()?;
+    let r: Report = serde_json::from_str(&text).ok()?;
+    let same = r.case.name == job.case.name
+        && r.case.dp == job.case.particles.spacing
+        && r.case.particles == job.set.len()
+        && r.case.body_force == job.case.body_force
+        && r.outcome.finished();
+    same.then_some(r)
+}

@@ -1,0 +1,234 @@
+//! `chan validate`: the paper's manifest is complete and builds; a small
+//! manifest runs end to end, writes the document with its figures, and is
+//! read back rather than rerun with `--reuse`.
+
+use chan::validate::manifest::{Manifest, Quantity};
+use std::path::Path;
+use std::process::Command;
+
+fn chan(args: &[&str], dir: &Path) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_chan"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("chan runs")
+}
+
+fn manifest_path() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/paper.toml")
+}
+
+#[test]
+fn the_papers_manifest_covers_its_eight_cases_and_every_run_builds() {
+    let path = manifest_path();
+    let m = Manifest::load(&path).unwrap();
+    let work = tempfile::tempdir().unwrap();
+    let mut examples = std::collections::BTreeSet::new();
+    for e in &m.cases {
+        let runs = chan::validate::plan(e, path.parent().unwrap(), work.path())
+            .unwrap_or_else(|err| panic!("{}: {err}", e.name));
+        examples.insert(e.example.clone());
+        assert!(runs.baseline().is_some(), "{}", e.name);
+        for t in &e.target {
+            match t.quantity {
+                // The issue's fit is over at least four forces.
+                Quantity::FRe => assert!(runs.points.len() >= 4, "{}", e.name),
+                Quantity::Linearity => assert!(runs.points.len() >= 2, "{}", e.name),
+                Quantity::StationFlowRate | Quantity::MeanVelocity => {
+                    let x = t.at.expect("a station quantity names its station");
+                    let base = runs.baseline().unwrap();
+                    let stations = base.job.case.output.probes.iter().flat_map(|p| match p {
+                        chan::case::Probe::FlowRate { stations, .. } => stations.clone(),
+                        _ => Vec::new(),
+                    });
+                    assert!(
+                        stations.into_iter().any(|s| (s - x).abs() < 1e-12),
+                        "{}: no flowrate probe at x = {x}",
+                        e.name
+                    );
+                }
+                _ => {}
+            }
+            if let Some(w) = t.within {
+                assert!(w > 0.0 && w < 0.05, "{}: target {w}", e.name);
+            }
+        }
+        // A coarser spacing says why.
+        assert_eq!(e.spacing.is_some(), e.spacing_why.is_some(), "{}", e.name);
+    }
+    // Tables 1 and 3: eight cases, one example each (the f–Re sweeps reuse
+    // or extend them).
+    for name in [
+        "plates2d_periodic",
+        "plates2d_developing",
+        "expansion2d",
+        "expansion_contraction2d",
+        "duct3d_periodic",
+        "duct3d_developing",
+        "expansion3d",
+        "expansion_contraction3d",
+    ] {
+        let e = m.cases.iter().find(|e| e.name == name).unwrap();
+        assert!(
+            e.paper_np.is_some() && e.paper_gpu_minutes.is_some(),
+            "{name}"
+        );
+        assert!(examples.contains(&format!("{name}.chan")), "{name}");
+    }
+}
+
+#[test]
+fn a_periodic_module_stays_whole_at_another_spacing() {
+    let case =
+        chan::validate::load(&manifest_path().with_file_name("duct3d_periodic.chan")).unwrap();
+    let mut changes = Vec::new();
+    let c = chan::validate::at_spacing(&case, 4.925e-5, &mut changes);
+    let total: f64 = c.channel.segments.iter().map(|s| s.length).sum();
+    let n = total / 4.925e-5;
+    assert!((n - n.round()).abs() < 1e-9, "{n}");
+    assert_eq!(changes.len(), 2, "{changes:?}");
+    chan::geometry::build(&c).unwrap();
+}
+
+const PLATES: &str = "case tiny
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel { segment { length 0.4 mm  gap 0.2 mm }  walls 3 layers }
+periodic
+force 0.01 m/s2
+particles { spacing 2e-5 m }
+physics { boundary noslip }
+time { end 0.1 s  steady 1e-4 over 0.01 s }
+output \"res\" { vtk off  profile at x = 0.1 mm along y  flowrate at x = 0.1 mm, 0.3 mm  shear at x = 0.1 mm }
+";
+
+const MANIFEST: &str = r#"
+paper = "the test paper"
+paper_hardware = "a test GPU"
+
+[[case]]
+name = "tiny"
+example = "tiny.chan"
+title = "tiny plates"
+source = "Figure 1"
+paper_np = 100
+paper_end_time = 1
+paper_gpu_minutes = 1
+convergence = [4e-5]
+
+[[case.paper_value]]
+quantity = "wall_shear"
+value = 0.99
+unit = "1/s"
+source = "Table 9"
+
+[[case.target]]
+quantity = "flow_rate"
+within = 0.2
+paper_error = 0.03
+
+[[case.target]]
+quantity = "wall_shear"
+
+[[case]]
+name = "tiny_fre"
+example = "tiny.chan"
+title = "tiny plates, two forces"
+source = "Figure 2"
+sweep_force = [0.01, 0.02]
+
+[[case.target]]
+quantity = "f_re"
+within = 0.2
+
+[[case.target]]
+quantity = "linearity"
+within = 0.01
+"#;
+
+#[test]
+fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("tiny.chan"), PLATES).unwrap();
+    std::fs::write(d.join("m.toml"), MANIFEST).unwrap();
+    let args = [
+        "validate",
+        "m.toml",
+        "--work",
+        "runs",
+        "--docs",
+        "docs",
+        "--backend",
+        "cpu",
+        "-q",
+    ];
+    let out = chan(&args, d);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+    // The summary, both sections, the targets, the paper's value, the
+    // convergence table and the figures.
+    for want in [
+        "| [tiny plates](#tiny) |",
+        "## tiny plates, two forces",
+        "| flow rate Q (mean over stations) |",
+        "0.99 1/s, Table 9",
+        "| f·Re, least-squares fit f = C/Re |",
+        "Convergence (the same case at 2 spacings",
+        "![tiny_profiles.svg](validation/tiny_profiles.svg)",
+        "![tiny_fre_f_re.svg](validation/tiny_fre_f_re.svg)",
+        "![tiny_convergence.svg](validation/tiny_convergence.svg)",
+    ] {
+        assert!(doc.contains(want), "missing {want:?} in\n{doc}");
+    }
+    for f in [
+        "tiny_profiles.svg",
+        "tiny_fre_f_re.svg",
+        "tiny_convergence.svg",
+    ] {
+        let svg = std::fs::read_to_string(d.join("docs/validation").join(f)).unwrap();
+        assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"), "{f}");
+    }
+    // Linear in the force (Stokes flow), within the 1% target.
+    let lin = doc
+        .lines()
+        .find(|l| l.starts_with("| Q/g against the first force's"))
+        .unwrap();
+    assert!(lin.ends_with("| met |"), "{lin}");
+    // Four runs: tiny, its convergence run, two sweep points.
+    for r in [
+        "runs/tiny",
+        "runs/tiny/dp_1",
+        "runs/tiny_fre/force_1",
+        "runs/tiny_fre/force_2",
+    ] {
+        assert!(d.join(r).join("report.json").is_file(), "{r}");
+    }
+
+    // Again with --reuse: nothing runs, and the document is the same.
+    let stamp = std::fs::metadata(d.join("runs/tiny/report.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let out = chan(
+        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
+        d,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("every run read back"), "{stderr}");
+    let again = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+    assert_eq!(doc, again);
+    let stamp2 = std::fs::metadata(d.join("runs/tiny/report.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(stamp, stamp2);
+
+    // An unknown entry is an error that names the entries.
+    let out = chan(&["validate", "m.toml", "--only", "nope"], d);
+    assert_eq!(out.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("tiny, tiny_fre"), "{stderr}");
+}
