@@ -553,24 +553,6 @@ fn fit_columns(case: &Case, notes: &mut Vec<String>) -> Result<Vec<(i32, i32)>, 
             "use a coarser spacing or a shorter channel".into(),
         ));
     }
-    // The neighbour grid divides the period into whole cells, and needs
-    // three so that a particle never sees its own periodic image.
-    let cell = crate::physics::kernel::cell_size(case.smoothing_length());
-    if case.is_periodic() && case.length() < 3.0 * cell {
-        return Err(GeometryError::new(
-            format!(
-                "a periodic channel must be at least three neighbour cells (3 × 2.1h = {}) long; it is {}",
-                mm(3.0 * cell),
-                mm(case.length())
-            ),
-            Some(segs[last].span),
-            format!(
-                "make segment `{}` at least {} longer, or use a finer spacing",
-                segs[last].name,
-                mm(3.0 * cell - case.length())
-            ),
-        ));
-    }
     if case.is_periodic() && !is_whole(total) {
         let (lo, hi) = (total.floor().max(1.0), total.ceil());
         let name = &segs[last].name;
@@ -627,6 +609,32 @@ fn fit_columns(case: &Case, notes: &mut Vec<String>) -> Result<Vec<(i32, i32)>, 
         j_prev = j;
     }
     Ok(cols)
+}
+
+/// Whether the engine can run the case on top of building it: the
+/// neighbour grid divides a periodic channel into whole cells and needs
+/// three, so that a particle never sees its own periodic image.
+pub fn runnable(case: &Case) -> Result<(), GeometryError> {
+    let cell = crate::physics::kernel::cell_size(case.smoothing_length());
+    let Some(last) = case.channel.segments.last() else {
+        return Ok(());
+    };
+    if case.is_periodic() && case.length() < 3.0 * cell {
+        return Err(GeometryError::new(
+            format!(
+                "a periodic channel must be at least three neighbour cells (3 × 2.1h = {}) long to run; it is {}",
+                mm(3.0 * cell),
+                mm(case.length())
+            ),
+            Some(last.span),
+            format!(
+                "make segment `{}` at least {} longer, or use a finer spacing",
+                last.name,
+                mm(3.0 * cell - case.length())
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Builds the initial particle set of a checked case.

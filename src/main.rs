@@ -165,8 +165,13 @@ fn main() -> ExitCode {
     }
 }
 
-/// Read, check and compile a case; diagnostics go to stderr.
-fn load(path: &Path, color: bool) -> Result<(chan::case::Case, chan::geometry::ParticleSet), u8> {
+/// Read, check and compile a case (and, `for_run`, check that the engine
+/// can run it); diagnostics go to stderr.
+fn load(
+    path: &Path,
+    color: bool,
+    for_run: bool,
+) -> Result<(chan::case::Case, chan::geometry::ParticleSet), u8> {
     let bytes = std::fs::read(path).map_err(|e| {
         eprintln!("error: cannot read {}: {e}", path.display());
         EXIT_IO
@@ -182,7 +187,12 @@ fn load(path: &Path, color: bool) -> Result<(chan::case::Case, chan::geometry::P
     let Some(case) = checked.case else {
         return Err(EXIT_CASE);
     };
-    match chan::geometry::build(&case) {
+    let runnable = || match for_run {
+        true => chan::geometry::runnable(&case),
+        false => Ok(()),
+    };
+    let built = chan::geometry::build(&case).and_then(|set| runnable().map(|_| set));
+    match built {
         Ok(set) => Ok((case, set)),
         Err(e) => {
             let d = diagnostic::Diagnostic::error(
@@ -199,7 +209,7 @@ fn load(path: &Path, color: bool) -> Result<(chan::case::Case, chan::geometry::P
 }
 
 fn compile(path: &Path, output: Option<PathBuf>, color: bool) -> ExitCode {
-    let (case, set) = match load(path, color) {
+    let (case, set) = match load(path, color, false) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };
@@ -235,7 +245,7 @@ fn run(
     quiet: bool,
     color: bool,
 ) -> ExitCode {
-    let (case, set) = match load(path, color) {
+    let (case, set) = match load(path, color, true) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };
@@ -265,7 +275,7 @@ fn run(
     for (k, &v) in sweep.values.iter().enumerate() {
         let mut pc = chan::sweep::apply(&case, sweep.param, v);
         pc.name = format!("{}_{name}{}", case.name, k + 1);
-        match chan::geometry::build(&pc) {
+        match chan::geometry::build(&pc).and_then(|s| chan::geometry::runnable(&pc).map(|_| s)) {
             Ok(s) => jobs.push(Job {
                 case: pc,
                 set: s,

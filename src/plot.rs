@@ -111,3 +111,23 @@ pub fn range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
 }
 
 pub type PlotResult = Result<String, String>;
+
+/// The legend box every plot uses, at `pos`.
+pub fn legend<
+    'a,
+    DB: plotters::prelude::DrawingBackend + 'a,
+    CT: plotters::coord::CoordTranslate,
+>(
+    chart: &mut plotters::chart::ChartContext<'a, DB, CT>,
+    pos: plotters::chart::SeriesLabelPosition,
+) -> Result<(), String> {
+    use plotters::style::{Color, BLACK, WHITE};
+    chart
+        .configure_series_labels()
+        .position(pos)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 13))
+        .draw()
+        .map_err(|e| e.to_string())
+}

@@ -12,7 +12,7 @@
 use crate::analytic::{self, Duct, Plates};
 use crate::case::{Case, Section};
 use crate::output::write_atomic;
-use crate::plot::{axis_label, exponent, length, num, range, tick_formatter, PlotResult};
+use crate::plot::{axis_label, exponent, legend, length, num, range, tick_formatter, PlotResult};
 use crate::run::{Outcome, ProfileSeries, RunResult};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -867,14 +867,7 @@ fn profile_svg(fp: &FinalProfile, line: Option<&Line>, case: &str) -> PlotResult
             .map_err(|e| e.to_string())?
             .label("measured (final average)")
             .legend(|(x, y)| Circle::new((x + 10, y), 3, BLUE.filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerMiddle)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        legend(&mut chart, SeriesLabelPosition::LowerMiddle)?;
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(svg)
@@ -983,14 +976,7 @@ fn flowrate_svg(
                 .draw_series(pts.iter().map(|&p| Circle::new(p, 2, color.filled())))
                 .map_err(|e| e.to_string())?;
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         root.present().map_err(|e| e.to_string())?;
     }
     Ok(svg)

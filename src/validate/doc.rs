@@ -215,6 +215,12 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
                     ),
                 ]
             }
+            None if e.entry.skip.is_some() => [
+                "not run (see below)".into(),
+                String::new(),
+                String::new(),
+                String::new(),
+            ],
             None => [
                 "not run".into(),
                 String::new(),
@@ -257,14 +263,20 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
         e.example_path.display()
     );
     if !e.changes.is_empty() {
+        let whys: Vec<&str> = [&en.spacing_why, &en.end_why]
+            .into_iter()
+            .flatten()
+            .map(|w| w.as_str())
+            .collect();
         let _ = writeln!(
             s,
             "Run with {}{}.",
             e.changes.join("; "),
-            en.spacing_why
-                .as_ref()
-                .map(|w| format!(": {w}"))
-                .unwrap_or_default()
+            if whys.is_empty() {
+                String::new()
+            } else {
+                format!(". Why: {}", whys.join("; "))
+            }
         );
     }
     let _ = writeln!(s);
@@ -272,17 +284,24 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
         return Ok(());
     };
     let Some(r) = base.report.as_ref() else {
-        let _ = writeln!(
-            s,
-            "Not run yet: `chan validate --only {}` runs it.\n",
-            en.name
-        );
+        match &en.skip {
+            Some(why) => {
+                let _ = writeln!(s, "Not run: {}\n", why.trim().replace('\n', " "));
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "Not run yet: `chan validate --only {}` runs it.\n",
+                    en.name
+                );
+            }
+        }
         return Ok(());
     };
     let _ = writeln!(
         s,
         "{} particles ({} fluid, {} wall), dp = {} m, {} across the narrowest section; \
-         {} after {} steps ({} s simulated{}); {} wall on {} ({:.2e} particle-steps/s).\n",
+         {} ({} steps, {} s simulated{}); {} wall on {} ({:.2e} particle-steps/s).\n",
         r.case.particles,
         r.case.fluid,
         r.case.walls,
@@ -351,6 +370,9 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
         );
     }
     let _ = writeln!(s);
+    if by_station(en) {
+        second_half(s, base);
+    }
 
     let mut figs = Vec::new();
     let mut draw = |name: String, svg: Result<Option<String>, String>| -> Result<(), String> {
@@ -376,16 +398,7 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
             figures::f_re(&pts, c, exact, &en.title).map(Some),
         )?;
     }
-    let by_station = en.target.iter().any(|t| {
-        matches!(
-            t.quantity,
-            Quantity::StationFlowRate
-                | Quantity::StationSpread
-                | Quantity::Linearity
-                | Quantity::Lubrication
-        )
-    });
-    if by_station {
+    if by_station(en) {
         draw(
             format!("{}_stations.svg", en.name),
             figures::stations(e, &en.title),
@@ -411,6 +424,71 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
         let _ = writeln!(s, "{}\n", d.trim().replace('\n', " "));
     }
     Ok(())
+}
+
+/// Whether the entry's targets are about the stations' flow rates.
+fn by_station(en: &Entry) -> bool {
+    en.target.iter().any(|t| {
+        matches!(
+            t.quantity,
+            Quantity::StationFlowRate
+                | Quantity::StationSpread
+                | Quantity::Linearity
+                | Quantity::Lubrication
+        )
+    })
+}
+
+/// The stations over the second half of the run against the last window.
+fn second_half(s: &mut String, run: &Run) {
+    let (Some(r), Some(rows)) = (run.report.as_ref(), measure::second_half(run)) else {
+        return;
+    };
+    let Some(fr) = r.final_flow_rates.as_ref() else {
+        return;
+    };
+    let refs: Vec<Option<f64>> = r
+        .comparisons
+        .iter()
+        .filter(|c| c.name.starts_with("flow rate Q at x = "))
+        .map(|c| c.analytic)
+        .collect();
+    let t_end = r.simulated_time;
+    let _ = writeln!(
+        s,
+        "The flow rates above are the report's, averaged over its last window. Over the \
+         second half of the run (t ≥ {} s, {} samples from `flowrate.csv`):\n\n\
+         | station | last window | mean, second half | standard deviation | reference |\n\
+         |---:|---:|---:|---:|---|",
+        num(0.5 * t_end),
+        rows.first().map_or(0, |r| r.3)
+    );
+    for (k, (x, mean, sd, _)) in rows.iter().enumerate() {
+        let rel = |v: f64| match refs.get(k).copied().flatten() {
+            Some(q) if q != 0.0 => format!(" ({})", pct(v / q - 1.0)),
+            _ => String::new(),
+        };
+        let sd_rel = match refs.get(k).copied().flatten() {
+            Some(q) if q != 0.0 => format!(" ({:.2}%)", sd / q.abs() * 100.0),
+            _ => String::new(),
+        };
+        let _ = writeln!(
+            s,
+            "| {} | {}{} | {}{} | {}{sd_rel} | {} |",
+            length(*x),
+            num(fr.values[k]),
+            rel(fr.values[k]),
+            num(*mean),
+            rel(*mean),
+            num(*sd),
+            refs.get(k)
+                .copied()
+                .flatten()
+                .map(num)
+                .unwrap_or("—".into())
+        );
+    }
+    let _ = writeln!(s);
 }
 
 /// (dp, across, quantity, error) for each run of a convergence study,

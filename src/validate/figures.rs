@@ -7,7 +7,7 @@ use super::manifest::Quantity;
 use super::{EntryRuns, Run};
 use crate::analytic::Duct;
 use crate::geometry::Kind;
-use crate::plot::{axis_label, exponent, length, num, range, tick_formatter};
+use crate::plot::{axis_label, exponent, legend, length, num, range, tick_formatter};
 use crate::report::FinalProfile;
 use crate::sweep::Point;
 use plotters::prelude::*;
@@ -185,14 +185,7 @@ pub fn profiles(run: &Run, title: &str) -> Svg {
                 .label(name.clone())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 3, col.filled()));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerMiddle)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(err)?;
+        legend(&mut chart, SeriesLabelPosition::LowerMiddle)?;
         let note = if any_measured_q {
             "dots: chan (final average); lines: developed profile with the station's measured Q"
         } else {
@@ -262,14 +255,7 @@ pub fn f_re(points: &[Point], c: f64, exact: f64, title: &str) -> Result<String,
             .map_err(err)?
             .label("chan")
             .legend(|(x, y)| Circle::new((x + 10, y), 4, COLOURS[0].filled()));
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(err)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         root.present().map_err(err)?;
     }
     Ok(svg)
@@ -378,14 +364,7 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
                 .label(name.clone())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(err)?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         root.draw(&Text::new(
             "thin lines: the reference (inflow, or the lubrication estimate)",
             (70, 458),
@@ -646,14 +625,7 @@ pub fn convergence(rows: &[(f64, usize, Quantity, f64)], title: &str) -> Svg {
                 .label("∝ dp²")
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.5)));
         }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .label_font(("sans-serif", 13))
-            .draw()
-            .map_err(err)?;
+        legend(&mut chart, SeriesLabelPosition::LowerRight)?;
         root.present().map_err(err)?;
     }
     Ok(Some(svg))

@@ -34,6 +34,11 @@ pub struct Entry {
     /// Run at this spacing instead of the example's, and why.
     pub spacing: Option<f64>,
     pub spacing_why: Option<String>,
+    /// Stop at this simulated time instead of the example's end, and why.
+    pub end_time: Option<f64>,
+    pub end_why: Option<String>,
+    /// Not run by `chan validate`, and why (the document says so).
+    pub skip: Option<String>,
     /// Body forces to sweep when the example has no sweep of its own.
     #[serde(default)]
     pub sweep_force: Vec<f64>,

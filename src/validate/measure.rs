@@ -212,3 +212,40 @@ pub fn linearity(e: &EntryRuns) -> Option<f64> {
     }
     worst
 }
+
+/// Per station, Q over the second half of the run, from its
+/// `flowrate.csv`: (x, mean, standard deviation, samples). The report's
+/// values are the last averaging window's; these show how much that
+/// window can differ from a longer one.
+pub fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64, usize)>> {
+    let r = run.report.as_ref()?;
+    let stations = &r.final_flow_rates.as_ref()?.stations;
+    let text = std::fs::read_to_string(run.job.out.join("flowrate.csv")).ok()?;
+    let rows: Vec<Vec<f64>> = text
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').map(|v| v.trim().parse().ok()).collect())
+        .filter(|row: &Vec<f64>| row.len() == stations.len() + 1)
+        .collect();
+    let t_end = rows.last()?[0];
+    let late: Vec<&Vec<f64>> = rows.iter().filter(|row| row[0] >= 0.5 * t_end).collect();
+    if late.len() < 2 {
+        return None;
+    }
+    let n = late.len() as f64;
+    Some(
+        stations
+            .iter()
+            .enumerate()
+            .map(|(k, &x)| {
+                let mean = late.iter().map(|row| row[k + 1]).sum::<f64>() / n;
+                let var = late
+                    .iter()
+                    .map(|row| (row[k + 1] - mean).powi(2))
+                    .sum::<f64>()
+                    / n;
+                (x, mean, var.sqrt(), late.len())
+            })
+            .collect(),
+    )
+}

@@ -102,7 +102,8 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
         entries.push(plan(entry, base, &opts.work)?);
     }
     for e in &mut entries {
-        let selected = opts.only.is_empty() || opts.only.contains(&e.entry.name);
+        let selected =
+            e.entry.skip.is_none() && (opts.only.is_empty() || opts.only.contains(&e.entry.name));
         // Read back what matches; run the rest when the entry is selected.
         for run in e.runs_mut() {
             if let Some(r) = read_back(&run.job) {
@@ -152,10 +153,18 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
     let example_path = base.join(&entry.example);
     let example = load(&example_path)?;
     let mut changes = Vec::new();
-    let case = match entry.spacing {
+    let mut case = match entry.spacing {
         Some(dp) => at_spacing(&example, dp, &mut changes),
         None => example.clone(),
     };
+    if let Some(t) = entry.end_time {
+        changes.push(format!(
+            "end time {} s instead of the example's {} s",
+            crate::plot::num(t),
+            crate::plot::num(case.time.end)
+        ));
+        case.time.end = t;
+    }
     let dir = work.join(&entry.name);
     let mut out = EntryRuns {
         entry: entry.clone(),
@@ -199,7 +208,8 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
 
 fn run(case: Case, out: PathBuf) -> Result<Run, String> {
     let set = crate::geometry::build(&case)
-        .map_err(|e| format!("{}: cannot be built: {e} ({})", case.name, e.help))?;
+        .and_then(|set| crate::geometry::runnable(&case).map(|_| set))
+        .map_err(|e| format!("{}: cannot be run: {e} ({})", case.name, e.help))?;
     Ok(Run {
         job: Job { case, set, out },
         report: None,
@@ -263,8 +273,11 @@ fn read_back(job: &Job) -> Option<Report> {
     let r: Report = serde_json::from_str(&text).ok()?;
     let same = r.case.name == job.case.name
         && r.case.dp == job.case.particles.spacing
-        && r.case.particles == job.set.len()
+        // The initial counts: with an inlet the total changes as it runs.
+        && r.case.fluid == job.set.counts().fluid
+        && r.case.walls == job.set.counts().wall
         && r.case.body_force == job.case.body_force
+        && r.simulated_time <= job.case.time.end * (1.0 + 1e-9)
         && r.outcome.finished();
     same.then_some(r)
 }
