@@ -158,12 +158,50 @@ fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String
     s
 }
 
-/// Run the jobs, in order of the slice's results. On the CPU they run side
+/// Run the jobs; the results are in the jobs' order. On the CPU they run side
 /// by side with the cores shared out (one run on fewer threads scales better
 /// than one on all of them); a GPU takes them one at a time. Each summary is
 /// printed as its run ends.
 pub fn run_all(
     jobs: &[Job],
+    threads: usize,
+    choice: Where,
+    quiet: bool,
+) -> Vec<Result<Done, String>> {
+    // One job bigger than all the others together (a case at the paper's
+    // spacing with its coarser convergence runs) would leave cores idle once
+    // the small ones finish: it runs first, on every core, alone.
+    let sizes: Vec<usize> = jobs.iter().map(|j| j.set.len()).collect();
+    let total: usize = sizes.iter().sum();
+    if let Some(big) = (0..jobs.len()).find(|&k| jobs.len() > 1 && 2 * sizes[k] > total) {
+        let first = run_one(&jobs[big], threads, choice, quiet);
+        if let Ok(d) = &first {
+            print!("{}", d.summary);
+        }
+        let rest: Vec<usize> = (0..jobs.len()).filter(|&k| k != big).collect();
+        let mut others = side_by_side(
+            &rest.iter().map(|&k| &jobs[k]).collect::<Vec<_>>(),
+            threads,
+            choice,
+            quiet,
+        )
+        .into_iter();
+        let mut first = Some(first);
+        return (0..jobs.len())
+            .map(|k| {
+                if k == big {
+                    first.take().unwrap()
+                } else {
+                    others.next().unwrap()
+                }
+            })
+            .collect();
+    }
+    side_by_side(&jobs.iter().collect::<Vec<_>>(), threads, choice, quiet)
+}
+
+fn side_by_side(
+    jobs: &[&Job],
     threads: usize,
     choice: Where,
     quiet: bool,

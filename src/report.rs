@@ -239,6 +239,24 @@ fn snapped(size: f64, dp: f64) -> f64 {
     (size / dp).round().max(1.0) * dp
 }
 
+/// The case with every section as the geometry builds it, for the
+/// references: the lubrication estimate goes as the narrow gap cubed, so
+/// the half layer a 16.5-dp gap gains when built moves it by ~9%.
+pub fn as_built(case: &Case) -> Case {
+    let dp = case.particles.spacing;
+    let mut c = case.clone();
+    for s in &mut c.channel.segments {
+        s.section = match s.section {
+            Section::Gap(g) => Section::Gap(snapped(g, dp)),
+            Section::Rect { width, height } => Section::Rect {
+                width: snapped(width, dp),
+                height: snapped(height, dp),
+            },
+        };
+    }
+    c
+}
+
 /// The walls of the first probe line along `axis`, as the run measured them.
 fn measured_walls(result: &RunResult, axis: &str) -> Option<(f64, f64)> {
     result
@@ -328,16 +346,20 @@ fn analyse(case: &Case, result: &RunResult) -> Analysis {
         Some((
             result
                 .inflow
-                .unwrap_or_else(|| analytic::lubrication(case).0),
+                .unwrap_or_else(|| analytic::lubrication(&as_built(case)).0),
             "inflow u·A".into(),
         ))
     } else if case.body_force != 0.0 {
         notes.push(
-            "the lubrication estimate treats each segment as fully developed and ignores the \
-             losses at the junctions: an estimate, not an exact reference"
+            "the lubrication estimate treats each segment, in its section as built, as fully \
+             developed and ignores the losses at the junctions: an estimate, not an exact \
+             reference"
                 .into(),
         );
-        Some((analytic::lubrication(case).0, "lubrication estimate".into()))
+        Some((
+            analytic::lubrication(&as_built(case)).0,
+            "lubrication estimate".into(),
+        ))
     } else {
         None
     };

@@ -272,7 +272,11 @@ fn several_segments_get_the_lubrication_estimate() {
     ))
     .unwrap();
     let case = case(&src);
-    let (q_lub, _) = chan::analytic::lubrication(&case);
+    // The estimate is for the sections as built: 0.4925 mm is 16.5 dp,
+    // built as 17 layers, and Q goes as its cube.
+    let (q_lub, _) = chan::analytic::lubrication(&chan::report::as_built(&case));
+    let (q_nominal, _) = chan::analytic::lubrication(&case);
+    assert!(q_lub / q_nominal > 1.08, "{q_lub} {q_nominal}");
     let mut r = result(&case.name, vec![-2e-3, 2e-3, 6e-3], q_lub, vec![], vec![]);
     r.flow_rates.values.last_mut().unwrap()[1] *= 1.02;
     let c = comparisons(&case, &r);

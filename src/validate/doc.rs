@@ -301,17 +301,15 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
     let _ = writeln!(
         s,
         "{} particles ({} fluid, {} wall), dp = {} m, {} across the narrowest section; \
-         {} ({} steps, {} s simulated{}); {} wall on {} ({:.2e} particle-steps/s).\n",
+         {}{}; {} wall on {} ({:.2e} particle-steps/s).\n",
         r.case.particles,
         r.case.fluid,
         r.case.walls,
         num(r.case.dp),
         across(base),
         r.stopped_because,
-        r.steps,
-        num(r.simulated_time),
         en.paper_end_time
-            .map(|t| format!(", the paper ran {} s", num(t)))
+            .map(|t| format!(" (the paper ran {} s)", num(t)))
             .unwrap_or_default(),
         minutes(r.wall_seconds),
         r.backend,
@@ -447,12 +445,8 @@ fn second_half(s: &mut String, run: &Run) {
     let Some(fr) = r.final_flow_rates.as_ref() else {
         return;
     };
-    let refs: Vec<Option<f64>> = r
-        .comparisons
-        .iter()
-        .filter(|c| c.name.starts_with("flow rate Q at x = "))
-        .map(|c| c.analytic)
-        .collect();
+    let reference = measure::station_reference(run).map(|r| r.0);
+    let refs: Vec<Option<f64>> = rows.iter().map(|_| reference).collect();
     let t_end = r.simulated_time;
     let _ = writeln!(
         s,

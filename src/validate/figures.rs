@@ -265,7 +265,10 @@ pub fn f_re(points: &[Point], c: f64, exact: f64, title: &str) -> Result<String,
 /// reference where the report has one.
 pub fn stations(e: &EntryRuns, title: &str) -> Svg {
     let runs: Vec<(String, &Run)> = if e.points.is_empty() {
-        e.main.iter().map(|r| (String::from("chan"), r)).collect()
+        e.main
+            .iter()
+            .map(|r| (String::from("chan, last window"), r))
+            .collect()
     } else {
         let pname = e.sweep.map(crate::sweep::param_name).unwrap_or("");
         e.points
@@ -284,14 +287,7 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
         if fr.stations.len() < 2 {
             continue;
         }
-        let reference: Option<f64> = r
-            .comparisons
-            .iter()
-            .find(|c| {
-                c.name.starts_with("flow rate Q, mean over stations")
-                    || c.name.starts_with("flow rate Q at x = ")
-            })
-            .and_then(|c| c.analytic);
+        let reference = super::measure::station_reference(run).map(|r| r.0);
         let pts: Vec<(f64, f64)> = fr
             .stations
             .iter()
@@ -311,16 +307,44 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
     };
     let cy = exponent(all().map(f64::abs).fold(0.0, f64::max));
     let sy = 10f64.powi(-cy);
+    let paper_q: Vec<f64> = e
+        .entry
+        .paper_value
+        .iter()
+        .filter(|p| p.quantity == Quantity::StationFlowRate && p.at.is_some())
+        .map(|p| p.value)
+        .collect();
     let (x0, x1) = range(
         series.iter().flat_map(|s| s.1.iter().map(|p| p.0 * 1e3)),
         0.1,
     );
-    let (y0, y1) = range(all().map(|v| v * sy).chain([0.0]), 0.1);
+    let bars: Vec<f64> = e
+        .baseline()
+        .and_then(super::measure::second_half)
+        .map(|rows| rows.iter().flat_map(|r| [r.1 - r.2, r.1 + r.2]).collect())
+        .unwrap_or_default();
+    let (y0, y1) = range(
+        all()
+            .chain(paper_q)
+            .chain(bars)
+            .map(|v| v * sy)
+            .chain([0.0]),
+        0.1,
+    );
+    // The paper's station values, as the manifest quotes them.
+    let paper: Vec<(f64, f64)> = e
+        .entry
+        .paper_value
+        .iter()
+        .filter(|p| p.quantity == Quantity::StationFlowRate)
+        .filter_map(|p| Some((p.at?, p.value)))
+        .collect();
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (720, 480)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (720, 500)).into_drawing_area();
         root.fill(&WHITE).map_err(err)?;
-        let mut chart = ChartBuilder::on(&root)
+        let (plot, foot) = root.split_vertically(480);
+        let mut chart = ChartBuilder::on(&plot)
             .caption(format!("{title}: Q at the stations"), ("sans-serif", 18))
             .margin(15)
             .x_label_area_size(45)
@@ -364,10 +388,41 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
                 .label(name.clone())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
         }
+        // The second half of the run: mean ± one standard deviation.
+        if let Some(rows) = e.baseline().and_then(super::measure::second_half) {
+            let grey = RGBColor(120, 120, 120);
+            chart
+                .draw_series(rows.iter().map(|&(x, m, sd, _)| {
+                    ErrorBar::new_vertical(
+                        x * 1e3,
+                        (m - sd) * sy,
+                        m * sy,
+                        (m + sd) * sy,
+                        grey.stroke_width(1),
+                        8,
+                    )
+                }))
+                .map_err(err)?
+                .label("second half of the run: mean ± s.d.")
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x + 10, y - 5), (x + 10, y + 5)], grey)
+                });
+        }
+        if !paper.is_empty() {
+            chart
+                .draw_series(
+                    paper
+                        .iter()
+                        .map(|&(x, q)| Cross::new((x * 1e3, q * sy), 6, BLACK.stroke_width(2))),
+                )
+                .map_err(err)?
+                .label("paper")
+                .legend(|(x, y)| Cross::new((x + 10, y), 6, BLACK.stroke_width(2)));
+        }
         legend(&mut chart, SeriesLabelPosition::LowerRight)?;
-        root.draw(&Text::new(
+        foot.draw(&Text::new(
             "thin lines: the reference (inflow, or the lubrication estimate)",
-            (70, 458),
+            (70, 2),
             ("sans-serif", 12),
         ))
         .map_err(err)?;

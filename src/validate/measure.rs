@@ -116,17 +116,35 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
         })
         .filter(|c| c.analytic.is_some())
         .map(|c| from(c, label(&c.name, exact_name(r)))),
-        Quantity::Lubrication => comparison(r, |n| {
-            n.starts_with("flow rate Q, mean over stations") && n.contains("lubrication")
-        })
-        .map(|c| from(c, "lubrication estimate".into())),
+        // Computed here rather than read from the report, so that runs
+        // written before the estimate took the built sections compare alike.
+        Quantity::Lubrication => {
+            let q = r
+                .final_flow_rates
+                .as_ref()
+                .map(|f| &f.values)
+                .filter(|v| !v.is_empty())?;
+            let mean = q.iter().sum::<f64>() / q.len() as f64;
+            let reference = crate::analytic::lubrication(&crate::report::as_built(&run.job.case)).0;
+            Some(Measured {
+                value: mean,
+                reference: Some(reference),
+                reference_is: "lubrication estimate, sections as built".into(),
+                error: Some((mean - reference) / reference.abs()),
+                unit: if r.case.dim == 2 { "m²/s" } else { "m³/s" }.into(),
+            })
+        }
         Quantity::StationFlowRate => {
             let k = station(r, at?)?;
-            r.comparisons
-                .iter()
-                .filter(|c| c.name.starts_with("flow rate Q at x = "))
-                .nth(k)
-                .map(|c| from(c, label(&c.name, "reference")))
+            let q = r.final_flow_rates.as_ref()?.values[k];
+            let (reference, reference_is) = station_reference(run)?;
+            Some(Measured {
+                value: q,
+                reference: Some(reference),
+                reference_is,
+                error: Some((q - reference) / reference.abs()),
+                unit: if r.case.dim == 2 { "m²/s" } else { "m³/s" }.into(),
+            })
         }
         Quantity::MeanVelocity => mean_velocity(run, r, at?),
         Quantity::StationSpread => {
@@ -211,6 +229,23 @@ pub fn linearity(e: &EntryRuns) -> Option<f64> {
         }
     }
     worst
+}
+
+/// The flow rate every station should carry, and what it is: the report's
+/// reference (analytic, or the inflow), except that a periodic channel of
+/// several segments gets the lubrication estimate computed here.
+pub fn station_reference(run: &Run) -> Option<(f64, String)> {
+    let r = run.report.as_ref()?;
+    let case = &run.job.case;
+    if case.is_periodic() && case.channel.segments.len() > 1 {
+        let q = crate::analytic::lubrication(&crate::report::as_built(case)).0;
+        return Some((q, "lubrication estimate, sections as built".into()));
+    }
+    let c = r
+        .comparisons
+        .iter()
+        .find(|c| c.name.starts_with("flow rate Q at x = "))?;
+    Some((c.analytic?, label(&c.name, "reference")))
 }
 
 /// Per station, Q over the second half of the run, from its

@@ -277,7 +277,7 @@ fn read_back(job: &Job) -> Option<Report> {
         && r.case.fluid == job.set.counts().fluid
         && r.case.walls == job.set.counts().wall
         && r.case.body_force == job.case.body_force
-        && r.simulated_time <= job.case.time.end * (1.0 + 1e-9)
+        && r.simulated_time <= job.case.time.end + 2.0 * r.last_dt
         && r.outcome.finished();
     same.then_some(r)
 }
