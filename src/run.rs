@@ -491,7 +491,14 @@ pub fn run(
     if q_span > 0.0 {
         flush_flow(&mut flow, &mut q_acc, &mut q_span, t);
     }
-    if let Some((mean, window)) = flow.mean_over_last(interval) {
+    // The final flow rates average over the steady monitor's window when the
+    // run stopped steady (the output interval can be longer than the whole
+    // run, and would take in the start-up), else over one output interval.
+    let final_window = match outcome {
+        Outcome::Steady { window, .. } => window,
+        _ => interval,
+    };
+    if let Some((mean, window)) = flow.mean_over_last(final_window) {
         flow.final_mean = Some(mean);
         flow.final_window = window;
     }

@@ -225,6 +225,51 @@ fn bad_case_writes_nothing() {
     );
 }
 
+/// A run that turns steady before its first output interval ends reports
+/// the flow rate over the steady window, not a mean that takes in the
+/// start-up.
+#[test]
+fn steady_before_one_output_interval_reports_the_steady_flow_rate() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("c.chan"),
+        PLATES
+            .replace(
+                "time { end 0.05 s }",
+                "time { end 2 s  steady 1e-4 over 0.02 s }",
+            )
+            .replace("vtk every 0.01 s", "vtk every 2 s"),
+    )
+    .unwrap();
+    let out = chan(&["run", "c.chan", "--backend", "cpu"], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("res/report.json")).unwrap())
+            .unwrap();
+    assert_eq!(report["outcome"]["kind"], "steady", "{report}");
+    let t = report["simulated_time"].as_f64().unwrap();
+    assert!(t < 1.0, "steady at {t} s, before the 2 s output interval");
+    let q = report["final_flow_rates"]["values"][0].as_f64().unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("res/flowrate.csv")).unwrap();
+    let last: f64 = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .nth(1)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(
+        (q / last - 1.0).abs() < 1e-3,
+        "reported {q}, last sample {last}"
+    );
+}
+
 /// A periodic channel shorter than three neighbour cells is a diagnostic
 /// naming the segment, not a panic in the engine.
 #[test]
