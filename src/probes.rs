@@ -56,7 +56,14 @@ pub struct ProfileProbe {
     sum_c: Vec<f64>,
     sum_w: Vec<f64>,
     count: Vec<u64>,
+    /// Closed sampling windows since the last take: (end time, Σu, Σc, Σw,
+    /// count), so that a run that turns steady can average over its steady
+    /// window alone.
+    closed: Vec<ClosedWindow>,
 }
+
+/// A closed sampling window: its end time and the sums of its samples.
+type ClosedWindow = (f64, Vec<f64>, Vec<f64>, Vec<f64>, Vec<u64>);
 
 /// An averaged profile: per bin, the weighted mean coordinate of its
 /// samples (m; the bin centre while particles keep their lattice rows, off
@@ -85,7 +92,20 @@ impl ProfileProbe {
             sum_c: vec![0.0; nbins],
             sum_w: vec![0.0; nbins],
             count: vec![0; nbins],
+            closed: Vec::new(),
         }
+    }
+
+    /// End the sampling window at time t (its sums are kept apart).
+    pub fn close_window(&mut self, t: f64) {
+        let n = self.nbins;
+        self.closed.push((
+            t,
+            std::mem::replace(&mut self.sum_u, vec![0.0; n]),
+            std::mem::replace(&mut self.sum_c, vec![0.0; n]),
+            std::mem::replace(&mut self.sum_w, vec![0.0; n]),
+            std::mem::replace(&mut self.count, vec![0; n]),
+        ));
     }
 
     /// Add the state with a weight (the run uses the step's dt, so the
@@ -116,7 +136,23 @@ impl ProfileProbe {
     }
 
     /// The average since the last `take`, then reset.
-    pub fn take(&mut self, _domain: &Domain) -> Profile {
+    pub fn take(&mut self, domain: &Domain) -> Profile {
+        self.take_since(domain, f64::NEG_INFINITY)
+    }
+
+    /// The average over the windows that closed after `t0` and the open
+    /// one, then reset.
+    pub fn take_since(&mut self, _domain: &Domain, t0: f64) -> Profile {
+        for (t, u, c, w, n) in std::mem::take(&mut self.closed) {
+            if t > t0 {
+                for k in 0..self.nbins {
+                    self.sum_u[k] += u[k];
+                    self.sum_c[k] += c[k];
+                    self.sum_w[k] += w[k];
+                    self.count[k] += n[k];
+                }
+            }
+        }
         let mut out = Profile {
             coord: Vec::new(),
             u: Vec::new(),

@@ -433,6 +433,9 @@ pub fn run(
         win_w += weight;
         if t >= next_sample {
             next_sample += sample_dt;
+            for (p, _) in profile_probes.iter_mut() {
+                p.close_window(t);
+            }
             if !stations.is_empty() {
                 for (a, w) in q_acc.iter_mut().zip(&win_acc) {
                     *a += w;
@@ -455,7 +458,13 @@ pub fn run(
             if want_vtk {
                 frames.emit(backend.state())?;
             }
-            record_profiles(&mut series, &mut profile_probes, domain, t);
+            // Steady: the last profile is the steady window's, as the flow
+            // rates are (the interval may reach back into the start-up).
+            let since = match (is_steady, steady_window) {
+                (true, Some((_, w))) => t - w * (1.0 + 1e-9),
+                _ => f64::NEG_INFINITY,
+            };
+            record_profiles(&mut series, &mut profile_probes, domain, t, since);
             prof_n = 0;
             write_series(out, &case.name, &series, &flow)?;
         }
@@ -503,7 +512,13 @@ pub fn run(
         flow.final_window = window;
     }
     if prof_n > 0 {
-        record_profiles(&mut series, &mut profile_probes, domain, t);
+        record_profiles(
+            &mut series,
+            &mut profile_probes,
+            domain,
+            t,
+            f64::NEG_INFINITY,
+        );
     }
     write_series(out, &case.name, &series, &flow)?;
     let described = backend.describe();
@@ -594,14 +609,16 @@ fn axis_name(a: crate::case::Axis) -> &'static str {
 }
 
 /// Close a profile averaging interval ending at t.
+/// Record each probe's average over the windows closed after `since`.
 fn record_profiles(
     series: &mut [ProfileSeries],
     probes_: &mut [(ProfileProbe, bool)],
     domain: &Domain,
     t: f64,
+    since: f64,
 ) {
     for (ser, (p, _)) in series.iter_mut().zip(probes_.iter_mut()) {
-        let prof = p.take(domain);
+        let prof = p.take_since(domain, since);
         if !prof.coord.is_empty() {
             ser.times.push(t);
             ser.profiles.push(SeriesProfile {

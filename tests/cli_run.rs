@@ -268,6 +268,17 @@ fn steady_before_one_output_interval_reports_the_steady_flow_rate() {
         (q / last - 1.0).abs() < 1e-3,
         "reported {q}, last sample {last}"
     );
+    // The profile too: its u_max against the analytic one, not a start-up
+    // average tens of percent below it.
+    let umax = report["comparisons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"].as_str().unwrap().starts_with("u_max"))
+        .unwrap()["rel_error"]
+        .as_f64()
+        .unwrap();
+    assert!(umax.abs() < 0.03, "u_max error {umax}");
 }
 
 /// A periodic channel shorter than three neighbour cells is a diagnostic

@@ -459,7 +459,20 @@ pub fn cross_section(run: &Run, x: f64, title: &str) -> Svg {
     let Some((t, file)) = frames.last() else {
         return Ok(None);
     };
-    let frame = crate::vtk::read_particles(&run.job.out.join(file)).map_err(err)?;
+    // A frame has positions, velocity and kind (no masses): read just those.
+    let path = run.job.out.join(file);
+    let frame = crate::vtk::read_points(&path).map_err(err)?;
+    let (Some(vel), Some(kind)) = (frame.array("velocity"), frame.array("kind")) else {
+        return Err(format!("{}: no velocity or kind array", path.display()));
+    };
+    let vel: Vec<f64> = vel.data.cast_into().ok_or("velocity is not numbers")?;
+    let kind: Vec<u8> = kind.data.cast_into().ok_or("kind is not bytes")?;
+    if vel.len() != 3 * frame.points.len() || kind.len() != frame.points.len() {
+        return Err(format!(
+            "{}: arrays do not match the points",
+            path.display()
+        ));
+    }
     let domain = &run.job.set.domain;
     let Some(reg) = domain.region_at(x) else {
         return Ok(None);
@@ -468,9 +481,8 @@ pub fn cross_section(run: &Run, x: f64, title: &str) -> Svg {
     let (ny, nz) = reg.across();
     let mut sum = vec![0.0; ny * nz];
     let mut count = vec![0usize; ny * nz];
-    for k in 0..frame.pos.len() {
-        let p = frame.pos[k];
-        if frame.kind[k] != Kind::Fluid || (domain.wrap_x(p[0]) - x).abs() > dp {
+    for (k, &p) in frame.points.iter().enumerate() {
+        if Kind::from_u8(kind[k]) != Some(Kind::Fluid) || (domain.wrap_x(p[0]) - x).abs() > dp {
             continue;
         }
         let j = ((p[1] - reg.y.0) / dp).floor();
@@ -479,7 +491,7 @@ pub fn cross_section(run: &Run, x: f64, title: &str) -> Svg {
             continue;
         }
         let c = j as usize * nz + l as usize;
-        sum[c] += frame.vel[k][0];
+        sum[c] += vel[3 * k];
         count[c] += 1;
     }
     let cells: Vec<Option<f64>> = sum
