@@ -147,7 +147,8 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
          divided by three) are in [`{manifest}`](../{manifest}); each case runs the example \
          named, at the paper's spacing unless a coarser one is stated with its reason (the \
          finest that runs in about 20 minutes on 2 CPU cores). The paper's GPU times are on \
-         {}; chan's wall times are for the machine and threads each run names.\n\n\
+         {}; chan's wall times are for the machine and threads each run names, as measured, with \
+         whatever else shared the machine at the time.\n\n\
          Rebuild this page: `cargo run --release -- validate {manifest}` runs every case \
          into `{}` (hours on 2 cores); `--reuse` reads back the runs that finished, \
          `--only NAME` reruns one case.\n",
@@ -166,8 +167,8 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
     let _ = writeln!(
         s,
         "## Summary\n\n\
-         | case | particles (paper N_p) | across | simulated: to steady (paper's end) | wall time (paper's GPU time) | targets |\n\
-         |---|---:|---:|---:|---:|---|"
+         | case | chan's particles | paper's N_p (2D: fluid; 3D: all) | across | simulated (paper's end) | wall time (paper's GPU time) | targets |\n\
+         |---|---:|---:|---:|---:|---:|---|"
     );
     for e in entries {
         let base = e.baseline();
@@ -176,17 +177,17 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
             Some(r) => {
                 let runs = e.runs().count();
                 let t = match &r.outcome {
-                    crate::run::Outcome::Steady { .. } => format!("{} s", num(r.simulated_time)),
-                    _ => format!("{} s (not steady)", num(r.simulated_time)),
+                    crate::run::Outcome::Steady { .. } => {
+                        format!("{} s, steady", num(r.simulated_time))
+                    }
+                    _ => format!("{} s, end time", num(r.simulated_time)),
                 };
                 [
                     format!(
-                        "{}{}",
+                        "{} ({} fluid) | {}",
                         r.case.particles,
-                        e.entry
-                            .paper_np
-                            .map(|n| format!(" ({n})"))
-                            .unwrap_or_default()
+                        r.case.fluid,
+                        e.entry.paper_np.map(|n| n.to_string()).unwrap_or_default()
                     ),
                     base.map(|b| across(b).to_string()).unwrap_or_default(),
                     format!(
@@ -216,13 +217,19 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
                 ]
             }
             None if e.entry.skip.is_some() => [
-                "not run (see below)".into(),
+                format!(
+                    "not run (see below) | {}",
+                    e.entry.paper_np.map(|n| n.to_string()).unwrap_or_default()
+                ),
                 String::new(),
                 String::new(),
                 String::new(),
             ],
             None => [
-                "not run".into(),
+                format!(
+                    "not run | {}",
+                    e.entry.paper_np.map(|n| n.to_string()).unwrap_or_default()
+                ),
                 String::new(),
                 String::new(),
                 String::new(),
@@ -318,7 +325,7 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
     if !e.points.is_empty() {
         let _ = writeln!(
             s,
-            "The table and figures below are for the first of {} runs ({} = {}); the f–Re fit and the linearity use all of them.\n",
+            "The run figures below are for the first of {} runs ({} = {}); a fit or linearity over the runs uses all of them.\n",
             e.points.len(),
             e.sweep.map(crate::sweep::param_name).unwrap_or(""),
             e.points

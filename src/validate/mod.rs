@@ -40,15 +40,11 @@ pub struct Options {
 pub struct Run {
     pub job: Job,
     pub report: Option<Report>,
-    /// Read back from an earlier run rather than run now.
-    pub reused: bool,
 }
 
 /// The runs of one entry.
 pub struct EntryRuns {
     pub entry: Entry,
-    /// The case as the example writes it (before any change of spacing).
-    pub example: Case,
     /// The example's path: the manifest's directory joined with its name.
     pub example_path: PathBuf,
     /// What was changed for the validation run (spacing, module length).
@@ -109,7 +105,6 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
             if let Some(r) = read_back(&run.job) {
                 if opts.reuse || !selected {
                     run.report = Some(r);
-                    run.reused = true;
                 }
             }
         }
@@ -168,7 +163,6 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
     let dir = work.join(&entry.name);
     let mut out = EntryRuns {
         entry: entry.clone(),
-        example: example.clone(),
         example_path: example_path.clone(),
         changes,
         sweep: None,
@@ -213,7 +207,6 @@ fn run(case: Case, out: PathBuf) -> Result<Run, String> {
     Ok(Run {
         job: Job { case, set, out },
         report: None,
-        reused: false,
     })
 }
 
