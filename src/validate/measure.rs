@@ -159,7 +159,12 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
         Quantity::WallShear => {
             let c = comparison(r, |n| n.starts_with("wall shear rate"))?;
             if c.analytic.is_some() {
-                return Some(from(c, exact_name(r).into()));
+                let name = if r.case.dim == 2 {
+                    "plane Poiseuille"
+                } else {
+                    "the derivative of eq. (15a)"
+                };
+                return Some(from(c, name.into()));
             }
             // An inlet channel of one section: the developed value for the
             // inflow, 6·(Q/H)/H between plates.
