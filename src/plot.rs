@@ -131,3 +131,34 @@ pub fn legend<
         .draw()
         .map_err(|e| e.to_string())
 }
+
+/// The axes every linear plot uses: descriptions, ticks with as many
+/// decimals as the span needs, no minor grid.
+pub fn linear_mesh<'a, DB: plotters::prelude::DrawingBackend + 'a>(
+    chart: &mut plotters::chart::ChartContext<
+        'a,
+        DB,
+        plotters::coord::cartesian::Cartesian2d<
+            plotters::coord::types::RangedCoordf64,
+            plotters::coord::types::RangedCoordf64,
+        >,
+    >,
+    x_desc: &str,
+    y_desc: &str,
+) -> Result<(), String> {
+    use plotters::style::{Color, WHITE};
+    let (xr, yr) = (chart.x_range(), chart.y_range());
+    let fx = tick_formatter(xr.end - xr.start);
+    let fy = tick_formatter(yr.end - yr.start);
+    chart
+        .configure_mesh()
+        .x_desc(x_desc)
+        .y_desc(y_desc)
+        .x_label_formatter(&fx)
+        .y_label_formatter(&fy)
+        .label_style(("sans-serif", 13))
+        .axis_desc_style(("sans-serif", 15))
+        .light_line_style(WHITE.mix(0.0))
+        .draw()
+        .map_err(|e| e.to_string())
+}

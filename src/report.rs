@@ -12,7 +12,8 @@
 use crate::analytic::{self, Duct, Plates};
 use crate::case::{Case, Section};
 use crate::output::write_atomic;
-use crate::plot::{axis_label, exponent, legend, length, num, range, tick_formatter, PlotResult};
+use crate::plot::linear_mesh;
+use crate::plot::{axis_label, exponent, legend, length, num, range, PlotResult};
 use crate::run::{Outcome, ProfileSeries, RunResult};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -858,19 +859,11 @@ fn profile_svg(fp: &FinalProfile, line: Option<&Line>, case: &str) -> PlotResult
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(|e| e.to_string())?;
-        let fx = tick_formatter(x1 - x0);
-        let fy = tick_formatter(y1 - y0);
-        chart
-            .configure_mesh()
-            .x_desc(axis_label(&fp.along, ux, "m"))
-            .y_desc(axis_label("u", uy, "m/s"))
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 15))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        linear_mesh(
+            &mut chart,
+            &axis_label(&fp.along, ux, "m"),
+            &axis_label("u", uy, "m/s"),
+        )?;
         if !curve.is_empty() {
             chart
                 .draw_series(LineSeries::new(
@@ -937,19 +930,7 @@ fn flowrate_svg(
             .y_label_area_size(60)
             .build_cartesian_2d(0.0..t_hi, y0..y1)
             .map_err(|e| e.to_string())?;
-        let fx = tick_formatter(t_hi);
-        let fy = tick_formatter(y1 - y0);
-        chart
-            .configure_mesh()
-            .x_desc("t (s)")
-            .y_desc(axis_label("Q", uy, unit))
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 15))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(|e| e.to_string())?;
+        linear_mesh(&mut chart, "t (s)", &axis_label("Q", uy, unit))?;
         if let Some((q, label)) = q_ref {
             if q.is_finite() {
                 let style = BLACK.stroke_width(1);

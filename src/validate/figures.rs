@@ -7,7 +7,8 @@ use super::manifest::Quantity;
 use super::{EntryRuns, Run};
 use crate::analytic::Duct;
 use crate::geometry::Kind;
-use crate::plot::{axis_label, exponent, legend, length, num, range, tick_formatter};
+use crate::plot::linear_mesh;
+use crate::plot::{axis_label, exponent, legend, length, num, range};
 use crate::report::FinalProfile;
 use crate::sweep::Point;
 use plotters::prelude::*;
@@ -153,19 +154,12 @@ pub fn profiles(run: &Run, title: &str) -> Svg {
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(err)?;
-        let (fx, fy) = (tick_formatter(x1 - x0), tick_formatter(y1 - y0));
         let along = r.final_profiles[0].along.clone();
-        chart
-            .configure_mesh()
-            .x_desc(axis_label(&along, cx, "m"))
-            .y_desc(axis_label("u", cy, "m/s"))
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 15))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(err)?;
+        linear_mesh(
+            &mut chart,
+            &axis_label(&along, cx, "m"),
+            &axis_label("u", cy, "m/s"),
+        )?;
         for (k, (name, pts, curve)) in lines.iter().enumerate() {
             let col = COLOURS[k % COLOURS.len()];
             if !curve.is_empty() {
@@ -351,18 +345,7 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(err)?;
-        let (fx, fy) = (tick_formatter(x1 - x0), tick_formatter(y1 - y0));
-        chart
-            .configure_mesh()
-            .x_desc("x (mm)")
-            .y_desc(axis_label("Q", cy, unit))
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
-            .label_style(("sans-serif", 13))
-            .axis_desc_style(("sans-serif", 15))
-            .light_line_style(WHITE.mix(0.0))
-            .draw()
-            .map_err(err)?;
+        linear_mesh(&mut chart, "x (mm)", &axis_label("Q", cy, unit))?;
         for (k, (name, pts, reference, _)) in series.iter().enumerate() {
             let col = COLOURS[k % COLOURS.len()];
             if let Some(q) = reference {
