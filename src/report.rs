@@ -63,6 +63,10 @@ pub struct CaseSummary {
     pub body_force: f64,
     pub viscosity: f64,
     pub wall_model: String,
+    /// Density diffusion δ; None when off (and in reports written before
+    /// it was recorded, which all ran without).
+    #[serde(default)]
+    pub diffusion: Option<f64>,
 }
 
 /// The last averaged flow rate at each station.
@@ -685,6 +689,7 @@ pub fn write_report(dir: &Path, case: &Case, result: &RunResult) -> Result<Repor
             body_force: case.body_force,
             viscosity: case.fluid.viscosity,
             wall_model: format!("{:?}", case.physics.wall).to_lowercase(),
+            diffusion: case.physics.diffusion,
         },
         outcome: result.outcome.clone(),
         stopped_because: stopped_because(result),
@@ -715,7 +720,7 @@ fn markdown(r: &Report) -> String {
     let _ = writeln!(
         s,
         "{}D, {} segment{} ({}), {}; dp = {} m, h = {} m; {} particles ({} fluid, {} wall); \
-         wall model `{}`; body force {} m/s², ν = {} m²/s.\n",
+         wall model `{}`, density diffusion {}; body force {} m/s², ν = {} m²/s.\n",
         c.dim,
         c.sections.len(),
         if c.sections.len() == 1 { "" } else { "s" },
@@ -731,6 +736,8 @@ fn markdown(r: &Report) -> String {
         c.fluid,
         c.walls,
         c.wall_model,
+        c.diffusion
+            .map_or("off".to_string(), |d| format!("δ = {}", num(d))),
         num(c.body_force),
         num(c.viscosity),
     );

@@ -226,6 +226,27 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         .unwrap();
     assert_eq!(stamp, stamp2);
 
+    // A report of the same case with another density diffusion is not
+    // read back: that run is made again, the others are reused.
+    let path = d.join("runs/tiny/report.json");
+    let mut r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert!(r["case"]["diffusion"].is_null(), "{}", r["case"]);
+    r["case"]["diffusion"] = serde_json::json!(0.1);
+    std::fs::write(&path, r.to_string()).unwrap();
+    let out = chan(
+        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
+        d,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("tiny: every run read back"), "{stderr}");
+    assert!(stderr.contains("tiny_fre: every run read back"), "{stderr}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert!(r["case"]["diffusion"].is_null(), "{}", r["case"]);
+    assert!(stderr.contains("tiny: 1 run(s)"), "{stderr}");
+
     // An unknown entry is an error that names the entries.
     let out = chan(&["validate", "m.toml", "--only", "nope"], d);
     assert_eq!(out.status.code(), Some(2));

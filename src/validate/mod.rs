@@ -5,9 +5,9 @@
 //!
 //! Each run goes to its own directory under the work directory; with
 //! `reuse`, a run whose `report.json` describes the same case (name,
-//! spacing, particle count, body force) and finished is read back instead
-//! of run again, so the document can be rebuilt, or a few cases rerun,
-//! without rerunning all of them.
+//! spacing, particle counts, body force, density diffusion, end time) and
+//! finished is read back instead of run again, so the document can be
+//! rebuilt, or a few cases rerun, without rerunning all of them.
 
 pub mod doc;
 pub mod figures;
@@ -270,6 +270,7 @@ fn read_back(job: &Job) -> Option<Report> {
         && r.case.fluid == job.set.counts().fluid
         && r.case.walls == job.set.counts().wall
         && r.case.body_force == job.case.body_force
+        && r.case.diffusion == job.case.physics.diffusion
         && r.simulated_time <= job.case.time.end + 2.0 * r.last_dt
         && r.outcome.finished();
     same.then_some(r)
