@@ -719,6 +719,7 @@ impl Cx {
         };
         let periodic = take("periodic").map(|p| keyword_span(&p));
         let inlet = take("inlet").map(|p| (keyword_span(&p), self.inlet(p)));
+        let inlet_span = inlet.as_ref().map(|i| i.0);
         let outlet = take("outlet").map(|p| (keyword_span(&p), self.outlet(p)));
         let x_boundary = self.x_boundary(periodic, inlet, outlet, whole);
         let force = match take("force") {
@@ -800,6 +801,17 @@ impl Cx {
             ok &= self.sweep(p, &mut case);
         }
         self.cross_checks(&case, &seg_spans, walls_span, dim_span);
+        if let (Some(at), None) = (inlet_span, case.physics.diffusion) {
+            self.err(
+                Diagnostic::warning(
+                    "chan::no_diffusion",
+                    "an inlet/outlet case without density diffusion: odd-even pressure noise grows from the outlet",
+                    at,
+                )
+                .label("no `diffusion` in `physics`")
+                .help("add `diffusion 0.1` to `physics { ... }` (docs/physics.md, \"Density diffusion\")"),
+            );
+        }
         ok.then_some(case)
     }
 

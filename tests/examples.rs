@@ -199,6 +199,37 @@ fn ten_to_nineteen_particles_across_is_a_warning() {
         .any(|d| d.code == "chan::too_coarse" && d.is_error()));
 }
 
+/// An inlet/outlet case without density diffusion is warned about, at its
+/// `inlet`; with it, or in a periodic case, not.
+#[test]
+fn an_inlet_without_density_diffusion_is_a_warning() {
+    let warned = |src: &str| {
+        let checked = check_source(src);
+        assert!(checked.case.is_some(), "{:#?}", checked.diagnostics);
+        checked
+            .diagnostics
+            .into_iter()
+            .filter(|d| d.code == "chan::no_diffusion")
+            .collect::<Vec<_>>()
+    };
+    let src = std::fs::read_to_string(root().join("examples/expansion2d.chan")).unwrap();
+    assert!(src.contains("  diffusion 0.1 }"));
+    assert!(warned(&src).is_empty());
+    for without in [
+        src.replace("diffusion 0.1", "diffusion off"),
+        src.replace("  diffusion 0.1 }", " }"),
+    ] {
+        let d = warned(&without);
+        assert_eq!(d.len(), 1, "{d:#?}");
+        assert_eq!(d[0].severity, Severity::Warning);
+        assert_eq!(&without[d[0].span.0..d[0].span.1], "inlet");
+        assert!(d[0].help.as_deref().unwrap().contains("diffusion 0.1"));
+    }
+    let periodic = std::fs::read_to_string(root().join("examples/plates2d_periodic.chan")).unwrap();
+    assert!(periodic.contains("diffusion off"));
+    assert!(warned(&periodic).is_empty());
+}
+
 #[test]
 fn deny_warnings_turns_a_warning_into_exit_1() {
     let dir = tempfile::tempdir().unwrap();

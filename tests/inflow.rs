@@ -45,6 +45,43 @@ fn depth_in_wall(d: &Domain, p: [f64; 3]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The odd-even (checkerboard) part of a 2D pressure field: the rms over
+/// fluid particles of p minus the mean of its four lattice neighbours
+/// (found by rounding positions to the dp lattice; particles without all
+/// four are skipped), over the rms of p about its mean. A smooth field
+/// gives ~0; a checkerboard of amplitude a on a smooth field gives ~2a/sd.
+fn odd_even(s: &State, dp: f64) -> f64 {
+    use std::collections::HashMap;
+    let fluid: Vec<usize> = (0..s.len()).filter(|&i| s.kind[i] == Kind::Fluid).collect();
+    let key = |i: usize| {
+        (
+            (s.pos[i][0] / dp).round() as i64,
+            (s.pos[i][1] / dp).round() as i64,
+        )
+    };
+    let at: HashMap<(i64, i64), usize> = fluid.iter().map(|&i| (key(i), i)).collect();
+    let (mut sum2, mut n) = (0.0, 0usize);
+    for &i in &fluid {
+        let (x, y) = key(i);
+        let nb: Vec<f64> = [(x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)]
+            .iter()
+            .filter_map(|k| at.get(k).map(|&j| s.pressure[j]))
+            .collect();
+        if nb.len() == 4 {
+            let d = s.pressure[i] - nb.iter().sum::<f64>() / 4.0;
+            sum2 += d * d;
+            n += 1;
+        }
+    }
+    let mean = fluid.iter().map(|&i| s.pressure[i]).sum::<f64>() / fluid.len() as f64;
+    let var = fluid
+        .iter()
+        .map(|&i| (s.pressure[i] - mean).powi(2))
+        .sum::<f64>()
+        / fluid.len() as f64;
+    (sum2 / n as f64).sqrt() / var.sqrt()
+}
+
 /// What a window of the run measured.
 struct Window {
     /// Mean flow rate per station.
@@ -177,12 +214,13 @@ time { end 1 s }
 /// Sudden expansion 1:2 (gap 0.2 mm → 0.4 mm, centred), Re = 2 in the
 /// narrow part: the flow rate is the same before and after the step, the
 /// corners behind the step recirculate, and no fluid enters a wall (checked
-/// every 10 steps by `Sim::run`). Measured: stations +0.06/+0.13/+0.21%
-/// (+0.64/+0.45/+0.08% while the shift still carried fluid); no fluid
-/// particle went past a wall surface.
-/// The sound speed keeps the viscous drop at
-/// 1% of ρ0c² (auto: 0.2%, 2.2× more steps); conservation does not depend
-/// on it.
+/// every 10 steps by `Sim::run`). With the examples' density diffusion
+/// (δ = 0.1) the pressure carries no odd-even pattern. Measured: stations
+/// +0.009/+0.016/+0.041%, odd-even part 0.046 of the pressure's rms; without
+/// diffusion +0.06/+0.13/+0.21% and 0.51 (the checkerboard of
+/// docs/physics.md, "Density diffusion"); no fluid particle went past a
+/// wall surface. The sound speed keeps the viscous drop at 1% of ρ0c²
+/// (auto: 0.2%, 2.2× more steps); conservation does not depend on it.
 #[test]
 fn sudden_expansion_2d_conserves_the_flow_and_recirculates() {
     let mut sim = Sim::new(
@@ -198,7 +236,7 @@ channel {
 inlet  { velocity 1e-2 m/s  buffer 4 layers }
 outlet { pressure 0 Pa  buffer 4 layers }
 particles { spacing 2e-5 m }
-physics { sound 0.5 m/s }
+physics { sound 0.5 m/s  diffusion 0.1 }
 time { end 1 s }
 ",
     );
@@ -238,6 +276,12 @@ time { end 1 s }
     assert!(
         first < 0.0 && last < 0.0,
         "no recirculation behind the step: u = {first:e}, {last:e} next to the walls"
+    );
+    let oe = odd_even(sim.b.state(), sim.d.dp);
+    eprintln!("odd-even pressure: {oe:.3} of its rms");
+    assert!(
+        oe < 0.15,
+        "odd-even pressure noise {oe:.3} of the pressure's rms"
     );
 }
 
@@ -323,16 +367,19 @@ time { end 1 s }
 
 /// A run of ten times the time the steady monitor needed keeps the fluid
 /// count at its initial value within 0.5%: no draining, no piling up, and
-/// the stations carry the inflow. Measured: steady at 0.81 s, and to 8.1 s
-/// the count per passage stays within 0.25% of 600 (without the shifting of
+/// the stations carry the inflow, with the examples' density diffusion.
+/// Measured: steady at 0.81 s, and to 8.1 s the count per passage stays
+/// within 0.251% of 600 (0.25% without diffusion; without the shifting of
 /// physics/shifting.rs it drained by 3.3%: a void next to the walls just
-/// downstream of the inlet, where the plug inflow meets the no-slip wall).
+/// downstream of the inlet, where the plug inflow meets the no-slip wall;
+/// before that shifting, δ = 0.1 piled the fluid up there instead).
 /// The count is averaged over
 /// each column passage, since a whole inlet layer enters at once (a
 /// sawtooth of one layer, 20 of 600 particles here). The steady tolerance
 /// (1%) is above the flow rate's scatter over the monitor's chunks (which a
-/// tighter one would wait on by chance). The stations read +0.03/+0.01/
-/// +0.07% over the run after steady. ~3 min on 2 cores.
+/// tighter one would wait on by chance). The stations read +0.067/+0.007/
+/// +0.055% over the run after steady (+0.03/+0.01/+0.07% without
+/// diffusion). ~3 min on 2 cores.
 #[test]
 fn ten_times_the_time_to_steady_keeps_the_particle_count() {
     use chan::run::{self, Outcome, RunOptions};
@@ -344,6 +391,7 @@ channel { segment { length 0.6 mm  gap 0.4 mm }  walls 4 layers }
 inlet  { velocity 1e-4 m/s  buffer 4 layers }
 outlet { pressure 0 Pa  buffer 4 layers }
 particles { spacing 2e-5 m }
+physics { diffusion 0.1 }
 time { end 5 s  steady 1e-2 }
 output { flowrate at x = 0.3 mm }
 ",
