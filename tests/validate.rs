@@ -227,13 +227,19 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     assert_eq!(stamp, stamp2);
 
     // A report of the same case with another density diffusion is not
-    // read back: that run is made again, the others are reused.
+    // read back: that run is made again, the others are reused. (Both the
+    // work directory's copy and the record's, which would be read next.)
     let path = d.join("runs/tiny/report.json");
     let mut r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     assert!(r["case"]["diffusion"].is_null(), "{}", r["case"]);
     r["case"]["diffusion"] = serde_json::json!(0.1);
     std::fs::write(&path, r.to_string()).unwrap();
+    std::fs::write(
+        d.join("docs/validation/runs/tiny/report.json"),
+        r.to_string(),
+    )
+    .unwrap();
     let out = chan(
         &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
         d,
@@ -246,6 +252,45 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     assert!(r["case"]["diffusion"].is_null(), "{}", r["case"]);
     assert!(stderr.contains("tiny: 1 run(s)"), "{stderr}");
+
+    // The runs' record (next to the figures) holds what the document needs:
+    // without the work directory, as on a fresh clone, nothing runs and the
+    // document is the same.
+    let record = d.join("docs/validation/runs");
+    for r in ["tiny", "tiny/dp_1", "tiny_fre/force_1", "tiny_fre/force_2"] {
+        assert!(record.join(r).join("report.json").is_file(), "{r}");
+        assert!(record.join(r).join("flowrate.csv").is_file(), "{r}");
+    }
+    let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+    std::fs::remove_dir_all(d.join("runs")).unwrap();
+    let out = chan(
+        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
+        d,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("tiny: every run read back"), "{stderr}");
+    assert!(stderr.contains("tiny_fre: every run read back"), "{stderr}");
+    assert!(!d.join("runs/tiny/report.json").exists());
+    let again = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+    assert_eq!(doc, again);
+    // A record that no longer matches its case is run again and replaced.
+    let path = record.join("tiny_fre/force_2/report.json");
+    let mut r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    r["case"]["body_force"] = serde_json::json!(1.0);
+    std::fs::write(&path, r.to_string()).unwrap();
+    let out = chan(
+        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
+        d,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("tiny_fre: 1 run(s)"), "{stderr}");
+    assert!(d.join("runs/tiny_fre/force_2/report.json").is_file());
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_ne!(r["case"]["body_force"], serde_json::json!(1.0));
 
     // An unknown entry is an error that names the entries.
     let out = chan(&["validate", "m.toml", "--only", "nope"], d);

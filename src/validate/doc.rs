@@ -149,12 +149,15 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
          finest that runs in about 20 minutes on 2 CPU cores). The paper's GPU times are on \
          {}; chan's wall times are for the machine and threads each run names, as measured, with \
          whatever else shared the machine at the time.\n\n\
-         Rebuild this page: `cargo run --release -- validate {manifest}` runs every case \
-         into `{}` (hours on 2 cores); `--reuse` reads back the runs that finished, \
-         `--only NAME` reruns one case.\n",
+         Rebuild this page: `cargo run --release -- validate {manifest} --reuse` writes it \
+         from the runs' results, which are kept in [`{record}`](validation/runs) (each run's report, \
+         station flow rates and, for a cross-section map, the binned velocities); \
+         `--only NAME` reruns one case into `{}` and replaces its record; without `--reuse` \
+         every case runs again (hours on 2 cores).\n",
         m.paper,
         m.paper_hardware,
-        opts.work.display()
+        opts.work.display(),
+        record = super::record::dir(&opts.docs).display(),
     );
     let _ = writeln!(
         s,
@@ -410,10 +413,11 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
         )?;
     }
     if let Some(x) = en.cross_section {
-        draw(
-            format!("{}_cross_section.svg", en.name),
-            figures::cross_section(base, x, &en.title),
-        )?;
+        let fig = match super::record::slab(base, x)? {
+            Some(slab) => figures::cross_section(base, &slab, &en.title),
+            None => Ok(None),
+        };
+        draw(format!("{}_cross_section.svg", en.name), fig)?;
     }
     if !e.convergence.is_empty() {
         convergence(s, e);

@@ -4,9 +4,9 @@
 //! 3D cross-section (Figure 13) and convergence plots.
 
 use super::manifest::Quantity;
+use super::measure::Slab;
 use super::{EntryRuns, Run};
 use crate::analytic::Duct;
-use crate::geometry::Kind;
 use crate::plot::linear_mesh;
 use crate::plot::{axis_label, exponent, legend, length, num, range};
 use crate::report::FinalProfile;
@@ -431,57 +431,26 @@ fn colour(t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// u(y, z) of the fluid within one spacing of x (from the run's last VTK
-/// frame), binned on the lattice, next to eq. (15a) with the same mean.
-pub fn cross_section(run: &Run, x: f64, title: &str) -> Svg {
+/// u(y, z) of the fluid on one cross-section (`slab`, binned on the
+/// lattice), next to eq. (15a) with the same mean.
+pub fn cross_section(run: &Run, slab: &Slab, title: &str) -> Svg {
     let Some(r) = run.report.as_ref() else {
         return Ok(None);
     };
-    let pvd = run.job.out.join(format!("{}.pvd", run.job.case.name));
-    let frames = crate::vtk::read_pvd(&pvd).map_err(err)?;
-    let Some((t, file)) = frames.last() else {
-        return Ok(None);
-    };
-    // A frame has positions, velocity and kind (no masses): read just those.
-    let path = run.job.out.join(file);
-    let frame = crate::vtk::read_points(&path).map_err(err)?;
-    let (Some(vel), Some(kind)) = (frame.array("velocity"), frame.array("kind")) else {
-        return Err(format!("{}: no velocity or kind array", path.display()));
-    };
-    let vel: Vec<f64> = vel.data.cast_into().ok_or("velocity is not numbers")?;
-    let kind: Vec<u8> = kind.data.cast_into().ok_or("kind is not bytes")?;
-    if vel.len() != 3 * frame.points.len() || kind.len() != frame.points.len() {
-        return Err(format!(
-            "{}: arrays do not match the points",
-            path.display()
-        ));
-    }
     let domain = &run.job.set.domain;
-    let Some(reg) = domain.region_at(x) else {
+    let Some(reg) = domain.region_at(slab.x) else {
         return Ok(None);
     };
     let dp = domain.dp;
     let (ny, nz) = reg.across();
-    let mut sum = vec![0.0; ny * nz];
-    let mut count = vec![0usize; ny * nz];
-    for (k, &p) in frame.points.iter().enumerate() {
-        if Kind::from_u8(kind[k]) != Some(Kind::Fluid) || (domain.wrap_x(p[0]) - x).abs() > dp {
-            continue;
-        }
-        let j = ((p[1] - reg.y.0) / dp).floor();
-        let l = ((p[2] - reg.z.0) / dp).floor();
-        if j < 0.0 || l < 0.0 || j as usize >= ny || l as usize >= nz {
-            continue;
-        }
-        let c = j as usize * nz + l as usize;
-        sum[c] += vel[3 * k];
-        count[c] += 1;
+    if (ny, nz) != (slab.ny, slab.nz) {
+        return Err(format!(
+            "{}: the cross-section has {}×{} cells, the section {ny}×{nz}",
+            run.job.case.name, slab.ny, slab.nz
+        ));
     }
-    let cells: Vec<Option<f64>> = sum
-        .iter()
-        .zip(&count)
-        .map(|(s, &n)| (n > 0).then(|| s / n as f64))
-        .collect();
+    let (x, t) = (slab.x, slab.time);
+    let cells = &slab.u;
     let filled: Vec<f64> = cells.iter().flatten().copied().collect();
     if filled.is_empty() {
         return Ok(None);
@@ -527,7 +496,7 @@ pub fn cross_section(run: &Run, x: f64, title: &str) -> Svg {
             format!(
                 "{title}: u(y, z) at x = {}, t = {} s (left: chan, fluid within dp of x; right: eq. 15a); max |Δu| = {:.1}% of u_max",
                 length(x),
-                num(*t),
+                num(t),
                 worst * 100.0
             ),
             (10, 12),
@@ -537,7 +506,7 @@ pub fn cross_section(run: &Run, x: f64, title: &str) -> Svg {
         let (maps, bar) = rest.split_horizontally(800);
         let panels = maps.split_evenly((1, 2));
         for (panel, values) in panels.iter().zip([
-            &cells,
+            cells,
             &analytic.iter().map(|&a| Some(a)).collect::<Vec<_>>(),
         ]) {
             let mut chart = ChartBuilder::on(panel)

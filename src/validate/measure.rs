@@ -4,8 +4,10 @@
 use super::manifest::Quantity;
 use super::{EntryRuns, Run};
 use crate::case::XBoundary;
+use crate::geometry::Kind;
 use crate::report::{Comparison, Report};
 use crate::sweep::Point;
+use serde::{Deserialize, Serialize};
 
 /// A measured quantity against its reference.
 #[derive(Debug, Clone)]
@@ -260,7 +262,7 @@ pub fn station_reference(run: &Run) -> Option<(f64, String)> {
 pub fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64, usize)>> {
     let r = run.report.as_ref()?;
     let stations = &r.final_flow_rates.as_ref()?.stations;
-    let text = std::fs::read_to_string(run.job.out.join("flowrate.csv")).ok()?;
+    let text = std::fs::read_to_string(run.source.join("flowrate.csv")).ok()?;
     let rows: Vec<Vec<f64>> = text
         .lines()
         .skip(1)
@@ -288,4 +290,80 @@ pub fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64, usize)>> {
             })
             .collect(),
     )
+}
+
+/// The fluid's x-velocity on one cross-section of a 3D run: the mean u of
+/// the fluid particles within one spacing of x in the run's last VTK frame,
+/// binned on the section's lattice (cell j·nz + l at y index j, z index l).
+/// Figure 13's map; kept in the runs' record, since the frame is not.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Slab {
+    pub x: f64,
+    /// The frame's time.
+    pub time: f64,
+    pub ny: usize,
+    pub nz: usize,
+    /// None where no particle fell in the cell.
+    pub u: Vec<Option<f64>>,
+}
+
+fn err(e: impl std::fmt::Display) -> String {
+    e.to_string()
+}
+
+/// The run's cross-section at `x` from the last frame in its work
+/// directory; None where the run wrote no frame or x is outside the channel.
+pub fn slab(run: &Run, x: f64) -> Result<Option<Slab>, String> {
+    let pvd = run.job.out.join(format!("{}.pvd", run.job.case.name));
+    let frames = crate::vtk::read_pvd(&pvd).map_err(err)?;
+    let Some((time, file)) = frames.last() else {
+        return Ok(None);
+    };
+    // A frame has positions, velocity and kind (no masses): read just those.
+    let path = run.job.out.join(file);
+    let frame = crate::vtk::read_points(&path).map_err(err)?;
+    let (Some(vel), Some(kind)) = (frame.array("velocity"), frame.array("kind")) else {
+        return Err(format!("{}: no velocity or kind array", path.display()));
+    };
+    let vel: Vec<f64> = vel.data.cast_into().ok_or("velocity is not numbers")?;
+    let kind: Vec<u8> = kind.data.cast_into().ok_or("kind is not bytes")?;
+    if vel.len() != 3 * frame.points.len() || kind.len() != frame.points.len() {
+        return Err(format!(
+            "{}: arrays do not match the points",
+            path.display()
+        ));
+    }
+    let domain = &run.job.set.domain;
+    let Some(reg) = domain.region_at(x) else {
+        return Ok(None);
+    };
+    let dp = domain.dp;
+    let (ny, nz) = reg.across();
+    let mut sum = vec![0.0; ny * nz];
+    let mut count = vec![0usize; ny * nz];
+    for (k, &p) in frame.points.iter().enumerate() {
+        if Kind::from_u8(kind[k]) != Some(Kind::Fluid) || (domain.wrap_x(p[0]) - x).abs() > dp {
+            continue;
+        }
+        let j = ((p[1] - reg.y.0) / dp).floor();
+        let l = ((p[2] - reg.z.0) / dp).floor();
+        if j < 0.0 || l < 0.0 || j as usize >= ny || l as usize >= nz {
+            continue;
+        }
+        let c = j as usize * nz + l as usize;
+        sum[c] += vel[3 * k];
+        count[c] += 1;
+    }
+    let u = sum
+        .iter()
+        .zip(&count)
+        .map(|(s, &n)| (n > 0).then(|| s / n as f64))
+        .collect();
+    Ok(Some(Slab {
+        x,
+        time: *time,
+        ny,
+        nz,
+        u,
+    }))
 }

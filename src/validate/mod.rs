@@ -7,12 +7,15 @@
 //! `reuse`, a run whose `report.json` describes the same case (name,
 //! spacing, particle counts, body force, density diffusion, end time) and
 //! finished is read back instead of run again, so the document can be
-//! rebuilt, or a few cases rerun, without rerunning all of them.
+//! rebuilt, or a few cases rerun, without rerunning all of them. What
+//! the runs measured is also copied into the record under the docs
+//! (`record`), which `reuse` falls back on, so that works on a fresh clone.
 
 pub mod doc;
 pub mod figures;
 pub mod manifest;
 pub mod measure;
+pub mod record;
 
 use crate::batch::{self, Job, Where};
 use crate::case::{Case, SweepParam, XBoundary};
@@ -40,6 +43,9 @@ pub struct Options {
 pub struct Run {
     pub job: Job,
     pub report: Option<Report>,
+    /// Where the report and `flowrate.csv` were read: the work directory
+    /// (`job.out`), or the run's place in the record.
+    pub source: PathBuf,
 }
 
 /// The runs of one entry.
@@ -93,6 +99,7 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
         }
     }
     let base = opts.manifest.parent().unwrap_or(Path::new("."));
+    let record = record::dir(&opts.docs);
     let mut entries = Vec::new();
     for entry in &manifest.cases {
         entries.push(plan(entry, base, &opts.work)?);
@@ -102,10 +109,17 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
             e.entry.skip.is_none() && (opts.only.is_empty() || opts.only.contains(&e.entry.name));
         // Read back what matches; run the rest when the entry is selected.
         for run in e.runs_mut() {
-            if let Some(r) = read_back(&run.job) {
-                if opts.reuse || !selected {
-                    run.report = Some(r);
-                }
+            if selected && !opts.reuse {
+                continue;
+            }
+            let kept = record::place(run, &opts.work, &record);
+            if let Some(r) = read_back(&run.job, &run.job.out) {
+                run.report = Some(r);
+            } else if let Some((r, dir)) =
+                kept.and_then(|dir| read_back(&run.job, &dir).map(|r| (r, dir)))
+            {
+                run.report = Some(r);
+                run.source = dir;
             }
         }
         if !selected {
@@ -137,6 +151,7 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
             }
         }
     }
+    record::save(&entries, &opts.work, &record)?;
     let path = doc::write(&manifest, &entries, opts)?;
     Ok((entries, path))
 }
@@ -205,6 +220,7 @@ fn run(case: Case, out: PathBuf) -> Result<Run, String> {
         .and_then(|set| crate::geometry::runnable(&case).map(|_| set))
         .map_err(|e| format!("{}: cannot be run: {e} ({})", case.name, e.help))?;
     Ok(Run {
+        source: out.clone(),
         job: Job { case, set, out },
         report: None,
     })
@@ -259,10 +275,10 @@ pub fn at_spacing(case: &Case, dp: f64, changes: &mut Vec<String>) -> Case {
     c
 }
 
-/// The report in the job's directory, when it describes the job's case and
-/// the run finished.
-fn read_back(job: &Job) -> Option<Report> {
-    let text = std::fs::read_to_string(job.out.join("report.json")).ok()?;
+/// The report in `dir` (the job's directory or its record), when it
+/// describes the job's case and the run finished.
+fn read_back(job: &Job, dir: &Path) -> Option<Report> {
+    let text = std::fs::read_to_string(dir.join("report.json")).ok()?;
     let r: Report = serde_json::from_str(&text).ok()?;
     let same = r.case.name == job.case.name
         && r.case.dp == job.case.particles.spacing

@@ -1,0 +1,88 @@
+//! The runs' record: a compact copy of every validation run's results
+//! (`report.json`, `flowrate.csv` and, where the document maps a
+//! cross-section, `cross_section.json`), kept in git next to the figures.
+//! The runs take hours on 2 cores and their VTK frames do not belong in
+//! git, so without it `--reuse` and `--only` would need every other case's
+//! run on the same disk; with it a fresh clone rebuilds the document, or
+//! reruns one case, from what the last runs measured.
+
+use super::measure::{self, Slab};
+use super::{EntryRuns, Run};
+use crate::output::write_atomic;
+use std::path::{Path, PathBuf};
+
+/// The record of the runs whose document goes to `docs`.
+pub fn dir(docs: &Path) -> PathBuf {
+    docs.join("validation").join("runs")
+}
+
+/// Where `run`'s record goes: its work directory's place under `record`.
+pub fn place(run: &Run, work: &Path, record: &Path) -> Option<PathBuf> {
+    run.job
+        .out
+        .strip_prefix(work)
+        .ok()
+        .map(|rel| record.join(rel))
+}
+
+const FILES: [&str; 2] = ["report.json", "flowrate.csv"];
+const SLAB: &str = "cross_section.json";
+
+/// The cross-section at `x` of a run read back from its work directory
+/// (from its last VTK frame) or from the record (what was saved there).
+pub fn slab(run: &Run, x: f64) -> Result<Option<Slab>, String> {
+    if run.source == run.job.out {
+        return measure::slab(run, x);
+    }
+    let path = run.source.join(SLAB);
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(None);
+    };
+    let s: Slab = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok((s.x == x).then_some(s))
+}
+
+/// Copy the results of every run read from the work directory into the
+/// record, replacing what the record held for that run.
+pub fn save(entries: &[EntryRuns], work: &Path, record: &Path) -> Result<(), String> {
+    let io = |p: &Path, e: std::io::Error| format!("cannot write {}: {e}", p.display());
+    for e in entries {
+        for run in e.runs() {
+            if run.report.is_none() || run.source != run.job.out {
+                continue;
+            }
+            let Some(dest) = place(run, work, record) else {
+                continue;
+            };
+            std::fs::create_dir_all(&dest).map_err(|err| io(&dest, err))?;
+            for f in FILES {
+                let (from, to) = (run.source.join(f), dest.join(f));
+                match std::fs::read(&from) {
+                    Ok(bytes) => write_atomic(&to, &bytes).map_err(|err| io(&to, err))?,
+                    // A run without stations writes no flowrate.csv: drop an
+                    // older run's.
+                    Err(_) if to.exists() => {
+                        std::fs::remove_file(&to).map_err(|err| io(&to, err))?
+                    }
+                    Err(_) => {}
+                }
+            }
+            let to = dest.join(SLAB);
+            let slab = match e.entry.cross_section {
+                Some(x) if e.baseline().is_some_and(|b| std::ptr::eq(b, run)) => {
+                    measure::slab(run, x)?
+                }
+                _ => None,
+            };
+            match slab {
+                Some(s) => {
+                    let text = serde_json::to_string(&s).map_err(|err| err.to_string())?;
+                    write_atomic(&to, text.as_bytes()).map_err(|err| io(&to, err))?
+                }
+                None if to.exists() => std::fs::remove_file(&to).map_err(|err| io(&to, err))?,
+                None => {}
+            }
+        }
+    }
+    Ok(())
+}
