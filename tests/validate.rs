@@ -298,3 +298,74 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("tiny, tiny_fre"), "{stderr}");
 }
+
+const DUCT: &str = "case tinyduct
+dimensions 3
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel { segment { length 0.48 mm  square 0.4 mm }  walls 4 layers }
+periodic
+force 0.01 m/s2
+particles { spacing 4e-5 m }
+physics { boundary noslip }
+time { end 0.01 s }
+output \"res\" { vtk every 0.005 s  profile at x = 0.2 mm along z at y = 0.2 mm  flowrate at x = 0.2 mm }
+";
+
+#[test]
+fn the_cross_section_map_is_redrawn_from_the_record() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("duct.chan"), DUCT).unwrap();
+    std::fs::write(
+        d.join("m.toml"),
+        r#"
+paper = "the test paper"
+paper_hardware = "a test GPU"
+
+[[case]]
+name = "duct"
+example = "duct.chan"
+title = "tiny duct"
+source = "Figure 13"
+cross_section = 2e-4
+"#,
+    )
+    .unwrap();
+    let args = [
+        "validate",
+        "m.toml",
+        "--work",
+        "runs",
+        "--docs",
+        "docs",
+        "--backend",
+        "cpu",
+        "-q",
+    ];
+    let out = chan(&args, d);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let fig = d.join("docs/validation/duct_cross_section.svg");
+    let svg = std::fs::read_to_string(&fig).unwrap();
+    let slab: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(d.join("docs/validation/runs/duct/cross_section.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(slab["ny"], 10);
+    assert_eq!(slab["nz"], 10);
+    assert!(slab["u"].as_array().unwrap().iter().all(|u| u.is_number()));
+    // Without the run's frames, the record draws the same map.
+    std::fs::remove_dir_all(d.join("runs")).unwrap();
+    std::fs::remove_file(&fig).unwrap();
+    let out = chan(
+        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
+        d,
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("every run read back"), "{stderr}");
+    assert_eq!(std::fs::read_to_string(&fig).unwrap(), svg);
+}
