@@ -14,6 +14,29 @@ fn chan(args: &[&str], dir: &Path) -> std::process::Output {
         .expect("chan runs")
 }
 
+/// `chan validate m.toml` in `d` (work `runs`, docs `docs`, CPU), with
+/// `--reuse` or not; asserts that it succeeds and returns its stderr.
+fn validate(d: &Path, reuse: bool) -> String {
+    let mut args = vec![
+        "validate",
+        "m.toml",
+        "--work",
+        "runs",
+        "--docs",
+        "docs",
+        "--backend",
+        "cpu",
+        "-q",
+    ];
+    if reuse {
+        args.push("--reuse");
+    }
+    let out = chan(&args, d);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    stderr
+}
+
 fn manifest_path() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/paper.toml")
 }
@@ -152,20 +175,7 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     let d = dir.path();
     std::fs::write(d.join("tiny.chan"), PLATES).unwrap();
     std::fs::write(d.join("m.toml"), MANIFEST).unwrap();
-    let args = [
-        "validate",
-        "m.toml",
-        "--work",
-        "runs",
-        "--docs",
-        "docs",
-        "--backend",
-        "cpu",
-        "-q",
-    ];
-    let out = chan(&args, d);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    validate(d, false);
     let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     // The summary, both sections, the targets, the paper's value, the
     // convergence table and the figures.
@@ -211,12 +221,7 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         .unwrap()
         .modified()
         .unwrap();
-    let out = chan(
-        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
-        d,
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    let stderr = validate(d, true);
     assert!(stderr.contains("every run read back"), "{stderr}");
     let again = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     assert_eq!(doc, again);
@@ -240,12 +245,7 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         r.to_string(),
     )
     .unwrap();
-    let out = chan(
-        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
-        d,
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    let stderr = validate(d, true);
     assert!(!stderr.contains("tiny: every run read back"), "{stderr}");
     assert!(stderr.contains("tiny_fre: every run read back"), "{stderr}");
     let r: serde_json::Value =
@@ -263,12 +263,7 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     }
     let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     std::fs::remove_dir_all(d.join("runs")).unwrap();
-    let out = chan(
-        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
-        d,
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    let stderr = validate(d, true);
     assert!(stderr.contains("tiny: every run read back"), "{stderr}");
     assert!(stderr.contains("tiny_fre: every run read back"), "{stderr}");
     assert!(!d.join("runs/tiny/report.json").exists());
@@ -280,12 +275,7 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     r["case"]["body_force"] = serde_json::json!(1.0);
     std::fs::write(&path, r.to_string()).unwrap();
-    let out = chan(
-        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
-        d,
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    let stderr = validate(d, true);
     assert!(stderr.contains("tiny_fre: 1 run(s)"), "{stderr}");
     assert!(d.join("runs/tiny_fre/force_2/report.json").is_file());
     let r: serde_json::Value =
@@ -331,23 +321,7 @@ cross_section = 2e-4
 "#,
     )
     .unwrap();
-    let args = [
-        "validate",
-        "m.toml",
-        "--work",
-        "runs",
-        "--docs",
-        "docs",
-        "--backend",
-        "cpu",
-        "-q",
-    ];
-    let out = chan(&args, d);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    validate(d, false);
     let fig = d.join("docs/validation/duct_cross_section.svg");
     let svg = std::fs::read_to_string(&fig).unwrap();
     let slab: serde_json::Value = serde_json::from_str(
@@ -360,12 +334,7 @@ cross_section = 2e-4
     // Without the run's frames, the record draws the same map.
     std::fs::remove_dir_all(d.join("runs")).unwrap();
     std::fs::remove_file(&fig).unwrap();
-    let out = chan(
-        &args.iter().copied().chain(["--reuse"]).collect::<Vec<_>>(),
-        d,
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(out.status.success(), "{stderr}");
+    let stderr = validate(d, true);
     assert!(stderr.contains("every run read back"), "{stderr}");
     assert_eq!(std::fs::read_to_string(&fig).unwrap(), svg);
 }
