@@ -307,21 +307,17 @@ pub struct Slab {
     pub u: Vec<Option<f64>>,
 }
 
-fn err(e: impl std::fmt::Display) -> String {
-    e.to_string()
-}
-
 /// The run's cross-section at `x` from the last frame in its work
 /// directory; None where the run wrote no frame or x is outside the channel.
 pub fn slab(run: &Run, x: f64) -> Result<Option<Slab>, String> {
     let pvd = run.job.out.join(format!("{}.pvd", run.job.case.name));
-    let frames = crate::vtk::read_pvd(&pvd).map_err(err)?;
+    let frames = crate::vtk::read_pvd(&pvd).map_err(|e| e.to_string())?;
     let Some((time, file)) = frames.last() else {
         return Ok(None);
     };
     // A frame has positions, velocity and kind (no masses): read just those.
     let path = run.job.out.join(file);
-    let frame = crate::vtk::read_points(&path).map_err(err)?;
+    let frame = crate::vtk::read_points(&path).map_err(|e| e.to_string())?;
     let (Some(vel), Some(kind)) = (frame.array("velocity"), frame.array("kind")) else {
         return Err(format!("{}: no velocity or kind array", path.display()));
     };
