@@ -222,7 +222,10 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         .modified()
         .unwrap();
     let stderr = validate(d, true);
-    assert!(stderr.contains("every run read back"), "{stderr}");
+    assert!(
+        stderr.contains("tiny: every run read back from runs\n"),
+        "{stderr}"
+    );
     let again = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     assert_eq!(doc, again);
     let stamp2 = std::fs::metadata(d.join("runs/tiny/report.json"))
@@ -264,8 +267,11 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     std::fs::remove_dir_all(d.join("runs")).unwrap();
     let stderr = validate(d, true);
-    assert!(stderr.contains("tiny: every run read back"), "{stderr}");
-    assert!(stderr.contains("tiny_fre: every run read back"), "{stderr}");
+    // The message says where they came from.
+    for name in ["tiny", "tiny_fre"] {
+        let line = format!("{name}: every run read back from the record, docs/validation/runs\n");
+        assert!(stderr.contains(&line), "{stderr}");
+    }
     assert!(!d.join("runs/tiny/report.json").exists());
     let again = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     assert_eq!(doc, again);

@@ -139,7 +139,13 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
             })
             .unzip();
         if jobs.is_empty() {
-            eprintln!("{name}: every run read back from {}", opts.work.display());
+            let kept = e.runs().filter(|r| r.source != r.job.out).count();
+            let from = match kept {
+                0 => opts.work.display().to_string(),
+                n if n == e.runs().count() => format!("the record, {}", record.display()),
+                n => format!("{} ({n} from the record)", opts.work.display()),
+            };
+            eprintln!("{name}: every run read back from {from}");
             continue;
         }
         eprintln!("{name}: {} run(s)", jobs.len());
