@@ -209,28 +209,8 @@ fn nearest<'a>(word: &str, valid: &[&'a str]) -> Option<&'a str> {
         .map(|(_, v)| v)
 }
 
-/// A number for a message: at most six significant digits, without float
-/// noise (9.000000000000002 → 9) or hundreds of digits (1e300).
 fn show(v: f64) -> String {
-    let a = v.abs();
-    if v == 0.0 || !v.is_finite() {
-        return v.abs().to_string();
-    }
-    let trim = |m: &str| {
-        if m.contains('.') {
-            m.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            m.to_string()
-        }
-    };
-    if (1e-3..1e6).contains(&a) {
-        let decimals = (5 - a.log10().floor() as i32).max(0) as usize;
-        trim(&format!("{v:.decimals$}"))
-    } else {
-        let s = format!("{v:.5e}");
-        let (m, e) = s.split_once('e').unwrap_or((&s, "0"));
-        format!("{}e{e}", trim(m))
-    }
+    crate::format::num(v)
 }
 
 fn span(p: &Pair<'_, Rule>) -> Span {

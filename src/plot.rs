@@ -29,10 +29,7 @@ pub fn num(v: f64) -> String {
 
 /// A length in mm, for station and section names.
 pub fn length(m: f64) -> String {
-    let mm = m * 1e3;
-    let s = format!("{mm:.4}");
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    format!("{} mm", if s == "-0" { "0" } else { s })
+    crate::format::mm(m)
 }
 
 /// A power of ten (a multiple of 3) that brings `max_abs` into 1..1000.

@@ -7,19 +7,8 @@ fn mm(x: f64) -> String {
     format!("{} mm", trim(x * 1e3))
 }
 
-/// A number with at most 6 significant digits and no trailing zeros.
 fn trim(x: f64) -> String {
-    let s = format!("{:.6}", x);
-    let s = if x.abs() >= 1e-3 || x == 0.0 {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        format!("{x:.4e}")
-    };
-    if s == "-0" {
-        "0".into()
-    } else {
-        s
-    }
+    crate::format::num(x)
 }
 
 fn section(s: &Section) -> String {
@@ -37,10 +26,10 @@ pub fn case_summary(case: &Case) -> String {
     let _ = writeln!(o, "case {} ({}D)", case.name, case.dim);
     let _ = writeln!(
         o,
-        "  fluid      {}: ρ0 = {} kg/m3, ν = {:e} m2/s",
+        "  fluid      {}: ρ0 = {} kg/m3, ν = {} m2/s",
         case.fluid.name,
         trim(case.fluid.density),
-        case.fluid.viscosity
+        trim(case.fluid.viscosity)
     );
     let ranges = case.segment_ranges();
     let _ = writeln!(
@@ -76,11 +65,11 @@ pub fn case_summary(case: &Case) -> String {
     }
     let _ = writeln!(
         o,
-        "  particles  dp = {:e} m, h = {} × √{} × dp = {:.4e} m (2h = {:.3} dp), {} across the narrowest section",
-        dp,
+        "  particles  dp = {} m, h = {} × √{} × dp = {} m (2h = {:.3} dp), {} across the narrowest section",
+        trim(dp),
         trim(case.particles.smoothing),
         case.dim,
-        h,
+        trim(h),
         2.0 * h / dp,
         case.particles_across()
     );
@@ -93,8 +82,8 @@ pub fn case_summary(case: &Case) -> String {
     let bc = match &case.x_boundary {
         XBoundary::Periodic => "periodic in x".to_string(),
         XBoundary::InletOutlet { inlet, outlet } => format!(
-            "inlet {:e} m/s ({} buffer layers), outlet {} Pa ({} buffer layers)",
-            inlet.velocity,
+            "inlet {} m/s ({} buffer layers), outlet {} Pa ({} buffer layers)",
+            trim(inlet.velocity),
             inlet.buffer_layers,
             trim(outlet.pressure),
             outlet.buffer_layers
@@ -102,7 +91,7 @@ pub fn case_summary(case: &Case) -> String {
     };
     let _ = writeln!(o, "  x bounds   {bc}");
     if case.body_force != 0.0 {
-        let _ = writeln!(o, "  force      gx = {:e} m/s2", case.body_force);
+        let _ = writeln!(o, "  force      gx = {} m/s2", trim(case.body_force));
     }
     let ph = &case.physics;
     let _ = writeln!(
@@ -137,7 +126,7 @@ pub fn case_summary(case: &Case) -> String {
         trim(t.cfl),
         trim(t.end),
         match t.steady {
-            Some(s) => format!(", stop when steady to {:e}", s.tolerance),
+            Some(s) => format!(", stop when steady to {}", trim(s.tolerance)),
             None => String::new(),
         }
     );
