@@ -4,6 +4,7 @@
 
 use crate::case::Case;
 use crate::engine::{cpu::CpuBackend, Backend, Params, State};
+use crate::format::num;
 use crate::geometry::ParticleSet;
 use crate::gpu::{engine::GpuBackend, Gpu, GpuError};
 use crate::report::Report;
@@ -40,6 +41,10 @@ pub struct Job {
     pub case: Case,
     pub set: ParticleSet,
     pub out: PathBuf,
+    /// The `.chan` file the case was read from, copied into `out` and named
+    /// in the report; None where the case was derived in code (validation
+    /// runs at another spacing).
+    pub input: Option<PathBuf>,
 }
 
 /// A finished run: the result, its report, and the comparisons as text (one
@@ -85,25 +90,52 @@ pub fn backend(
     )))
 }
 
+/// "N particles (F fluid, W wall, B buffer)", the buffer only where there
+/// is one: the same words on the console and in report.md.
+pub fn particle_counts(total: usize, fluid: usize, wall: usize, buffer: usize) -> String {
+    if buffer > 0 {
+        format!("{total} particles ({fluid} fluid, {wall} wall, {buffer} buffer)")
+    } else {
+        format!("{total} particles ({fluid} fluid, {wall} wall)")
+    }
+}
+
 /// Run one job on `threads` CPU threads (0: every core) and write its report.
+/// The job's directory is locked for the run, and a previous run's outputs
+/// there are removed first.
 pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<Done, String> {
     let (case, set) = (&job.case, &job.set);
     let params = Params::new(case);
     let mut backend = backend(choice, &params, set, threads)?;
+    let _lock = crate::outdir::lock(&job.out)?;
+    let (frames, files) = crate::outdir::clear(&job.out, &case.name)?;
+    if frames + files > 0 {
+        eprintln!(
+            "note: removed a previous run's outputs from {} ({frames} frame(s), {files} other file(s))",
+            job.out.display()
+        );
+    }
+    if let Some(input) = &job.input {
+        crate::provenance::copy_input(input, &job.out).map_err(|e| {
+            format!(
+                "cannot copy {} into {}: {e}",
+                input.display(),
+                job.out.display()
+            )
+        })?;
+    }
     let c = set.counts();
     eprintln!(
-        "{}: {} particles ({} fluid, {} wall) on {}",
+        "{}: {} on {}",
         case.name,
-        set.len(),
-        c.fluid,
-        c.wall,
+        particle_counts(set.len(), c.fluid, c.wall, c.inlet_buffer + c.outlet_buffer),
         backend.describe()
     );
     eprintln!("{}", params.sound_reason);
     if params.shifting {
         eprintln!(
-            "packing: transport-velocity shifting (p_b = {:.3e} Pa, no net shift through a cross section) and relaxation toward the summation density",
-            params.background_pressure()
+            "packing: transport-velocity shifting (p_b = {} Pa, no net shift through a cross section) and relaxation toward the summation density",
+            num(params.background_pressure())
         );
     }
     let opts = crate::run::RunOptions {
@@ -112,7 +144,22 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
     };
     let result =
         crate::run::run(case, set, &params, backend.as_mut(), &opts).map_err(|e| e.to_string())?;
-    let report = crate::report::write_report(&job.out, case, &result)
+    let (chan_version, git_describe) = crate::provenance::version();
+    let provenance = crate::provenance::Provenance {
+        chan_version,
+        git_describe,
+        command_line: std::env::args().collect(),
+        backend: result.backend.clone(),
+        threads_requested: threads,
+        started_utc: result.started_utc.clone(),
+        finished_utc: result.finished_utc.clone(),
+        input: job.input.as_ref().map(|p| p.display().to_string()),
+        input_copy: job
+            .input
+            .as_ref()
+            .map(|_| crate::provenance::INPUT_COPY.to_string()),
+    };
+    let report = crate::report::write_report(&job.out, case, &result, Some(&provenance))
         .map_err(|e| format!("cannot write the report in {}: {e}", job.out.display()))?;
     let summary = summary(&result, &report, &job.out);
     Ok(Done {
@@ -125,17 +172,21 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
 fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String {
     let mut s = String::new();
     for c in &report.comparisons {
+        let unit = if c.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", c.unit)
+        };
         let _ = match (c.analytic, c.rel_error) {
             (Some(a), Some(e)) => writeln!(
                 s,
-                "  {:<28} {:>12.5e} {} (analytic {:.5e}, {:+.2}%)",
+                "  {:<28} {:>12}{unit} (analytic {}, {:+.2}%)",
                 c.name,
-                c.measured,
-                c.unit,
-                a,
+                num(c.measured),
+                num(a),
                 e * 100.0
             ),
-            _ => writeln!(s, "  {:<28} {:>12.5e} {}", c.name, c.measured, c.unit),
+            _ => writeln!(s, "  {:<28} {:>12}{unit}", c.name, num(c.measured)),
         };
     }
     if let (Some(e), Some(b)) = (result.exchange, result.mass_balance()) {
@@ -147,12 +198,12 @@ fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String
     }
     let _ = writeln!(
         s,
-        "{}: t = {:.4} s in {} steps, {:.1} s wall, {:.3e} particle-steps/s; results in {}",
+        "{}: t = {} s in {} steps, {} s wall, {} particle-steps/s; results in {}",
         result.case,
-        result.time,
+        num(result.time),
         result.steps,
-        result.wall_seconds,
-        result.particle_steps_per_second(),
+        crate::format::sig(result.wall_seconds, 3),
+        crate::format::sig(result.particle_steps_per_second(), 4),
         out.display()
     );
     s

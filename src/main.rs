@@ -105,11 +105,11 @@ enum BackendChoice {
 }
 
 /// Exit codes: 0 clean, 1 the case has errors, 2 usage or I/O error,
-/// 3 the simulation blew up, 130 interrupted.
+/// 3 the simulation blew up, 128 + the signal's number when stopped by one
+/// (130 SIGINT/Ctrl-C, 143 SIGTERM, 129 SIGHUP).
 const EXIT_CASE: u8 = 1;
 const EXIT_IO: u8 = 2;
 const EXIT_BLOWUP: u8 = 3;
-const EXIT_INTERRUPTED: u8 = 130;
 
 fn main() -> ExitCode {
     let cli = match Cli::try_parse() {
@@ -253,11 +253,14 @@ fn run(
         eprintln!("note: {n}");
     }
     let out = out.unwrap_or_else(|| case.output.dir.clone());
-    let _ = ctrlc::set_handler(|| {
-        chan::run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed)
-    });
+    chan::signals::install();
     let Some(sweep) = case.sweep.clone() else {
-        let job = Job { case, set, out };
+        let job = Job {
+            case,
+            set,
+            out,
+            input: Some(path.to_path_buf()),
+        };
         return match chan::batch::run_one(&job, threads, backend.into(), quiet) {
             Ok(d) => {
                 print!("{}", d.summary);
@@ -280,6 +283,7 @@ fn run(
                 case: pc,
                 set: s,
                 out: out.join(format!("{name}_{}", k + 1)),
+                input: Some(path.to_path_buf()),
             }),
             Err(e) => {
                 eprintln!("error: sweep point {name} = {v:e}: {e} ({})", e.help);
@@ -287,6 +291,15 @@ fn run(
             }
         }
     }
+    // The sweep's own directory (sweep.md and the points' directories) is
+    // held for the whole sweep; each point's run locks its own.
+    let _lock = match chan::outdir::lock(&out) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(EXIT_IO);
+        }
+    };
     eprintln!("sweep of {name}: {} points", jobs.len());
     let results = chan::batch::run_all(&jobs, threads, backend.into(), quiet);
     let mut points = Vec::new();
@@ -331,9 +344,7 @@ impl From<BackendChoice> for chan::batch::Where {
 }
 
 fn validate(opts: chan::validate::Options) -> ExitCode {
-    let _ = ctrlc::set_handler(|| {
-        chan::run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed)
-    });
+    chan::signals::install();
     match chan::validate::validate(&opts) {
         Ok((_, path)) => {
             println!("wrote {}", path.display());
@@ -353,8 +364,9 @@ fn exit_for(outcome: &chan::run::Outcome) -> ExitCode {
             ExitCode::from(EXIT_BLOWUP)
         }
         chan::run::Outcome::Interrupted => {
-            eprintln!("interrupted: frames so far, the .pvd and the report are valid");
-            ExitCode::from(EXIT_INTERRUPTED)
+            let by = chan::signals::received().map_or("a signal", |(_, name)| name);
+            eprintln!("interrupted by {by}: frames so far, the .pvd and the report are valid");
+            ExitCode::from(chan::signals::exit_code())
         }
         chan::run::Outcome::Steady { .. } => {
             println!("stopped: steady state");

@@ -70,6 +70,8 @@ type ClosedWindow = (f64, Vec<f64>, Vec<f64>, Vec<f64>, Vec<u64>);
 /// it where they do not, as after an inlet), mean u (m/s) and samples.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Profile {
+    /// The bin of each point (bin k covers [k·dp, (k+1)·dp) along the line).
+    pub bins: Vec<usize>,
     pub coord: Vec<f64>,
     pub u: Vec<f64>,
     pub samples: Vec<u64>,
@@ -154,12 +156,14 @@ impl ProfileProbe {
             }
         }
         let mut out = Profile {
+            bins: Vec::new(),
             coord: Vec::new(),
             u: Vec::new(),
             samples: Vec::new(),
         };
         for k in 0..self.nbins {
             if self.sum_w[k] > 0.0 {
+                out.bins.push(k);
                 out.coord.push(self.sum_c[k] / self.sum_w[k]);
                 out.u.push(self.sum_u[k] / self.sum_w[k]);
                 out.samples.push(self.count[k]);
@@ -251,6 +255,7 @@ mod tests {
         let u: Vec<f64> = coord.iter().map(|y| 0.5 * g * y * (gap - y)).collect();
         let n = coord.len();
         let p = Profile {
+            bins: (0..n).collect(),
             coord,
             u,
             samples: vec![1; n],

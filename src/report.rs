@@ -11,9 +11,10 @@
 
 use crate::analytic::{self, Duct, Plates};
 use crate::case::{Case, Section};
+use crate::format::num;
 use crate::output::write_atomic;
 use crate::plot::linear_mesh;
-use crate::plot::{axis_label, exponent, legend, length, num, range, PlotResult};
+use crate::plot::{axis_label, exponent, legend, length, range, PlotResult};
 use crate::run::{Outcome, ProfileSeries, RunResult};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -55,9 +56,17 @@ pub struct CaseSummary {
     pub dp: f64,
     /// Smoothing length h, m.
     pub h: f64,
+    /// Particles at the start: fluid + walls + buffer.
     pub particles: usize,
     pub fluid: usize,
     pub walls: usize,
+    /// Inlet and outlet buffer particles at the start (0 in reports written
+    /// before they were recorded).
+    #[serde(default)]
+    pub buffer: usize,
+    /// Particles at the end (buffers create and remove them).
+    #[serde(default)]
+    pub particles_final: Option<usize>,
     pub periodic: bool,
     pub sections: Vec<Section>,
     pub body_force: f64,
@@ -114,6 +123,14 @@ pub struct Report {
     pub final_profiles: Vec<FinalProfile>,
     /// SVG files written, relative to the report's directory.
     pub plots: Vec<String>,
+    /// The signal that stopped an interrupted run.
+    #[serde(default)]
+    pub interrupted_by: Option<String>,
+    /// How the run was made: chan's version, command line, backend, threads,
+    /// wall-clock start and end, the input (None in reports written before
+    /// it was recorded, and for reports written outside `chan run`).
+    #[serde(default)]
+    pub provenance: Option<crate::provenance::Provenance>,
 }
 
 /// An exact reference for a single periodic segment, in the built section.
@@ -601,7 +618,11 @@ fn stopped_because(result: &RunResult) -> String {
             num(*window)
         ),
         Outcome::Interrupted => format!(
-            "it was interrupted (Ctrl-C) at t = {t} s, step {n}; the outputs hold everything up to then"
+            "it was interrupted ({}) at t = {t} s, step {n}; the outputs hold everything up to then",
+            match result.signal.as_deref() {
+                Some("SIGINT") | None => "Ctrl-C, SIGINT".to_string(),
+                Some(sig) => sig.to_string(),
+            }
         ),
         Outcome::BlewUp { message, step, id } => format!(
             "it blew up at step {step} (particle {id}): {message}; the last good state (t = {t} s) is kept"
@@ -609,8 +630,14 @@ fn stopped_because(result: &RunResult) -> String {
     }
 }
 
-/// Write `report.json`, `report.md` and the SVG plots into `dir`.
-pub fn write_report(dir: &Path, case: &Case, result: &RunResult) -> Result<Report, std::io::Error> {
+/// Write `report.json`, `report.md` and the SVG plots into `dir`, with the
+/// run's provenance where the caller knows it.
+pub fn write_report(
+    dir: &Path,
+    case: &Case,
+    result: &RunResult,
+    provenance: Option<&crate::provenance::Provenance>,
+) -> Result<Report, std::io::Error> {
     std::fs::create_dir_all(dir)?;
     let Analysis {
         comparisons,
@@ -684,6 +711,8 @@ pub fn write_report(dir: &Path, case: &Case, result: &RunResult) -> Result<Repor
             particles: result.particles,
             fluid: result.fluid,
             walls: result.walls,
+            buffer: result.buffer,
+            particles_final: Some(result.particles_final),
             periodic: case.is_periodic(),
             sections: case.channel.segments.iter().map(|s| s.section).collect(),
             body_force: case.body_force,
@@ -706,6 +735,8 @@ pub fn write_report(dir: &Path, case: &Case, result: &RunResult) -> Result<Repor
         final_flow_rates,
         final_profiles,
         plots,
+        interrupted_by: result.signal.clone(),
+        provenance: provenance.cloned(),
     };
     let json = serde_json::to_string_pretty(&report).map_err(std::io::Error::other)?;
     write_atomic(&dir.join("report.json"), json.as_bytes())?;
@@ -719,7 +750,7 @@ fn markdown(r: &Report) -> String {
     let sections: Vec<String> = c.sections.iter().map(|s| section(*s)).collect();
     let _ = writeln!(
         s,
-        "{}D, {} segment{} ({}), {}; dp = {} m, h = {} m; {} particles ({} fluid, {} wall); \
+        "{}D, {} segment{} ({}), {}; dp = {} m, h = {} m; {}{}; \
          wall model `{}`, density diffusion {}; body force {} m/s², ν = {} m²/s.\n",
         c.dim,
         c.sections.len(),
@@ -732,9 +763,11 @@ fn markdown(r: &Report) -> String {
         },
         num(c.dp),
         num(c.h),
-        c.particles,
-        c.fluid,
-        c.walls,
+        crate::batch::particle_counts(c.particles, c.fluid, c.walls, c.buffer),
+        match c.particles_final {
+            Some(n) if n != c.particles => format!(" at the start, {n} at the end"),
+            _ => String::new(),
+        },
         c.wall_model,
         c.diffusion
             .map_or("off".to_string(), |d| format!("δ = {}", num(d))),
@@ -772,6 +805,28 @@ fn markdown(r: &Report) -> String {
         num(r.sound_speed),
         r.sound_reason
     );
+    if let Some(p) = &r.provenance {
+        let _ = writeln!(
+            s,
+            "## Provenance\n\nchan {}{}; `{}`; {} ({} thread(s) asked for, 0: every core); \
+             {} to {} (UTC){}.\n",
+            p.chan_version,
+            p.git_describe
+                .as_ref()
+                .map(|d| format!(" ({d})"))
+                .unwrap_or_default(),
+            p.command_line.join(" "),
+            p.backend,
+            p.threads_requested,
+            p.started_utc,
+            p.finished_utc,
+            match (&p.input, &p.input_copy) {
+                (Some(i), Some(c)) => format!("; input {i}, copied as [{c}]({c})"),
+                (Some(i), None) => format!("; input {i}"),
+                _ => String::new(),
+            }
+        );
+    }
     let _ = writeln!(
         s,
         "## Performance\n\n{} steps to t = {} s (last dt = {} s) in {} s of wall time on {}: {} particle-steps/s.\n",

@@ -4,6 +4,7 @@
 
 use crate::case::{Case, Probe};
 use crate::engine::{Backend, Failure, Params, State};
+use crate::format::num;
 use crate::geometry::{Domain, Kind, ParticleSet};
 use crate::output::write_atomic;
 use crate::probes::{self, Profile, ProfileProbe};
@@ -11,11 +12,7 @@ use crate::vtk::{self, Collection, PointArray, Values};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
-
-/// Set by the Ctrl-C handler; the loop stops at the next step.
-pub static INTERRUPTED: AtomicBool = AtomicBool::new(false);
 
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -59,6 +56,11 @@ pub struct ProfileSeries {
     pub through: Option<(String, f64)>,
     /// The wall positions bounding the line at its station.
     pub walls: Option<(f64, f64)>,
+    /// The CSV's rows, fixed at the start: the bins the initial state fills
+    /// and their coordinate then (a lattice row). Coordinates averaged
+    /// later drift by ~1e-10 m, so intervals are matched by bin, not by
+    /// coordinate.
+    pub rows: Vec<(usize, f64)>,
     /// End of each averaging interval.
     pub times: Vec<f64>,
     pub profiles: Vec<SeriesProfile>,
@@ -66,6 +68,8 @@ pub struct ProfileSeries {
 
 #[derive(Debug, Clone, Serialize)]
 pub struct SeriesProfile {
+    /// The bin of each point (see [`ProfileSeries::rows`]).
+    pub bins: Vec<usize>,
     pub coord: Vec<f64>,
     pub u: Vec<f64>,
 }
@@ -126,14 +130,24 @@ pub struct RunResult {
     pub backend: String,
     pub sound_speed: f64,
     pub sound_reason: String,
+    /// Particles at the start: fluid + walls + buffer.
     pub particles: usize,
     pub fluid: usize,
     pub walls: usize,
+    /// Inlet and outlet buffer particles at the start.
+    pub buffer: usize,
+    /// Particles at the end (with buffers, particles are created and removed).
+    pub particles_final: usize,
     pub steps: u64,
     pub time: f64,
     pub last_dt: f64,
     pub wall_seconds: f64,
     pub outcome: Outcome,
+    /// The signal that stopped an interrupted run (SIGINT, SIGTERM, SIGHUP).
+    pub signal: Option<String>,
+    /// Wall-clock start and end of the run, UTC, RFC 3339.
+    pub started_utc: String,
+    pub finished_utc: String,
     pub flow_rates: FlowRates,
     pub profiles: Vec<ProfileSeries>,
     pub shear: Vec<ShearResult>,
@@ -182,15 +196,34 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     }
 }
 
-/// Frame arrays of a state.
-fn write_frame(path: &Path, s: &State, rho0: f64) -> Result<(), RunError> {
-    let density: Vec<f64> = s.drho.iter().map(|d| rho0 + d).collect();
+/// The segment whose x-range holds x (x wrapped in a periodic domain),
+/// clamped to the first/last: the `segment` tag of the particle files.
+fn segment_at(domain: &Domain, x: f64) -> u16 {
+    let x = domain.wrap_x(x);
+    let last = domain.segments.len().saturating_sub(1);
+    domain
+        .segments
+        .iter()
+        .position(|r| x < r.x.1)
+        .unwrap_or(last) as u16
+}
+
+/// Frame arrays of a state: what the particle files carry (kind, velocity,
+/// density, mass, id, segment), then pressure and the smoothing length h,
+/// which VTK's SPH filters need beside the mass.
+fn write_frame(path: &Path, s: &State, domain: &Domain) -> Result<(), RunError> {
+    let density: Vec<f64> = s.drho.iter().map(|d| domain.rho0 + d).collect();
+    let segment: Vec<u16> = s.pos.iter().map(|p| segment_at(domain, p[0])).collect();
+    let h = vec![domain.h; s.len()];
     let arrays = [
+        PointArray::new("kind", Values::Kind(&s.kind)),
         PointArray::new("velocity", Values::Vec3(&s.vel)),
         PointArray::new("density", Values::F64(&density)),
-        PointArray::new("pressure", Values::F64(&s.pressure)),
-        PointArray::new("kind", Values::Kind(&s.kind)),
+        PointArray::new("mass", Values::F64(&s.mass)),
         PointArray::new("id", Values::U32(&s.id)),
+        PointArray::new("segment", Values::U16(&segment)),
+        PointArray::new("pressure", Values::F64(&s.pressure)),
+        PointArray::new("h", Values::F64(&h)),
     ];
     vtk::write_points(path, &s.pos, &arrays)?;
     Ok(())
@@ -223,6 +256,15 @@ fn mean_u(s: &State) -> f64 {
     sum / n.max(1) as f64
 }
 
+/// The k-th scheduled time of a period: k·period with the float noise of
+/// the product dropped (3 × 0.1 s is 0.30000000000000004 in f64; the output
+/// is the scheduled 0.3 s). 12 significant digits keep any period a case
+/// can state.
+pub fn scheduled(k: u64, period: f64) -> f64 {
+    let t = k as f64 * period;
+    crate::format::sig(t, 12).parse().unwrap_or(t)
+}
+
 /// The steady-state monitor: flow rates averaged over chunks (a tenth of the
 /// window, or longer with an inlet), compared with the chunk one window
 /// earlier.
@@ -234,6 +276,8 @@ struct Steady {
     n: usize,
     chunk_end: f64,
     history: Vec<(f64, Vec<f64>)>,
+    /// The largest relative change over the window at the last comparison.
+    last_change: Option<f64>,
 }
 
 impl Steady {
@@ -246,6 +290,7 @@ impl Steady {
             n: 0,
             chunk_end: chunk,
             history: Vec::new(),
+            last_change: None,
         }
     }
 
@@ -272,11 +317,121 @@ impl Steady {
         else {
             return false;
         };
-        now.iter().zip(then).all(|(a, b)| {
-            let scale = a.abs().max(b.abs());
-            scale > 0.0 && (a - b).abs() <= self.tolerance * scale
-        })
+        let change = now
+            .iter()
+            .zip(then)
+            .map(|(a, b)| {
+                let scale = a.abs().max(b.abs());
+                if scale > 0.0 {
+                    (a - b).abs() / scale
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .fold(0.0, f64::max);
+        self.last_change = Some(change);
+        change <= self.tolerance
     }
+
+    /// Where the test stands, for the progress bar: how much of the first
+    /// window is covered, then the last change against the tolerance.
+    fn status(&self, t: f64) -> String {
+        match self.last_change {
+            None => format!(
+                "steady test: {} of its {} s window covered",
+                crate::format::sig(t.min(self.window), 2),
+                num(self.window)
+            ),
+            Some(c) => format!(
+                "steady test: Q changed {} over {} s (stops below {})",
+                crate::format::sig(c, 2),
+                num(self.window),
+                num(self.tolerance)
+            ),
+        }
+    }
+}
+
+/// A wall-clock duration for the progress bar: `40 s`, `14 min`, `2.1 h`.
+fn duration(s: f64) -> String {
+    if !s.is_finite() {
+        "?".into()
+    } else if s < 90.0 {
+        format!("{} s", s.ceil().max(1.0))
+    } else if s < 5400.0 {
+        format!("{} min", (s / 60.0).ceil())
+    } else {
+        format!("{} h", crate::format::sig(s / 3600.0, 2))
+    }
+}
+
+/// The progress bar's message: simulated time, speed, and the time left —
+/// to the end time, at the mean speed so far; with a steady-state stop that
+/// is an upper bound, and the bar says how far the steady test is.
+fn bar_message(t: f64, end: f64, steps: u64, elapsed: f64, steady: Option<&Steady>) -> String {
+    let rate = steps as f64 / elapsed.max(1e-9);
+    let left = if t > 0.0 {
+        (end - t).max(0.0) * elapsed / t
+    } else {
+        f64::INFINITY
+    };
+    let mut m = format!(
+        "t = {} of {} s, step {steps}, {} steps/s | ",
+        crate::format::sig(t, 4),
+        num(end),
+        crate::format::sig(rate, 3)
+    );
+    match steady {
+        Some(st) => {
+            let _ = write!(m, "≤ {} left (end time); {}", duration(left), st.status(t));
+        }
+        None => {
+            let _ = write!(m, "≈ {} left (end time; no steady stop)", duration(left));
+        }
+    }
+    m
+}
+
+/// A profile line sampled by the run: a `profile` probe's, or the line a
+/// `shear` probe reads the wall shear from (the same line when a profile
+/// probe lies on it).
+struct Line {
+    probe: ProfileProbe,
+    series: ProfileSeries,
+}
+
+/// The index in `lines` of the line (x, along, through), added if new.
+fn line_index(
+    lines: &mut Vec<Line>,
+    domain: &Domain,
+    s0: &State,
+    x: f64,
+    along: crate::case::Axis,
+    through: Option<(crate::case::Axis, f64)>,
+) -> usize {
+    if let Some(k) = lines
+        .iter()
+        .position(|l| l.probe.x == x && l.probe.along == along && l.probe.through == through)
+    {
+        return k;
+    }
+    // The rows are the bins the initial state fills.
+    let mut first = ProfileProbe::new(domain, x, along, through);
+    first.sample(domain, s0, 1.0);
+    let start = first.take(domain);
+    lines.push(Line {
+        probe: ProfileProbe::new(domain, x, along, through),
+        series: ProfileSeries {
+            x,
+            along: axis_name(along).into(),
+            through: through.map(|(a, v)| (axis_name(a).into(), v)),
+            walls: probes::walls_at(domain, x, along),
+            rows: start.bins.iter().copied().zip(start.coord).collect(),
+            times: Vec::new(),
+            profiles: Vec::new(),
+        },
+    });
+    lines.len() - 1
 }
 
 /// Run a case on a backend to the end; outputs go to `opts.out`.
@@ -289,42 +444,39 @@ pub fn run(
 ) -> Result<RunResult, RunError> {
     let out = &opts.out;
     std::fs::create_dir_all(out).map_err(io(out))?;
+    let started_utc = crate::provenance::now_utc();
     let domain: &Domain = &set.domain;
-    let rho0 = domain.rho0;
     let end = case.time.end;
     let interval = case.output.vtk_every.unwrap_or(end / 20.0);
     let want_vtk = case.output.vtk_every.is_some();
     let stations = stations(case);
-    let mut profile_probes: Vec<(ProfileProbe, bool)> = Vec::new();
+    // Profile probes and shear probes share a line when they lie on the
+    // same one; only the profile probes' lines are written as profiles.
+    let mut lines: Vec<Line> = Vec::new();
+    let mut profile_lines: Vec<usize> = Vec::new();
+    let mut shear_lines: Vec<usize> = Vec::new();
+    let s0 = backend.state().clone();
     for p in &case.output.probes {
         match p {
             Probe::Profile {
                 x, along, through, ..
-            } => profile_probes.push((ProfileProbe::new(domain, *x, *along, *through), false)),
-            Probe::WallShear { x, .. } => {
-                // Across the smaller dimension in 3D, through the centre.
-                let (along, through) = if case.dim == 2 {
-                    (crate::case::Axis::Y, None)
-                } else {
-                    let (w, _) = case.envelope();
-                    (crate::case::Axis::Z, Some((crate::case::Axis::Y, w / 2.0)))
-                };
-                profile_probes.push((ProfileProbe::new(domain, *x, along, through), true));
-            }
-            Probe::FlowRate { .. } => {}
+            } => profile_lines.push(line_index(&mut lines, domain, &s0, *x, *along, *through)),
+            Probe::WallShear { .. } | Probe::FlowRate { .. } => {}
         }
     }
-    let mut series: Vec<ProfileSeries> = profile_probes
-        .iter()
-        .map(|(p, _)| ProfileSeries {
-            x: p.x,
-            along: axis_name(p.along).into(),
-            through: p.through.map(|(a, v)| (axis_name(a).into(), v)),
-            walls: probes::walls_at(domain, p.x, p.along),
-            times: Vec::new(),
-            profiles: Vec::new(),
-        })
-        .collect();
+    for p in &case.output.probes {
+        if let Probe::WallShear { x, .. } = p {
+            // Across the smaller dimension in 3D, through the centre.
+            let (along, through) = if case.dim == 2 {
+                (crate::case::Axis::Y, None)
+            } else {
+                let (w, _) = case.envelope();
+                (crate::case::Axis::Z, Some((crate::case::Axis::Y, w / 2.0)))
+            };
+            shear_lines.push(line_index(&mut lines, domain, &s0, *x, along, through));
+        }
+    }
+    drop(s0);
     let mut flow = FlowRates {
         stations: stations.clone(),
         times: Vec::new(),
@@ -358,14 +510,17 @@ pub fn run(
         name: case.name.clone(),
         pvd: Collection::new(out.join(format!("{}.pvd", case.name))),
         written: Vec::new(),
-        rho0,
+        last_step: None,
     };
     if want_vtk {
-        frames.emit(backend.state())?;
+        frames.emit(backend.state(), 0.0, domain)?;
     }
-    let bar = progress_bar(opts.progress, end);
+    let bar = progress_bar(opts.progress);
     let started = Instant::now();
-    let mut next_output = interval;
+    // Outputs are due at k·interval; they are labelled with that scheduled
+    // time (the state is the first one at or past it, within one step).
+    let mut outputs = 1u64;
+    let mut next_output = scheduled(outputs, interval);
     // Flow rates are averaged and recorded ten times per output interval.
     let flow_interval = interval / 10.0;
     let mut next_flow = flow_interval;
@@ -381,7 +536,7 @@ pub fn run(
     let stride = backend.probe_stride().max(1);
     let outcome;
     loop {
-        if INTERRUPTED.load(Ordering::Relaxed) {
+        if crate::signals::stop_requested() {
             outcome = Outcome::Interrupted;
             break;
         }
@@ -409,8 +564,8 @@ pub fn run(
         }
         let weight = std::mem::take(&mut span);
         let s = backend.state();
-        for (p, _) in profile_probes.iter_mut() {
-            p.sample(domain, s, weight);
+        for l in lines.iter_mut() {
+            l.probe.sample(domain, s, weight);
         }
         prof_n += 1;
         // Without stations the steady monitor watches the mean velocity (and
@@ -433,8 +588,8 @@ pub fn run(
         win_w += weight;
         if t >= next_sample {
             next_sample += sample_dt;
-            for (p, _) in profile_probes.iter_mut() {
-                p.close_window(t);
+            for l in lines.iter_mut() {
+                l.probe.close_window(t);
             }
             if !stations.is_empty() {
                 for (a, w) in q_acc.iter_mut().zip(&win_acc) {
@@ -454,9 +609,16 @@ pub fn run(
             flush_flow(&mut flow, &mut q_acc, &mut q_span, t);
         }
         if t >= next_output * (1.0 - 1e-12) || is_steady {
-            next_output += interval;
+            // A steady stop between outputs is labelled with its own time.
+            let label = if t >= next_output * (1.0 - 1e-12) {
+                next_output
+            } else {
+                t
+            };
+            outputs += 1;
+            next_output = scheduled(outputs, interval);
             if want_vtk {
-                frames.emit(backend.state())?;
+                frames.emit(backend.state(), label, domain)?;
             }
             // Steady: the last profile is the steady window's, as the flow
             // rates are (the interval may reach back into the start-up).
@@ -464,16 +626,19 @@ pub fn run(
                 (true, Some((_, w))) => t - w * (1.0 + 1e-9),
                 _ => f64::NEG_INFINITY,
             };
-            record_profiles(&mut series, &mut profile_probes, domain, t, since);
+            record_profiles(&mut lines, domain, label, since);
             prof_n = 0;
-            write_series(out, &case.name, &series, &flow)?;
+            write_series(out, &case.name, &lines, &profile_lines, &flow)?;
         }
         if let Some(b) = &bar {
-            let done = (t / end).min(1.0);
-            b.set_position((done * 1000.0) as u64);
-            let step = backend.steps();
-            let rate = step as f64 / started.elapsed().as_secs_f64().max(1e-9);
-            b.set_message(format!("t = {t:.4} s, step {step}, {rate:.0} steps/s"));
+            b.set_position(((t / end).min(1.0) * 1000.0) as u64);
+            b.set_message(bar_message(
+                t,
+                end,
+                backend.steps(),
+                started.elapsed().as_secs_f64(),
+                steady.as_ref(),
+            ));
         }
         if is_steady {
             let (tolerance, window) = steady_window.unwrap();
@@ -485,11 +650,16 @@ pub fn run(
         b.finish_and_clear();
     }
     // The last state (the last good one after a blow-up) always gets a frame
-    // and the probes' partial interval.
+    // and the probes' partial interval; at the end time it is labelled with
+    // the end time.
     let s = backend.state();
     let t = s.time;
-    if want_vtk && frames.written.last().is_none_or(|f| f.0 < t) {
-        frames.emit(backend.state())?;
+    let label = match outcome {
+        Outcome::EndTime => end,
+        _ => t,
+    };
+    if want_vtk && frames.last_step != Some(s.step) {
+        frames.emit(backend.state(), label, domain)?;
     }
     if win_w > 0.0 && !stations.is_empty() {
         for (a, w) in q_acc.iter_mut().zip(&win_acc) {
@@ -512,33 +682,29 @@ pub fn run(
         flow.final_window = window;
     }
     if prof_n > 0 {
-        record_profiles(
-            &mut series,
-            &mut profile_probes,
-            domain,
-            t,
-            f64::NEG_INFINITY,
-        );
+        record_profiles(&mut lines, domain, label, f64::NEG_INFINITY);
     }
-    write_series(out, &case.name, &series, &flow)?;
+    write_series(out, &case.name, &lines, &profile_lines, &flow)?;
     let described = backend.describe();
     let exchange = backend.exchange();
     let s = backend.state();
     let fluid_final = s.kind.iter().filter(|&&k| k == Kind::Fluid).count();
-    let shear = series
+    let shear = shear_lines
         .iter()
-        .zip(&profile_probes)
-        .filter(|(_, (_, is_shear))| *is_shear)
-        .map(|(ser, _)| ShearResult {
-            x: ser.x,
-            rate: ser.profiles.last().and_then(|p| {
-                let prof = Profile {
-                    coord: p.coord.clone(),
-                    u: p.u.clone(),
-                    samples: vec![1; p.coord.len()],
-                };
-                probes::wall_shear_rate(&prof, ser.walls?)
-            }),
+        .map(|&k| {
+            let ser = &lines[k].series;
+            ShearResult {
+                x: ser.x,
+                rate: ser.profiles.last().and_then(|p| {
+                    let prof = Profile {
+                        bins: p.bins.clone(),
+                        coord: p.coord.clone(),
+                        u: p.u.clone(),
+                        samples: vec![1; p.coord.len()],
+                    };
+                    probes::wall_shear_rate(&prof, ser.walls?)
+                }),
+            }
         })
         .collect();
     let counts = set.counts();
@@ -547,16 +713,27 @@ pub fn run(
         backend: described,
         sound_speed: params.eos.c0,
         sound_reason: params.sound_reason.clone(),
-        particles: s.len(),
+        particles: set.len(),
         fluid: counts.fluid,
         walls: counts.wall,
+        buffer: counts.inlet_buffer + counts.outlet_buffer,
+        particles_final: s.len(),
         steps: s.step,
         time: s.time,
         last_dt,
         wall_seconds: started.elapsed().as_secs_f64(),
+        signal: match outcome {
+            Outcome::Interrupted => crate::signals::received().map(|(_, n)| n.to_string()),
+            _ => None,
+        },
         outcome,
+        started_utc,
+        finished_utc: crate::provenance::now_utc(),
         flow_rates: flow,
-        profiles: series,
+        profiles: profile_lines
+            .iter()
+            .map(|&k| lines[k].series.clone())
+            .collect(),
         shear,
         frames: frames.written,
         exchange,
@@ -578,17 +755,22 @@ struct Frames {
     dir: PathBuf,
     name: String,
     pvd: Collection,
+    /// (time label, file name) of each frame written.
     written: Vec<(f64, String)>,
-    rho0: f64,
+    /// The step of the last frame, so that the final state is not written
+    /// twice.
+    last_step: Option<u64>,
 }
 
 impl Frames {
-    fn emit(&mut self, s: &State) -> Result<(), RunError> {
+    /// Write the state as the next frame, labelled `time` in the `.pvd`.
+    fn emit(&mut self, s: &State, time: f64, domain: &Domain) -> Result<(), RunError> {
         let file = format!("{}_{:05}.vtp", self.name, self.written.len());
         let path = self.dir.join(&file);
-        write_frame(&path, s, self.rho0)?;
-        self.pvd.push(s.time, &path)?;
-        self.written.push((s.time, file));
+        write_frame(&path, s, domain)?;
+        self.pvd.push(time, &path)?;
+        self.written.push((time, file));
+        self.last_step = Some(s.step);
         Ok(())
     }
 }
@@ -608,20 +790,15 @@ fn axis_name(a: crate::case::Axis) -> &'static str {
     }
 }
 
-/// Close a profile averaging interval ending at t.
-/// Record each probe's average over the windows closed after `since`.
-fn record_profiles(
-    series: &mut [ProfileSeries],
-    probes_: &mut [(ProfileProbe, bool)],
-    domain: &Domain,
-    t: f64,
-    since: f64,
-) {
-    for (ser, (p, _)) in series.iter_mut().zip(probes_.iter_mut()) {
-        let prof = p.take_since(domain, since);
+/// Close a profile averaging interval labelled t: record each line's
+/// average over the windows closed after `since`.
+fn record_profiles(lines: &mut [Line], domain: &Domain, t: f64, since: f64) {
+    for l in lines.iter_mut() {
+        let prof = l.probe.take_since(domain, since);
         if !prof.coord.is_empty() {
-            ser.times.push(t);
-            ser.profiles.push(SeriesProfile {
+            l.series.times.push(t);
+            l.series.profiles.push(SeriesProfile {
+                bins: prof.bins,
                 coord: prof.coord,
                 u: prof.u,
             });
@@ -640,18 +817,48 @@ fn flush_flow(flow: &mut FlowRates, q_acc: &mut [f64], span: &mut f64, t: f64) {
     *span = 0.0;
 }
 
+/// The file name of profile probe k (0-based) of case `name`.
+pub fn profile_csv_name(name: &str, k: usize, x: f64) -> String {
+    format!("{name}_profile{}_x={}m.csv", k + 1, num(x))
+}
+
+/// The CSV text of a profile series: the coordinate of each fixed row, then
+/// u at each output time (a cell is empty only where no fluid particle
+/// crossed that bin's slab over the interval).
+fn profile_csv(ser: &ProfileSeries) -> String {
+    let mut s = format!("{}_m", ser.along);
+    for t in &ser.times {
+        let _ = write!(s, ",u_at_t={}s", num(*t));
+    }
+    s.push('\n');
+    for &(bin, c) in &ser.rows {
+        let _ = write!(s, "{c:e}");
+        for p in &ser.profiles {
+            match p.bins.iter().position(|&b| b == bin) {
+                Some(j) => {
+                    let _ = write!(s, ",{:e}", p.u[j]);
+                }
+                None => s.push(','),
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
 /// flowrate.csv (time, one column per station) and one profile CSV per
-/// probe (coordinate, then u at each output time).
+/// profile probe (coordinate, then u at each output time).
 fn write_series(
     out: &Path,
     name: &str,
-    series: &[ProfileSeries],
+    lines: &[Line],
+    profile_lines: &[usize],
     flow: &FlowRates,
 ) -> Result<(), RunError> {
     if !flow.stations.is_empty() {
         let mut s = String::from("t_s");
         for x in &flow.stations {
-            let _ = write!(s, ",Q_at_x={x:e}m");
+            let _ = write!(s, ",Q_at_x={}m", num(*x));
         }
         s.push('\n');
         for (t, row) in flow.times.iter().zip(&flow.values) {
@@ -664,50 +871,91 @@ fn write_series(
         let path = out.join("flowrate.csv");
         write_atomic(&path, s.as_bytes()).map_err(io(&path))?;
     }
-    for (k, ser) in series.iter().enumerate() {
-        let mut s = format!("{}_m", ser.along);
-        for t in &ser.times {
-            let _ = write!(s, ",u_at_t={t:e}s");
-        }
-        s.push('\n');
-        // Bins can differ between intervals only if particles left a bin
-        // entirely; rows follow the last profile's bins.
-        if let Some(last) = ser.profiles.last() {
-            for c in &last.coord {
-                let _ = write!(s, "{c:e}");
-                for p in &ser.profiles {
-                    match p.coord.iter().position(|x| (x - c).abs() < 1e-15) {
-                        Some(j) => {
-                            let _ = write!(s, ",{:e}", p.u[j]);
-                        }
-                        None => s.push(','),
-                    }
-                }
-                s.push('\n');
-            }
-        }
-        let path = out.join(format!("{name}_profile{}_x={:e}m.csv", k + 1, ser.x));
-        write_atomic(&path, s.as_bytes()).map_err(io(&path))?;
+    for (k, &line) in profile_lines.iter().enumerate() {
+        let ser = &lines[line].series;
+        let path = out.join(profile_csv_name(name, k, ser.x));
+        write_atomic(&path, profile_csv(ser).as_bytes()).map_err(io(&path))?;
     }
     Ok(())
 }
 
-fn progress_bar(show: bool, end: f64) -> Option<indicatif::ProgressBar> {
+fn progress_bar(show: bool) -> Option<indicatif::ProgressBar> {
     if !show {
         return None;
     }
     let b = indicatif::ProgressBar::new(1000);
     b.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {percent:>3}% of {len_t} | {msg} | eta {eta}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
-        .with_key(
-            "len_t",
-            move |_: &indicatif::ProgressState, w: &mut dyn std::fmt::Write| {
-                let _ = write!(w, "{end} s");
-            },
-        ),
+        indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% | {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     Some(b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scheduled_times_have_no_float_noise() {
+        assert_eq!(scheduled(3, 0.1), 0.3);
+        assert_eq!(scheduled(5, 0.05), 0.25);
+        assert_eq!(scheduled(7, 1e-3), 0.007);
+        assert_eq!(scheduled(0, 0.1), 0.0);
+    }
+
+    #[test]
+    fn the_bar_says_what_stops_the_run_and_bounds_its_eta() {
+        // 0.1 of 1 s simulated in 60 s: 9 min more to the end time.
+        let none = bar_message(0.1, 1.0, 1000, 60.0, None);
+        assert!(
+            none.contains("≈ 9 min left (end time; no steady stop)"),
+            "{none}"
+        );
+        let mut st = Steady::new(1e-3, 0.2, 0.02, 1);
+        let filling = bar_message(0.1, 1.0, 1000, 60.0, Some(&st));
+        assert!(filling.contains("≤ 9 min left (end time)"), "{filling}");
+        assert!(
+            filling.contains("steady test: 0.1 of its 0.2 s window covered"),
+            "{filling}"
+        );
+        // A flow still rising 10% over the window: the change is shown.
+        let mut t = 0.0;
+        while st.last_change.is_none() {
+            t += 0.02;
+            st.sample(t, &[1.0 + t / 2.0]);
+        }
+        let msg = bar_message(t, 1.0, 1000, 60.0, Some(&st));
+        assert!(msg.contains("Q changed 0.09"), "{msg}");
+        assert!(msg.contains("(stops below 0.001)"), "{msg}");
+    }
+
+    #[test]
+    fn profile_rows_are_matched_by_bin_not_by_coordinate() {
+        // The same bins, their mean coordinates drifting by 1e-10 m.
+        let ser = ProfileSeries {
+            x: 0.0,
+            along: "y".into(),
+            through: None,
+            walls: None,
+            rows: vec![(1, 1.5e-5), (2, 2.5e-5)],
+            times: vec![0.1, 0.2],
+            profiles: vec![
+                SeriesProfile {
+                    bins: vec![1, 2],
+                    coord: vec![1.5e-5, 2.5e-5],
+                    u: vec![1.0, 2.0],
+                },
+                SeriesProfile {
+                    bins: vec![1, 2],
+                    coord: vec![1.5e-5 + 1e-10, 2.5e-5 - 1e-10],
+                    u: vec![3.0, 4.0],
+                },
+            ],
+        };
+        let csv = profile_csv(&ser);
+        assert_eq!(
+            csv,
+            "y_m,u_at_t=0.1s,u_at_t=0.2s\n1.5e-5,1e0,3e0\n2.5e-5,2e0,4e0\n"
+        );
+    }
 }

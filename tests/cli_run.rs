@@ -355,40 +355,365 @@ fn sweep_runs_every_point_and_fits_f_re() {
     }
 }
 
-/// Ctrl-C: the run stops at the next step with exit code 130, and the frames
-/// so far, the .pvd and a report saying it was interrupted are all valid.
+/// SIGINT (Ctrl-C), SIGTERM and SIGHUP: the run stops at the next step with
+/// exit code 128 + the signal's number, and the frames so far, the .pvd and
+/// a report saying it was interrupted, and by what, are all valid; no
+/// temporary file is left.
 #[test]
-fn interrupt_leaves_valid_outputs() {
+fn signals_leave_valid_outputs() {
+    for (sig, code) in [("INT", 130), ("TERM", 143), ("HUP", 129)] {
+        let dir = tempfile::tempdir().unwrap();
+        let src = PLATES
+            .replace("end 0.05 s", "end 100 s")
+            .replace("vtk every 0.01 s", "vtk every 0.002 s");
+        std::fs::write(dir.path().join("c.chan"), src).unwrap();
+        let mut child = Command::new(env!("CARGO_BIN_EXE_chan"))
+            .args(["run", "c.chan", "--quiet"])
+            .current_dir(dir.path())
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let pvd_path = dir.path().join("res/small.pvd");
+        // Wait until a few frames exist, then send the signal.
+        let t0 = std::time::Instant::now();
+        while chan::vtk::read_pvd(&pvd_path).map_or(0, |p| p.len()) < 3 {
+            assert!(t0.elapsed().as_secs() < 60, "no frames after 60 s");
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        let killed = Command::new("kill")
+            .args([format!("-{sig}"), child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(killed.success());
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(code), "SIG{sig}");
+        let res = dir.path().join("res");
+        let pvd = chan::vtk::read_pvd(&pvd_path).unwrap();
+        for (_, f) in &pvd {
+            chan::vtk::read_points(&res.join(f)).unwrap();
+        }
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(res.join("report.json")).unwrap())
+                .unwrap();
+        assert_eq!(json["outcome"]["kind"], "interrupted");
+        assert_eq!(json["interrupted_by"], format!("SIG{sig}"));
+        let report = std::fs::read_to_string(res.join("report.md")).unwrap();
+        assert!(report.contains("interrupted"), "{report}");
+        let left: Vec<String> = std::fs::read_dir(&res)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().into_string().unwrap())
+            .filter(|n| n.ends_with(".tmp") || n == ".chan.lock")
+            .collect();
+        assert!(left.is_empty(), "SIG{sig} left {left:?}");
+    }
+}
+
+/// One run of PLATES with a shear probe on the profile's line: what it
+/// writes, named and filled as a user reads it.
+#[test]
+fn outputs_a_user_reads() {
     let dir = tempfile::tempdir().unwrap();
-    let src = PLATES
-        .replace("end 0.05 s", "end 100 s")
-        .replace("vtk every 0.01 s", "vtk every 0.002 s");
-    std::fs::write(dir.path().join("c.chan"), src).unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_chan"))
-        .args(["run", "c.chan", "--quiet"])
-        .current_dir(dir.path())
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let pvd_path = dir.path().join("res/small.pvd");
-    // Wait until a few frames exist, then interrupt.
-    let t0 = std::time::Instant::now();
-    while chan::vtk::read_pvd(&pvd_path).map_or(0, |p| p.len()) < 3 {
-        assert!(t0.elapsed().as_secs() < 60, "no frames after 60 s");
-        std::thread::sleep(std::time::Duration::from_millis(50));
+    let src = PLATES.replace(
+        "flowrate at x = 0.25 mm }",
+        "flowrate at x = 0.25 mm  shear at x = 0.25 mm }",
+    );
+    std::fs::write(dir.path().join("c.chan"), &src).unwrap();
+    let out = chan(&["run", "c.chan", "--quiet"], dir.path());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let res = dir.path().join("res");
+    let names: Vec<String> = std::fs::read_dir(&res)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    // The shear probe reads the wall shear; it writes no profile of its own.
+    let csvs: Vec<&String> = names.iter().filter(|n| n.contains("_profile")).collect();
+    assert_eq!(csvs, ["small_profile1_x=2.5e-4m.csv"], "{names:?}");
+    assert!(!res.join("profile_2.svg").exists());
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(res.join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["final_profiles"].as_array().unwrap().len(), 1);
+    let md = std::fs::read_to_string(res.join("report.md")).unwrap();
+    assert_eq!(md.matches("| u_max, profile").count(), 1, "{md}");
+    assert_eq!(md.matches("| wall shear rate").count(), 1, "{md}");
+    // Every cell of every column of the profile CSV is filled, and the
+    // columns are the scheduled output times.
+    let csv = std::fs::read_to_string(res.join(csvs[0])).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "y_m,u_at_t=0.01s,u_at_t=0.02s,u_at_t=0.03s,u_at_t=0.04s,u_at_t=0.05s"
+    );
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len(), 20, "{csv}");
+    for row in &rows {
+        let cells: Vec<&str> = row.split(',').collect();
+        assert_eq!(cells.len(), 6, "{row}");
+        assert!(
+            cells.iter().all(|c| c.parse::<f64>().is_ok()),
+            "an empty or bad cell: {row}"
+        );
     }
-    let killed = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(killed.success());
-    let status = child.wait().unwrap();
-    assert_eq!(status.code(), Some(130));
-    let pvd = chan::vtk::read_pvd(&pvd_path).unwrap();
-    for (_, f) in &pvd {
-        chan::vtk::read_points(&dir.path().join("res").join(f)).unwrap();
+    // The .pvd says the scheduled times.
+    let pvd = std::fs::read_to_string(res.join("small.pvd")).unwrap();
+    for t in ["0", "0.01", "0.02", "0.03", "0.04", "0.05"] {
+        assert!(pvd.contains(&format!("timestep=\"{t}\"")), "{pvd}");
     }
-    let report = std::fs::read_to_string(dir.path().join("res/report.md")).unwrap();
-    assert!(report.contains("interrupted"), "{report}");
+    // Frames carry what ParaView's SPH filters need.
+    let frame = chan::vtk::read_points(&res.join("small_00005.vtp")).unwrap();
+    let n = frame.points.len();
+    assert_eq!(n, 650);
+    for (name, comps) in [
+        ("velocity", 3),
+        ("density", 1),
+        ("pressure", 1),
+        ("mass", 1),
+        ("h", 1),
+        ("segment", 1),
+        ("kind", 1),
+        ("id", 1),
+    ] {
+        let a = frame.array(name).unwrap_or_else(|| panic!("no `{name}`"));
+        assert_eq!((a.num_comp, a.data.len()), (comps, n * comps), "{name}");
+    }
+    let h: Vec<f64> = frame.array("h").unwrap().data.cast_into().unwrap();
+    let h_report = json["case"]["h"].as_f64().unwrap();
+    assert!(h.iter().all(|&v| v == h_report));
+    let mass: Vec<f64> = frame.array("mass").unwrap().data.cast_into().unwrap();
+    assert!(mass.iter().all(|&m| m > 0.0));
+    // Provenance: version, command line, times, and the input's copy.
+    let p = &json["provenance"];
+    assert_eq!(p["chan_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(p["command_line"][1], "run");
+    assert_eq!(p["command_line"][2], "c.chan");
+    assert_eq!(p["input"], "c.chan");
+    assert!(p["backend"].as_str().unwrap().starts_with("CPU"));
+    for k in ["started_utc", "finished_utc"] {
+        let t = p[k].as_str().unwrap();
+        assert!(
+            t.len() == 20 && t.ends_with('Z') && t.as_bytes()[10] == b'T',
+            "{t}"
+        );
+    }
+    assert_eq!(
+        std::fs::read_to_string(res.join("input.chan")).unwrap(),
+        src
+    );
+    // The console names the counts and prints no float noise.
+    assert!(
+        stderr.contains("650 particles (500 fluid, 150 wall)"),
+        "{stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("small: t = 0.05 s in "), "{stdout}");
+}
+
+/// A directory in use by a live run is refused (exit 2, naming it); a lock
+/// left by a dead process is taken over; a previous run's frames and stale
+/// temporary files are removed.
+#[test]
+fn output_directory_is_locked_and_cleared() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = PLATES.replace("end 0.05 s", "end 0.02 s");
+    std::fs::write(dir.path().join("c.chan"), &src).unwrap();
+    let res = dir.path().join("res");
+    std::fs::create_dir_all(&res).unwrap();
+    let lock = res.join(".chan.lock");
+    // This test's own process is alive.
+    let me = std::process::id();
+    std::fs::write(
+        &lock,
+        format!("pid {me}\ncommand `chan run other.chan`\nstarted 2026-12-18T09:00:00Z\n"),
+    )
+    .unwrap();
+    let out = chan(&["run", "c.chan", "--quiet"], dir.path());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains(&format!("pid {me}")) && err.contains("chan run other.chan"),
+        "{err}"
+    );
+    assert!(!res.join("report.json").exists());
+    // A dead process's lock, a longer run's frames and a killed writer's
+    // temporary file.
+    let mut gone = Command::new("true").spawn().unwrap();
+    let dead = gone.id();
+    gone.wait().unwrap();
+    std::fs::write(&lock, format!("pid {dead}\ncommand `chan run c.chan`\n")).unwrap();
+    for k in 0..9 {
+        std::fs::write(res.join(format!("small_{k:05}.vtp")), "old").unwrap();
+    }
+    let tmp = res.join(format!(".small_00003.vtp.{dead}.0.tmp"));
+    std::fs::write(&tmp, "half").unwrap();
+    std::fs::write(res.join("notes.txt"), "mine").unwrap();
+    let out = chan(&["run", "c.chan", "--quiet"], dir.path());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("taking it over"), "{err}");
+    assert!(err.contains("removed a previous run's outputs"), "{err}");
+    let pvd = chan::vtk::read_pvd(&res.join("small.pvd")).unwrap();
+    let listed: Vec<&str> = pvd.iter().map(|(_, f)| f.as_str()).collect();
+    let mut on_disk: Vec<String> = std::fs::read_dir(&res)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".vtp"))
+        .collect();
+    on_disk.sort();
+    assert_eq!(on_disk, listed, "every frame on disk is in the .pvd");
+    assert!(!tmp.exists() && !lock.exists());
+    assert!(res.join("notes.txt").exists(), "other files are left alone");
+}
+
+/// The frames open in VTK's own reader (Python's `vtk`), which reads back
+/// every point and every value chan wrote. Skipped where `vtk` cannot be
+/// imported, unless CHAN_REQUIRE_VTK is set (CI sets it).
+#[test]
+fn frames_open_in_vtk() {
+    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let have = Command::new(&python)
+        .args(["-c", "import vtk"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !have {
+        assert!(
+            std::env::var_os("CHAN_REQUIRE_VTK").is_none(),
+            "CHAN_REQUIRE_VTK is set but `{python} -c 'import vtk'` fails (pip install vtk)"
+        );
+        eprintln!(
+            "skipped: no Python vtk module (pip install vtk; CHAN_REQUIRE_VTK=1 requires it)"
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // 4096 points: an f64 array is exactly one 32 KiB block (the case a
+    // block count off by one gets wrong), velocity three blocks and a part.
+    let n = 4096 + 7;
+    let pos: Vec<[f64; 3]> = (0..n)
+        .map(|i| [i as f64 * 1e-5, (i % 13) as f64 / 3.0, -(i as f64).sqrt()])
+        .collect();
+    let vel: Vec<[f64; 3]> = (0..n).map(|i| [1.0 / (i + 1) as f64, 0.1, -2e-7]).collect();
+    let exact: Vec<f64> = (0..4096).map(|i| (i as f64).sin()).collect();
+    let ids: Vec<u32> = (0..n as u32).map(|i| i * 7).collect();
+    let seg: Vec<u16> = (0..n).map(|i| (i % 3) as u16).collect();
+    let kinds: Vec<u8> = (0..n).map(|i| (i % 4) as u8).collect();
+    use chan::vtk::{write_points, PointArray, Values};
+    let path = dir.path().join("a.vtp");
+    write_points(
+        &path,
+        &pos,
+        &[
+            PointArray::new("velocity", Values::Vec3(&vel)),
+            PointArray::new("id", Values::U32(&ids)),
+            PointArray::new("segment", Values::U16(&seg)),
+            PointArray::new("kind", Values::U8(&kinds)),
+        ],
+    )
+    .unwrap();
+    let block = dir.path().join("b.vtp");
+    write_points(
+        &block,
+        &pos[..4096],
+        &[PointArray::new("mass", Values::F64(&exact))],
+    )
+    .unwrap();
+    // And a run's frame, against chan's own reader.
+    std::fs::write(
+        dir.path().join("c.chan"),
+        PLATES.replace("end 0.05 s", "end 0.01 s"),
+    )
+    .unwrap();
+    assert!(chan(&["run", "c.chan", "--quiet"], dir.path())
+        .status
+        .success());
+    let frame = dir.path().join("res/small_00001.vtp");
+    // Floats go through JSON as their bits: exact whatever the parser.
+    let script = r#"
+import json, sys, vtk
+from vtk.util.numpy_support import vtk_to_numpy
+def values(a):
+    v = vtk_to_numpy(a).ravel()
+    if v.dtype.kind == "f":
+        return ["f", v.astype("<f8").view("<u8").tolist()]
+    return ["i", v.tolist()]
+out = {}
+for f in sys.argv[1:]:
+    r = vtk.vtkXMLPolyDataReader()
+    r.SetFileName(f)
+    r.Update()
+    if r.GetErrorCode() != 0:
+        sys.exit(f"{f}: VTK error {r.GetErrorCode()}")
+    o = r.GetOutput()
+    d = {"points": [3, values(o.GetPoints().GetData())], "verts": o.GetNumberOfVerts()}
+    pd = o.GetPointData()
+    for i in range(pd.GetNumberOfArrays()):
+        a = pd.GetArray(i)
+        d[a.GetName()] = [a.GetNumberOfComponents(), values(a)]
+    out[f] = d
+print(json.dumps(out))
+"#;
+    let files = [&path, &block, &frame];
+    let run = Command::new(&python)
+        .arg("-c")
+        .arg(script)
+        .args(files.iter().map(|p| p.as_os_str()))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&run.stdout).unwrap();
+    let get = |p: &Path, k: &str| -> Vec<f64> {
+        let a = &v[p.to_str().unwrap()][k][1];
+        let vals = a[1]
+            .as_array()
+            .unwrap_or_else(|| panic!("VTK read no `{k}` in {}", p.display()));
+        vals.iter()
+            .map(|x| match a[0].as_str() {
+                Some("f") => f64::from_bits(x.as_u64().unwrap()),
+                _ => x.as_i64().unwrap() as f64,
+            })
+            .collect()
+    };
+    let flat = |v: &[[f64; 3]]| v.iter().flatten().copied().collect::<Vec<f64>>();
+    // Compared value by value, so that a failure names one value, not 12,000.
+    fn same(what: &str, got: Vec<f64>, want: Vec<f64>) {
+        assert_eq!(got.len(), want.len(), "{what}: length");
+        if let Some(k) = (0..got.len()).find(|&k| got[k] != want[k]) {
+            panic!("{what}[{k}]: VTK read {}, chan wrote {}", got[k], want[k]);
+        }
+    }
+    same("points", get(&path, "points"), flat(&pos));
+    assert_eq!(v[path.to_str().unwrap()]["verts"], n);
+    same("velocity", get(&path, "velocity"), flat(&vel));
+    assert_eq!(v[path.to_str().unwrap()]["velocity"][0], 3);
+    same(
+        "id",
+        get(&path, "id"),
+        ids.iter().map(|&i| i as f64).collect(),
+    );
+    same(
+        "segment",
+        get(&path, "segment"),
+        seg.iter().map(|&i| i as f64).collect(),
+    );
+    same(
+        "kind",
+        get(&path, "kind"),
+        kinds.iter().map(|&i| i as f64).collect(),
+    );
+    same("mass", get(&block, "mass"), exact);
+    // The run's frame: VTK reads what chan's reader reads, array by array.
+    let ours = chan::vtk::read_points(&frame).unwrap();
+    assert_eq!(ours.points.len(), 650);
+    same("frame points", get(&frame, "points"), flat(&ours.points));
+    for a in &ours.arrays {
+        let want: Vec<f64> = a.data.cast_into().unwrap();
+        same(&a.name, get(&frame, &a.name), want);
+    }
+    for k in ["mass", "h", "segment"] {
+        assert!(ours.array(k).is_some(), "no {k}");
+    }
 }

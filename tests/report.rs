@@ -68,6 +68,8 @@ fn result(
         particles: 1000,
         fluid: 800,
         walls: 200,
+        buffer: 0,
+        particles_final: 1000,
         steps: 500,
         time: 0.5,
         last_dt: 1e-3,
@@ -76,6 +78,9 @@ fn result(
             tolerance: 1e-4,
             window: 0.1,
         },
+        signal: None,
+        started_utc: "2026-12-18T09:00:00Z".into(),
+        finished_utc: "2026-12-18T09:01:00Z".into(),
         // A start-up ramp, then the exact value.
         flow_rates: FlowRates {
             stations,
@@ -116,6 +121,7 @@ fn plates_result(case: &Case, q_factor: f64) -> RunResult {
     let coord = bins(50, dp);
     let u: Vec<f64> = coord.iter().map(|&y| p.u(y)).collect();
     let prof = Profile {
+        bins: (0..50).collect(),
         coord: coord.clone(),
         u: u.clone(),
         samples: vec![1; 50],
@@ -125,8 +131,13 @@ fn plates_result(case: &Case, q_factor: f64) -> RunResult {
         along: "y".into(),
         through: None,
         walls: Some((0.0, gap)),
+        rows: (0..50).zip(coord.iter().copied()).collect(),
         times: vec![0.5],
-        profiles: vec![SeriesProfile { coord, u }],
+        profiles: vec![SeriesProfile {
+            bins: (0..50).collect(),
+            coord,
+            u,
+        }],
     };
     let shear = ShearResult {
         x: 2e-4,
@@ -136,8 +147,8 @@ fn plates_result(case: &Case, q_factor: f64) -> RunResult {
         &case.name,
         vec![1e-4, 3e-4],
         p.flow_rate() * q_factor,
-        // run.rs lists the shear probe's line after the profiles.
-        vec![series.clone(), series],
+        // The shear probe reads the profile probe's line: one profile.
+        vec![series],
         vec![shear],
     )
 }
@@ -217,8 +228,13 @@ fn duct_result(case: &Case, q_factor: f64) -> (RunResult, Duct) {
         along: "z".into(),
         through: Some(("y".into(), side / 2.0)),
         walls: Some((0.0, side)),
+        rows: (0..20).zip(coord.iter().copied()).collect(),
         times: vec![0.5],
-        profiles: vec![SeriesProfile { coord, u }],
+        profiles: vec![SeriesProfile {
+            bins: (0..20).collect(),
+            coord,
+            u,
+        }],
     };
     // The measured wall shear: a second-order one-sided difference of eq. (15a).
     let e = 1e-3 * side;
@@ -296,12 +312,9 @@ fn write_report_writes_json_markdown_and_plots() {
     let dir = tempfile::tempdir().unwrap();
     let case = case(PLATES);
     let r = plates_result(&case, 1.0);
-    let report = write_report(dir.path(), &case, &r).unwrap();
+    let report = write_report(dir.path(), &case, &r, None).unwrap();
     assert_eq!(report.comparisons, comparisons(&case, &r));
-    assert_eq!(
-        report.plots,
-        ["profile_1.svg", "profile_2.svg", "flowrate.svg"]
-    );
+    assert_eq!(report.plots, ["profile_1.svg", "flowrate.svg"]);
 
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
@@ -362,16 +375,88 @@ fn a_blown_up_run_still_gets_a_report() {
     };
     r.flow_rates.values.last_mut().unwrap()[0] = f64::NAN;
     r.profiles[0].profiles[0].u[3] = f64::INFINITY;
-    let report = write_report(dir.path(), &case, &r).unwrap();
+    let report = write_report(dir.path(), &case, &r, None).unwrap();
     let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
     assert!(
         md.contains("blew up at step 17 (particle 42): density out of range"),
         "{md}"
     );
-    assert_eq!(report.plots.len(), 3);
+    assert_eq!(report.plots.len(), 2);
     // NaN becomes null in JSON rather than failing.
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
             .unwrap();
     assert!(json["final_flow_rates"]["values"][0].is_null());
+}
+
+/// The counts name the buffer particles (console and report alike), and the
+/// report records how it was made.
+#[test]
+fn report_names_buffer_particles_and_records_provenance() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = case(PLATES);
+    let mut r = plates_result(&case, 1.0);
+    (r.particles, r.fluid, r.walls, r.buffer, r.particles_final) = (6464, 4800, 1424, 240, 6452);
+    let p = chan::provenance::Provenance {
+        chan_version: "0.1.0".into(),
+        git_describe: Some("v0.1.0-3-gabcdef".into()),
+        command_line: vec!["chan".into(), "run".into(), "c.chan".into()],
+        backend: "CPU, 2 thread(s)".into(),
+        threads_requested: 0,
+        started_utc: r.started_utc.clone(),
+        finished_utc: r.finished_utc.clone(),
+        input: Some("c.chan".into()),
+        input_copy: Some("input.chan".into()),
+    };
+    let report = write_report(dir.path(), &case, &r, Some(&p)).unwrap();
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(
+        md.contains(
+            "6464 particles (4800 fluid, 1424 wall, 240 buffer) at the start, 6452 at the end"
+        ),
+        "{md}"
+    );
+    assert_eq!(
+        chan::batch::particle_counts(6464, 4800, 1424, 240),
+        "6464 particles (4800 fluid, 1424 wall, 240 buffer)"
+    );
+    assert!(
+        md.contains("chan 0.1.0 (v0.1.0-3-gabcdef); `chan run c.chan`"),
+        "{md}"
+    );
+    assert!(
+        md.contains("2026-12-18T09:00:00Z to 2026-12-18T09:01:00Z"),
+        "{md}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(json["case"]["buffer"], 240);
+    assert_eq!(json["provenance"]["input_copy"], "input.chan");
+    let back: chan::report::Report =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    assert_eq!(back.provenance, report.provenance);
+}
+
+/// A report.json written before the buffer count and the provenance were
+/// recorded still reads back (`chan validate --reuse`, the runs' record).
+#[test]
+fn older_reports_still_read_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = case(PLATES);
+    let r = plates_result(&case, 1.0);
+    write_report(dir.path(), &case, &r, None).unwrap();
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
+            .unwrap();
+    let o = json.as_object_mut().unwrap();
+    o.remove("provenance");
+    o.remove("interrupted_by");
+    let c = o["case"].as_object_mut().unwrap();
+    c.remove("buffer");
+    c.remove("particles_final");
+    let back: chan::report::Report = serde_json::from_value(json).unwrap();
+    assert_eq!(back.case.buffer, 0);
+    assert!(back.provenance.is_none());
 }

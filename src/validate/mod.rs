@@ -134,6 +134,7 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
                     case: r.job.case.clone(),
                     set: r.job.set.clone(),
                     out: r.job.out.clone(),
+                    input: None,
                 };
                 (r, job)
             })
@@ -227,7 +228,12 @@ fn run(case: Case, out: PathBuf) -> Result<Run, String> {
         .map_err(|e| format!("{}: cannot be run: {e} ({})", case.name, e.help))?;
     Ok(Run {
         source: out.clone(),
-        job: Job { case, set, out },
+        job: Job {
+            case,
+            set,
+            out,
+            input: None,
+        },
         report: None,
     })
 }

@@ -1,0 +1,89 @@
+//! What a report records about how it was made: chan's version (and
+//! `git describe` of the build, where it was built from a git checkout), the
+//! command line, backend and threads, the wall-clock start and end (UTC,
+//! RFC 3339), and the input case, which is copied into the output directory.
+
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use std::time::{SystemTime, UNIX_EPOCH};
+
+/// The name of the input's copy in a run's output directory.
+pub const INPUT_COPY: &str = "input.chan";
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    pub chan_version: String,
+    /// `git describe --always --dirty --tags` at build time, when known.
+    pub git_describe: Option<String>,
+    /// The command line, program name first.
+    pub command_line: Vec<String>,
+    pub backend: String,
+    /// CPU threads asked for (`--threads`; 0: every core).
+    pub threads_requested: usize,
+    pub started_utc: String,
+    pub finished_utc: String,
+    /// The input case as given on the command line, when the run read one.
+    pub input: Option<String>,
+    /// Its copy, relative to the output directory.
+    pub input_copy: Option<String>,
+}
+
+/// chan's version, with `git describe` where the build knew it.
+pub fn version() -> (String, Option<String>) {
+    (
+        env!("CARGO_PKG_VERSION").to_string(),
+        option_env!("CHAN_GIT_DESCRIBE").map(str::to_string),
+    )
+}
+
+/// The time now, UTC, RFC 3339 to the second.
+pub fn now_utc() -> String {
+    rfc3339(SystemTime::now())
+}
+
+/// A time as RFC 3339, UTC, to the second: `2026-12-18T09:10:11Z`.
+pub fn rfc3339(t: SystemTime) -> String {
+    let secs = t
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
+/// Copy the input case into `out` as [`INPUT_COPY`] (atomically: the input
+/// may be that very file).
+pub fn copy_input(input: &Path, out: &Path) -> std::io::Result<()> {
+    let bytes = std::fs::read(input)?;
+    crate::output::write_atomic(&out.join(INPUT_COPY), &bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn rfc3339_dates() {
+        assert_eq!(rfc3339(UNIX_EPOCH), "1970-01-01T00:00:00Z");
+        let at = |s: u64| rfc3339(UNIX_EPOCH + Duration::from_secs(s));
+        assert_eq!(at(951_782_400), "2000-02-29T00:00:00Z");
+        assert_eq!(at(1_798_025_411), "2026-12-23T11:30:11Z");
+        assert_eq!(at(4_107_542_399), "2100-02-28T23:59:59Z");
+    }
+}
