@@ -4,7 +4,7 @@ use chan::batch::Job;
 use chan::check;
 use chan::diagnostic::{self, Severity};
 use clap::{Parser, Subcommand, ValueEnum};
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write as _};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -263,7 +263,9 @@ fn run(
         };
         return match chan::batch::run_one(&job, threads, backend.into(), quiet) {
             Ok(d) => {
-                print!("{}", d.summary);
+                // After a SIGHUP the terminal may be gone: a failed write
+                // must not turn the exit code into a panic's.
+                let _ = write!(std::io::stdout(), "{}", d.summary);
                 exit_for(&d.result.outcome)
             }
             Err(e) => {
@@ -360,16 +362,22 @@ fn validate(opts: chan::validate::Options) -> ExitCode {
 fn exit_for(outcome: &chan::run::Outcome) -> ExitCode {
     match outcome {
         chan::run::Outcome::BlewUp { message, .. } => {
-            eprintln!("error: {message}; the last good state is the last frame");
+            let _ = writeln!(
+                std::io::stderr(),
+                "error: {message}; the last good state is the last frame"
+            );
             ExitCode::from(EXIT_BLOWUP)
         }
         chan::run::Outcome::Interrupted => {
             let by = chan::signals::received().map_or("a signal", |(_, name)| name);
-            eprintln!("interrupted by {by}: frames so far, the .pvd and the report are valid");
+            let _ = writeln!(
+                std::io::stderr(),
+                "interrupted by {by}: frames so far, the .pvd and the report are valid"
+            );
             ExitCode::from(chan::signals::exit_code())
         }
         chan::run::Outcome::Steady { .. } => {
-            println!("stopped: steady state");
+            let _ = writeln!(std::io::stdout(), "stopped: steady state");
             ExitCode::SUCCESS
         }
         chan::run::Outcome::EndTime => ExitCode::SUCCESS,

@@ -334,16 +334,17 @@ impl Steady {
     }
 
     /// Where the test stands, for the progress bar: how much of the first
-    /// window is covered, then the last change against the tolerance.
+    /// window is covered, then the last relative change of the flow rates
+    /// over the window against the tolerance.
     fn status(&self, t: f64) -> String {
         match self.last_change {
             None => format!(
-                "steady test: {} of its {} s window covered",
+                "steady test: {} of {} s window",
                 crate::format::sig(t.min(self.window), 2),
                 num(self.window)
             ),
             Some(c) => format!(
-                "steady test: Q changed {} over {} s (stops below {})",
+                "steady test: ΔQ {} over {} s, stops below {}",
                 crate::format::sig(c, 2),
                 num(self.window),
                 num(self.tolerance)
@@ -376,17 +377,17 @@ fn bar_message(t: f64, end: f64, steps: u64, elapsed: f64, steady: Option<&Stead
         f64::INFINITY
     };
     let mut m = format!(
-        "t = {} of {} s, step {steps}, {} steps/s | ",
+        "t = {} of {} s, {} steps/s | ",
         crate::format::sig(t, 4),
         num(end),
         crate::format::sig(rate, 3)
     );
     match steady {
         Some(st) => {
-            let _ = write!(m, "≤ {} left (end time); {}", duration(left), st.status(t));
+            let _ = write!(m, "≤ {} (end time); {}", duration(left), st.status(t));
         }
         None => {
-            let _ = write!(m, "≈ {} left (end time; no steady stop)", duration(left));
+            let _ = write!(m, "≈ {} (end time, no steady stop)", duration(left));
         }
     }
     m
@@ -885,7 +886,7 @@ fn progress_bar(show: bool) -> Option<indicatif::ProgressBar> {
     }
     let b = indicatif::ProgressBar::new(1000);
     b.set_style(
-        indicatif::ProgressStyle::with_template("{bar:30} {percent:>3}% | {msg}")
+        indicatif::ProgressStyle::with_template("{bar:20} {msg}")
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
     Some(b)
@@ -908,14 +909,14 @@ mod tests {
         // 0.1 of 1 s simulated in 60 s: 9 min more to the end time.
         let none = bar_message(0.1, 1.0, 1000, 60.0, None);
         assert!(
-            none.contains("≈ 9 min left (end time; no steady stop)"),
+            none.contains("≈ 9 min (end time, no steady stop)"),
             "{none}"
         );
         let mut st = Steady::new(1e-3, 0.2, 0.02, 1);
         let filling = bar_message(0.1, 1.0, 1000, 60.0, Some(&st));
-        assert!(filling.contains("≤ 9 min left (end time)"), "{filling}");
+        assert!(filling.contains("≤ 9 min (end time)"), "{filling}");
         assert!(
-            filling.contains("steady test: 0.1 of its 0.2 s window covered"),
+            filling.contains("steady test: 0.1 of 0.2 s window"),
             "{filling}"
         );
         // A flow still rising 10% over the window: the change is shown.
@@ -925,8 +926,8 @@ mod tests {
             st.sample(t, &[1.0 + t / 2.0]);
         }
         let msg = bar_message(t, 1.0, 1000, 60.0, Some(&st));
-        assert!(msg.contains("Q changed 0.09"), "{msg}");
-        assert!(msg.contains("(stops below 0.001)"), "{msg}");
+        assert!(msg.contains("ΔQ 0.09"), "{msg}");
+        assert!(msg.contains("stops below 0.001"), "{msg}");
     }
 
     #[test]

@@ -3,6 +3,7 @@
 
 use crate::analytic;
 use crate::case::{Case, Integrator, SoundSpeed, ViscosityModel, WallModel, XBoundary};
+use crate::format::{num, sig};
 use crate::physics::eos::Eos;
 use crate::physics::kernel::Kernel;
 use crate::physics::shifting;
@@ -123,9 +124,12 @@ fn sound_speed(case: &Case) -> (f64, String, f64) {
         SoundSpeed::Fixed(c) => (
             c,
             format!(
-                "sound speed {c:.4e} m/s as given (Mach {:.2e} at u ≈ {u_ref:.3e} m/s; viscous Δp ≈ {dp_visc:.3e} Pa = {:.2e} ρ0c²)",
-                u_ref / c,
-                dp_visc / (rho0 * c * c)
+                "sound speed {} m/s as given (Mach {} at u ≈ {} m/s; viscous Δp ≈ {} Pa = {} ρ0c²)",
+                num(c),
+                sig(u_ref / c, 3),
+                num(u_ref),
+                num(dp_visc),
+                sig(dp_visc / (rho0 * c * c), 3)
             ),
             u_ref,
         ),
@@ -133,19 +137,31 @@ fn sound_speed(case: &Case) -> (f64, String, f64) {
             let c = c_mach.max(c_visc);
             if c <= 0.0 {
                 // Nothing drives the flow: any stiffness holds the fluid at rest.
-                return (1e-3, "sound speed 1e-3 m/s (auto): no flow is expected".into(), 0.0);
+                return (
+                    1e-3,
+                    "sound speed 1e-3 m/s (auto): no flow is expected".into(),
+                    0.0,
+                );
             }
             let why = if c_visc >= c_mach {
                 format!(
-                    "viscous pressure drop ≈ {dp_visc:.3e} Pa must stay below {}% of ρ0c² (Mach 0.1 would need only {c_mach:.3e} m/s)",
-                    fraction * 100.0
+                    "viscous pressure drop ≈ {} Pa must stay below {}% of ρ0c² (Mach 0.1 would need only {} m/s)",
+                    num(dp_visc),
+                    num(fraction * 100.0),
+                    num(c_mach)
                 )
             } else {
                 format!(
-                    "Mach 0.1 at the expected peak velocity {u_ref:.3e} m/s (the viscous pressure drop would need only {c_visc:.3e} m/s)"
+                    "Mach 0.1 at the expected peak velocity {} m/s (the viscous pressure drop would need only {} m/s)",
+                    num(u_ref),
+                    num(c_visc)
                 )
             };
-            (c, format!("sound speed {c:.4e} m/s (auto): {why}"), u_ref)
+            (
+                c,
+                format!("sound speed {} m/s (auto): {why}", num(c)),
+                u_ref,
+            )
         }
     }
 }
