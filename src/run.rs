@@ -261,7 +261,13 @@ fn mean_u(s: &State) -> f64 {
 /// is the scheduled 0.3 s). 12 significant digits keep any period a case
 /// can state.
 pub fn scheduled(k: u64, period: f64) -> f64 {
-    let t = k as f64 * period;
+    clean(k as f64 * period)
+}
+
+/// A time with the noise of summed steps dropped (12 significant digits):
+/// the label of an output at an unscheduled time (a steady or interrupted
+/// stop), 0.9601 rather than 0.9600999999999106.
+fn clean(t: f64) -> f64 {
     crate::format::sig(t, 12).parse().unwrap_or(t)
 }
 
@@ -614,7 +620,7 @@ pub fn run(
             let label = if t >= next_output * (1.0 - 1e-12) {
                 next_output
             } else {
-                t
+                clean(t)
             };
             outputs += 1;
             next_output = scheduled(outputs, interval);
@@ -657,7 +663,7 @@ pub fn run(
     let t = s.time;
     let label = match outcome {
         Outcome::EndTime => end,
-        _ => t,
+        _ => clean(t),
     };
     if want_vtk && frames.last_step != Some(s.step) {
         frames.emit(backend.state(), label, domain)?;
@@ -902,6 +908,8 @@ mod tests {
         assert_eq!(scheduled(5, 0.05), 0.25);
         assert_eq!(scheduled(7, 1e-3), 0.007);
         assert_eq!(scheduled(0, 0.1), 0.0);
+        assert_eq!(clean(0.9600999999999106), 0.9601);
+        assert_eq!(clean(1.0 / 3.0), 0.333333333333);
     }
 
     #[test]
