@@ -64,6 +64,12 @@ fn owner(text: &str) -> Option<(u32, String)> {
 /// it, or the lock cannot be written. Notes (a stale lock taken over) go
 /// to stderr.
 pub fn lock(dir: &Path) -> Result<Lock, String> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(format!(
+            "the output directory {} is a file, not a directory; give --out a directory",
+            dir.display()
+        ));
+    }
     std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let path = dir.join(LOCK);
     let text = format!(

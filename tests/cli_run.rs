@@ -517,6 +517,12 @@ fn output_directory_is_locked_and_cleared() {
     let dir = tempfile::tempdir().unwrap();
     let src = PLATES.replace("end 0.05 s", "end 0.02 s");
     std::fs::write(dir.path().join("c.chan"), &src).unwrap();
+    // An --out that is a file is named as such.
+    std::fs::write(dir.path().join("afile"), "x").unwrap();
+    let out = chan(&["run", "c.chan", "--out", "afile", "--quiet"], dir.path());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("afile is a file, not a directory"), "{err}");
     let res = dir.path().join("res");
     std::fs::create_dir_all(&res).unwrap();
     let lock = res.join(".chan.lock");
