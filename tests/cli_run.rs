@@ -578,13 +578,13 @@ fn output_directory_is_locked_and_cleared() {
 fn frames_open_in_vtk() {
     let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
     let have = Command::new(&python)
-        .args(["-c", "import vtk"])
+        .args(["-c", "import numpy, vtkmodules.vtkIOXML"])
         .output()
         .is_ok_and(|o| o.status.success());
     if !have {
         assert!(
             std::env::var_os("CHAN_REQUIRE_VTK").is_none(),
-            "CHAN_REQUIRE_VTK is set but `{python} -c 'import vtk'` fails (pip install vtk)"
+            "CHAN_REQUIRE_VTK is set but `{python}` cannot import numpy and vtkmodules.vtkIOXML (pip install vtk numpy)"
         );
         eprintln!(
             "skipped: no Python vtk module (pip install vtk; CHAN_REQUIRE_VTK=1 requires it)"
@@ -635,8 +635,9 @@ fn frames_open_in_vtk() {
     let frame = dir.path().join("res/small_00001.vtp");
     // Floats go through JSON as their bits: exact whatever the parser.
     let script = r#"
-import json, sys, vtk
-from vtk.util.numpy_support import vtk_to_numpy
+import json, sys
+from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+from vtkmodules.util.numpy_support import vtk_to_numpy
 def values(a):
     v = vtk_to_numpy(a).ravel()
     if v.dtype.kind == "f":
@@ -644,7 +645,7 @@ def values(a):
     return ["i", v.tolist()]
 out = {}
 for f in sys.argv[1:]:
-    r = vtk.vtkXMLPolyDataReader()
+    r = vtkXMLPolyDataReader()
     r.SetFileName(f)
     r.Update()
     if r.GetErrorCode() != 0:
