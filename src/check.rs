@@ -12,6 +12,8 @@ use pest::iterators::Pair;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+mod feasible;
+
 /// The outcome of checking one source text.
 #[derive(Debug)]
 pub struct Checked {
@@ -584,6 +586,7 @@ impl Cx {
     // ---- the file ----------------------------------------------------------------
 
     fn file(&mut self, file: Pair<'_, Rule>, source: &str) -> Option<Case> {
+        let tree = file.clone();
         // Missing top-level items are reported where they would be added.
         let end = source.trim_end().len();
         let whole = (end, end);
@@ -791,6 +794,10 @@ impl Cx {
                 .label("no `diffusion` in `physics`")
                 .help("add `diffusion 0.1` to `physics { ... }` (docs/physics.md, \"Density diffusion\")"),
             );
+        }
+        // What compile and run would refuse, once the items themselves are right.
+        if ok && !self.diags.iter().any(Diagnostic::is_error) {
+            self.feasible(&case, tree);
         }
         ok.then_some(case)
     }

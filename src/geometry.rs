@@ -29,6 +29,26 @@ pub struct GeometryError {
     pub span: Option<Span>,
     /// How to fix it.
     pub help: String,
+    /// The item of the case to change, finer than `span`: the checker
+    /// points its diagnostic there.
+    pub at: At,
+}
+
+/// The item of a case a [`GeometryError`] is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum At {
+    /// No single item.
+    Case,
+    /// `particles { spacing ... }`.
+    Spacing,
+    /// Segment i as a whole (e.g. one more than the tags hold).
+    Segment(usize),
+    /// Segment i's `length`.
+    Length(usize),
+    /// Segment i's section (`gap`, `square`, `rect`).
+    Section(usize),
+    /// Probe i of `output`.
+    Probe(usize),
 }
 
 impl GeometryError {
@@ -37,7 +57,12 @@ impl GeometryError {
             message,
             span,
             help,
+            at: At::Case,
         }
+    }
+    fn at(mut self, at: At) -> Self {
+        self.at = at;
+        self
     }
 }
 
@@ -379,6 +404,20 @@ fn mm(x: f64) -> String {
     format!("{s} mm")
 }
 
+/// A length that should be a whole number of dp, in mm with as few
+/// significant digits (at least 6) as keep it whole when read back, so a
+/// length suggested in a help text is one the lattice accepts.
+/// `before` is the length the lattice adds it to (the segments upstream).
+fn mm_on_lattice(x: f64, dp: f64, before: f64) -> String {
+    let digits = (6..=17)
+        .find(|&d| {
+            let back: f64 = crate::format::sig(x * 1e3, d).parse().unwrap_or(f64::NAN);
+            is_whole((back * 1e-3 + before) / dp)
+        })
+        .unwrap_or(17);
+    format!("{} mm", crate::format::sig(x * 1e3, digits))
+}
+
 /// Whether a ratio is a whole number (tolerance covers decimal inputs like
 /// 3.6 mm / 0.02 mm = 180.00000000000003).
 fn is_whole(v: f64) -> bool {
@@ -407,14 +446,6 @@ impl Rect {
             k1: self.k1 + nk,
         }
     }
-}
-
-/// One lattice column (fixed i): its mobile particles fill `rect`.
-#[derive(Debug, Clone, Copy)]
-struct Column {
-    kind: Kind,
-    segment: u16,
-    rect: Rect,
 }
 
 /// Layer counts and offsets of every section along one cross axis.
@@ -455,7 +486,8 @@ fn fit_axis(
                     sizes[s] / 2.0,
                     mm(2.0 * dp)
                 ),
-            ));
+            )
+            .at(At::Section(s)));
         }
         if n > i32::MAX as f64 / 4.0 {
             return Err(GeometryError::new(
@@ -465,7 +497,8 @@ fn fit_axis(
                 ),
                 Some(segs[s].span),
                 "use a coarser spacing".into(),
-            ));
+            )
+            .at(At::Section(s)));
         }
         layers.push(n as i32);
     }
@@ -511,7 +544,8 @@ fn fit_axis(
                             ", or align the sections at the bottom"
                         }
                     ),
-                ));
+                )
+                .at(At::Section(s)));
             };
             parity_note = format!(
                 " ({n} layers would not centre in the {envelope}-layer envelope; centring needs an even difference)"
@@ -551,12 +585,22 @@ fn fit_columns(case: &Case, notes: &mut Vec<String>) -> Result<Vec<(i32, i32)>, 
             format!("the channel is {total:.0} particle spacings long, too many"),
             Some(segs[last].span),
             "use a coarser spacing or a shorter channel".into(),
-        ));
+        )
+        .at(At::Spacing));
     }
     if case.is_periodic() && !is_whole(total) {
-        let (lo, hi) = (total.floor().max(1.0), total.ceil());
         let name = &segs[last].name;
         let len = segs[last].length;
+        let fits: Vec<String> = periodic_lengths(case)
+            .iter()
+            .map(|&n| {
+                format!(
+                    "{n:.0} dp = {} (segment `{name}` {})",
+                    mm_on_lattice(n * dp, dp, 0.0),
+                    mm_on_lattice(len + (n - total) * dp, dp, case.length() - len)
+                )
+            })
+            .collect();
         return Err(GeometryError::new(
             format!(
                 "a periodic channel must be a whole number of particle spacings long so the lattice continues across the seam; \
@@ -565,14 +609,13 @@ fn fit_columns(case: &Case, notes: &mut Vec<String>) -> Result<Vec<(i32, i32)>, 
             ),
             Some(segs[last].span),
             format!(
-                "make it {lo:.0} dp = {} or {hi:.0} dp = {} long (e.g. segment `{name}` {} or {}), or use spacing {:e} m",
-                mm(lo * dp),
-                mm(hi * dp),
-                mm(len - (total - lo) * dp),
-                mm(len + (hi - total) * dp),
-                case.length() / hi
+                "make it {} long, or use a spacing that divides {} (e.g. {:e} m)",
+                fits.join(" or "),
+                mm(case.length()),
+                case.length() / total.ceil()
             ),
-        ));
+        )
+        .at(At::Length(last)));
     }
     let mut cols = Vec::with_capacity(segs.len());
     let mut cum = 0.0;
@@ -591,7 +634,8 @@ fn fit_columns(case: &Case, notes: &mut Vec<String>) -> Result<Vec<(i32, i32)>, 
                 ),
                 Some(seg.span),
                 format!("make it at least {} long, or remove it", mm(dp)),
-            ));
+            )
+            .at(At::Length(s)));
         }
         if !is_whole(e) {
             let what = if s == last {
@@ -611,15 +655,53 @@ fn fit_columns(case: &Case, notes: &mut Vec<String>) -> Result<Vec<(i32, i32)>, 
     Ok(cols)
 }
 
+/// The whole numbers of dp a periodic channel can be made long, changing
+/// only its last segment, that both the build and the run accept: the
+/// nearest below and above its length, where the last segment keeps at
+/// least one column and the channel holds three neighbour cells; else the
+/// shortest such length.
+fn periodic_lengths(case: &Case) -> Vec<f64> {
+    let dp = case.particles.spacing;
+    let segs = &case.channel.segments;
+    let total = case.length() / dp;
+    let before = ((case.length() - segs[segs.len() - 1].length) / dp).round();
+    let cell = crate::physics::kernel::cell_size(case.smoothing_length());
+    let least = (before + 1.0).max((3.0 * cell / dp - 1e-9).ceil());
+    let mut near: Vec<f64> = [total.floor(), total.ceil()]
+        .into_iter()
+        .filter(|&n| n >= least)
+        .collect();
+    near.dedup();
+    if near.is_empty() {
+        vec![least.max(total.ceil())]
+    } else {
+        near
+    }
+}
+
 /// Whether the engine can run the case on top of building it: the
 /// neighbour grid divides a periodic channel into whole cells and needs
 /// three, so that a particle never sees its own periodic image.
 pub fn runnable(case: &Case) -> Result<(), GeometryError> {
-    let cell = crate::physics::kernel::cell_size(case.smoothing_length());
+    let h = case.smoothing_length();
+    let cell = crate::physics::kernel::cell_size(h);
     let Some(last) = case.channel.segments.last() else {
         return Ok(());
     };
-    if case.is_periodic() && case.length() < 3.0 * cell {
+    if !case.is_periodic() {
+        return Ok(());
+    }
+    // The period as the build lays it out and the grid divides it.
+    let dp = case.particles.spacing;
+    let x0 = case.channel.start;
+    let x1 = x0 + (case.length() / dp).round() * dp;
+    if crate::engine::grid::periodic_cells(x0, x1, cell) < 3 {
+        let s = case.channel.segments.len() - 1;
+        let n = periodic_lengths(case)
+            .into_iter()
+            .fold(0.0f64, f64::max)
+            .max((3.0 * cell / dp - 1e-9).ceil());
+        let grow = n * dp - case.length();
         return Err(GeometryError::new(
             format!(
                 "a periodic channel must be at least three neighbour cells (3 × 2.1h = {}) long to run; it is {}",
@@ -628,17 +710,25 @@ pub fn runnable(case: &Case) -> Result<(), GeometryError> {
             ),
             Some(last.span),
             format!(
-                "make segment `{}` at least {} longer, or use a finer spacing",
+                "make segment `{}` {} long ({} longer: the channel is then {n:.0} dp = {}), or use a finer spacing",
                 last.name,
-                mm(3.0 * cell - case.length())
+                mm_on_lattice(last.length + grow, dp, case.length() - last.length),
+                mm(grow),
+                mm_on_lattice(n * dp, dp, 0.0)
             ),
-        ));
+        )
+        .at(At::Length(s)));
     }
     Ok(())
 }
 
-/// Builds the initial particle set of a checked case.
-pub fn build(case: &Case) -> Result<ParticleSet, GeometryError> {
+/// Lays out a checked case on the lattice without placing a particle:
+/// every refusal [`build`] can give (sections, lengths, probes, tags), the
+/// domain, and the particle counts, computed per run of equal columns
+/// rather than per particle, so a case of 1e12 particles costs no more
+/// than one of 1e3. `chan check` calls it, so what compile refuses, check
+/// refuses first.
+pub fn plan(case: &Case) -> Result<Plan, GeometryError> {
     let dp = case.particles.spacing;
     let dim = case.dim;
     let segs = &case.channel.segments;
@@ -670,9 +760,10 @@ pub fn build(case: &Case) -> Result<ParticleSet, GeometryError> {
                 segs.len(),
                 u16::MAX
             ),
-            None,
+            Some(segs[u16::MAX as usize].span),
             "merge segments".into(),
-        ));
+        )
+        .at(At::Segment(u16::MAX as usize)));
     }
     let mut notes = Vec::new();
 
@@ -782,27 +873,36 @@ pub fn build(case: &Case) -> Result<ParticleSet, GeometryError> {
     let outlet_buffer =
         (b_out > 0).then(|| region("outlet buffer".into(), Kind::OutletBuffer, last, (nx, i_hi)));
 
-    // Columns upstream to downstream, index c = i - i_lo.
-    let mut columns = Vec::with_capacity((i_hi - i_lo) as usize);
-    for i in i_lo..i_hi {
-        let (kind, s) = if i < 0 {
-            (Kind::InletBuffer, 0)
-        } else if i >= nx {
-            (Kind::OutletBuffer, last)
-        } else {
-            let s = seg_cols
-                .iter()
-                .position(|&(a, b)| i >= a && i < b)
-                .unwrap_or(last);
-            (Kind::Fluid, s)
-        };
-        columns.push(Column {
-            kind,
+    // Runs of columns upstream to downstream, column index c = i - i_lo.
+    let c_of = |i: i32| (i - i_lo) as usize;
+    let mut runs = Vec::with_capacity(segs.len() + 2);
+    if b_in > 0 {
+        runs.push(Run {
+            c0: 0,
+            c1: c_of(0),
+            kind: Kind::InletBuffer,
+            segment: 0,
+            rect: rects[0],
+        });
+    }
+    for (s, &(a, b)) in seg_cols.iter().enumerate() {
+        runs.push(Run {
+            c0: c_of(a),
+            c1: c_of(b),
+            kind: Kind::Fluid,
             segment: s as u16,
             rect: rects[s],
         });
     }
-
+    if b_out > 0 {
+        runs.push(Run {
+            c0: c_of(nx),
+            c1: c_of(i_hi),
+            kind: Kind::OutletBuffer,
+            segment: last as u16,
+            rect: rects[last],
+        });
+    }
     let periodic = case.is_periodic();
     let bounds_j = (
         rects.iter().map(|r| r.j0).min().unwrap_or(0) - n_wall,
@@ -848,28 +948,142 @@ pub fn build(case: &Case) -> Result<ParticleSet, GeometryError> {
     check_probes(case, &domain)?;
 
     let fill = Fill {
-        columns: &columns,
+        runs: &runs,
+        len: c_of(i_hi),
         n_wall,
         dim,
         periodic,
     };
-    let wall_counts: Vec<usize> = (0..columns.len())
-        .into_par_iter()
-        .map(|c| {
-            let mut n = 0;
-            fill.walls(c, |_, k0, k1| n += (k1 - k0) as usize);
-            n
-        })
-        .collect();
-    let mobile_counts: Vec<usize> = columns.iter().map(|c| c.rect.area()).collect();
-    let total: usize = wall_counts.iter().sum::<usize>() + mobile_counts.iter().sum::<usize>();
+    let mut counts = KindCounts {
+        wall: fill.count_walls(),
+        ..KindCounts::default()
+    };
+    for r in &runs {
+        let n = (r.c1 - r.c0).saturating_mul(r.rect.area());
+        let slot = match r.kind {
+            Kind::Fluid => &mut counts.fluid,
+            Kind::Wall => &mut counts.wall,
+            Kind::InletBuffer => &mut counts.inlet_buffer,
+            Kind::OutletBuffer => &mut counts.outlet_buffer,
+        };
+        *slot = slot.saturating_add(n);
+    }
+    let total = [counts.wall, counts.inlet_buffer, counts.outlet_buffer]
+        .iter()
+        .fold(counts.fluid, |a, &b| a.saturating_add(b));
     if total > u32::MAX as usize {
         return Err(GeometryError::new(
-            format!("{total} particles exceed the 32-bit id range"),
+            format!(
+                "{} particles exceed the 32-bit id range ({} at most)",
+                crate::format::num(total as f64),
+                u32::MAX
+            ),
             None,
-            "use a coarser spacing".into(),
-        ));
+            format!(
+                "use a coarser spacing: the count scales as dp^-{dim}, so dp × {} gives about {}",
+                crate::format::sig(
+                    (total as f64 / u32::MAX as f64).powf(1.0 / dim as f64) * 1.01,
+                    3
+                ),
+                crate::format::sig(
+                    dp * (total as f64 / u32::MAX as f64).powf(1.0 / dim as f64) * 1.01,
+                    3
+                )
+            ),
+        )
+        .at(At::Spacing));
     }
+    Ok(Plan {
+        domain,
+        counts,
+        notes,
+        runs,
+        inlet_velocity,
+    })
+}
+
+/// A run of consecutive lattice columns that hold the same fluid rectangle:
+/// a segment or a buffer.
+#[derive(Debug, Clone, Copy)]
+struct Run {
+    /// Column indices [c0, c1), counted from the upstream end.
+    c0: usize,
+    c1: usize,
+    kind: Kind,
+    segment: u16,
+    rect: Rect,
+}
+
+/// A case laid out on the lattice ([`plan`]): what [`build`] fills.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub domain: Domain,
+    /// The particles the build will place, per kind.
+    pub counts: KindCounts,
+    /// Where the built geometry will differ from the asked one.
+    pub notes: Vec<String>,
+    runs: Vec<Run>,
+    inlet_velocity: f64,
+}
+
+/// Bytes of a [`ParticleSet`] per particle (its seven arrays).
+pub const SET_BYTES_PER_PARTICLE: usize = 2 * std::mem::size_of::<[f64; 3]>()
+    + 2 * std::mem::size_of::<f64>()
+    + std::mem::size_of::<Kind>()
+    + std::mem::size_of::<u32>()
+    + std::mem::size_of::<u16>();
+
+/// Builds the initial particle set of a checked case.
+pub fn build(case: &Case) -> Result<ParticleSet, GeometryError> {
+    let Plan {
+        domain,
+        counts,
+        notes,
+        runs,
+        inlet_velocity,
+    } = plan(case)?;
+    let total = counts.total();
+    // Refuse what the machine cannot hold rather than abort in the allocator.
+    let bytes = total as f64 * SET_BYTES_PER_PARTICLE as f64;
+    let memory = crate::estimate::machine_memory();
+    if bytes > memory.available as f64 {
+        return Err(GeometryError::new(
+            format!(
+                "{} particles need {} for the particle set alone; {} has {} available",
+                crate::format::num(total as f64),
+                crate::estimate::bytes(bytes),
+                memory.source,
+                crate::estimate::bytes(memory.available as f64)
+            ),
+            None,
+            "use a coarser spacing or a smaller channel (`chan check` gives the size of a run)"
+                .into(),
+        )
+        .at(At::Spacing));
+    }
+    let dim = domain.dim;
+    let n_wall = domain.wall_layers as i32;
+    let periodic = domain.periodic_x.is_some();
+    let rho0 = domain.rho0;
+    let particle_mass = domain.particle_mass;
+    let len = runs.last().map_or(0, |r| r.c1);
+    let i_lo = domain.lattice.i.0;
+    let fill = Fill {
+        runs: &runs,
+        len,
+        n_wall,
+        dim,
+        periodic,
+    };
+    let wall_counts: Vec<usize> = (0..len)
+        .into_par_iter()
+        .map(|c| fill.wall_count(c))
+        .collect();
+    let mobile_counts: Vec<usize> = (0..len).map(|c| fill.run_of(c).rect.area()).collect();
+    debug_assert_eq!(
+        wall_counts.iter().sum::<usize>() + mobile_counts.iter().sum::<usize>(),
+        total
+    );
 
     // calloc'd buffers: the parallel pass below touches each page first.
     let mut arrays = Arrays {
@@ -881,13 +1095,13 @@ pub fn build(case: &Case) -> Result<ParticleSet, GeometryError> {
         id: vec![0; total],
         segment: vec![0; total],
     };
-    let tasks: Vec<(usize, bool, usize)> = (0..columns.len())
+    let tasks: Vec<(usize, bool, usize)> = (0..len)
         .map(|c| (c, true, wall_counts[c]))
-        .chain((0..columns.len()).map(|c| (c, false, mobile_counts[c])))
+        .chain((0..len).map(|c| (c, false, mobile_counts[c])))
         .collect();
     let lattice = &domain.lattice;
     arrays.chunks(&tasks).into_par_iter().for_each(|ch| {
-        let col = columns[ch.column];
+        let col = fill.run_of(ch.column);
         let i = ch.column as i32 + i_lo;
         let kind = if ch.wall { Kind::Wall } else { col.kind };
         let v = if kind == Kind::InletBuffer {
@@ -901,7 +1115,13 @@ pub fn build(case: &Case) -> Result<ParticleSet, GeometryError> {
             n += 1;
         };
         if ch.wall {
-            fill.walls(ch.column, |j, k0, k1| (k0..k1).for_each(|k| put(j, k)));
+            fill.walls(ch.column, |j0, j1, runs| {
+                for j in j0..j1 {
+                    for &(k0, k1) in runs {
+                        (k0..k1).for_each(|k| put(j, k));
+                    }
+                }
+            });
         } else {
             let r = col.rect;
             for j in r.j0..r.j1 {
@@ -1008,23 +1228,33 @@ impl Arrays {
 }
 
 struct Fill<'a> {
-    columns: &'a [Column],
+    runs: &'a [Run],
+    /// Columns in all.
+    len: usize,
     n_wall: i32,
     dim: usize,
     periodic: bool,
 }
 
 impl Fill<'_> {
-    /// Calls `emit(j, k0, k1)` for the wall sites of column c, as runs
-    /// [k0, k1) in increasing (j, k) order: the sites within `n_wall` lattice
-    /// steps (Chebyshev) of a mobile site of columns c-N..=c+N (wrapped when
-    /// periodic, clipped at open ends) that are not mobile sites of column c.
-    fn walls(&self, c: usize, mut emit: impl FnMut(i32, i32, i32)) {
+    /// The run column c belongs to.
+    fn run_of(&self, c: usize) -> &Run {
+        &self.runs[self.runs.partition_point(|r| r.c1 <= c)]
+    }
+
+    /// Calls `emit(j0, j1, runs)` for the wall sites of column c: every row
+    /// j in [j0, j1) holds the sites [k0, k1) of `runs`, bands in increasing
+    /// j and runs in increasing k. The wall sites are those within `n_wall`
+    /// lattice steps (Chebyshev) of a mobile site of columns c-N..=c+N
+    /// (wrapped when periodic, clipped at open ends) that are not mobile
+    /// sites of column c. Rows between two edges of these rectangles are
+    /// alike, so the work is per band, not per row.
+    fn walls(&self, c: usize, mut emit: impl FnMut(i32, i32, &[(i32, i32)])) {
         let n = self.n_wall;
         if n == 0 {
             return;
         }
-        let len = self.columns.len() as i64;
+        let len = self.len as i64;
         let mut near: Vec<Rect> = Vec::with_capacity(4);
         for d in -(n as i64)..=(n as i64) {
             let cc = c as i64 + d;
@@ -1035,16 +1265,23 @@ impl Fill<'_> {
             } else {
                 cc
             };
-            let r = self.columns[cc as usize].rect.dilate(n, self.dim);
+            let r = self.run_of(cc as usize).rect.dilate(n, self.dim);
             if !near.contains(&r) {
                 near.push(r);
             }
         }
-        let own = self.columns[c].rect;
-        let j_lo = near.iter().map(|r| r.j0).min().unwrap_or(0);
-        let j_hi = near.iter().map(|r| r.j1).max().unwrap_or(0);
+        let own = self.run_of(c).rect;
+        let mut edges: Vec<i32> = near
+            .iter()
+            .flat_map(|r| [r.j0, r.j1])
+            .chain([own.j0, own.j1])
+            .collect();
+        edges.sort_unstable();
+        edges.dedup();
         let mut runs: Vec<(i32, i32)> = Vec::with_capacity(near.len());
-        for j in j_lo..j_hi {
+        let mut out: Vec<(i32, i32)> = Vec::with_capacity(2 * near.len());
+        for band in edges.windows(2) {
+            let j = band[0];
             runs.clear();
             runs.extend(
                 near.iter()
@@ -1053,20 +1290,21 @@ impl Fill<'_> {
             );
             runs.sort_unstable();
             let inside = own.j0 <= j && j < own.j1;
-            let mut cur: Option<(i32, i32)> = None;
+            out.clear();
             let mut flush = |(a, b): (i32, i32)| {
                 if inside {
                     // Remove the column's own fluid [own.k0, own.k1).
                     if a < own.k0.min(b) {
-                        emit(j, a, own.k0.min(b));
+                        out.push((a, own.k0.min(b)));
                     }
                     if own.k1.max(a) < b {
-                        emit(j, own.k1.max(a), b);
+                        out.push((own.k1.max(a), b));
                     }
                 } else {
-                    emit(j, a, b);
+                    out.push((a, b));
                 }
             };
+            let mut cur: Option<(i32, i32)> = None;
             for &(a, b) in runs.iter() {
                 cur = match cur {
                     Some((ca, cb)) if a <= cb => Some((ca, cb.max(b))),
@@ -1080,7 +1318,56 @@ impl Fill<'_> {
             if let Some(prev) = cur {
                 flush(prev);
             }
+            if !out.is_empty() {
+                emit(band[0], band[1], &out);
+            }
         }
+    }
+
+    /// Wall sites of column c.
+    fn wall_count(&self, c: usize) -> usize {
+        let mut n = 0usize;
+        self.walls(c, |j0, j1, runs| {
+            let row: usize = runs.iter().map(|&(a, b)| (b - a) as usize).sum();
+            n = n.saturating_add((j1 - j0) as usize * row);
+        });
+        n
+    }
+
+    /// Wall sites of all columns. A column whose window c-N..=c+N lies in
+    /// its own run has the walls of every such column of the run, so each
+    /// run costs its 2N end columns and one inner one.
+    fn count_walls(&self) -> usize {
+        let n = self.n_wall.max(0) as usize;
+        let single = self.periodic && self.runs.len() == 1;
+        let mut total = 0usize;
+        for r in self.runs {
+            let (lo, hi) = if single {
+                (r.c0, r.c1)
+            } else {
+                let lo = if !self.periodic && r.c0 == 0 {
+                    r.c0
+                } else {
+                    r.c0 + n
+                };
+                let hi = if !self.periodic && r.c1 == self.len {
+                    r.c1
+                } else {
+                    r.c1.saturating_sub(n)
+                };
+                (lo, hi)
+            };
+            let ends: Box<dyn Iterator<Item = usize>> = if lo < hi {
+                total = total.saturating_add((hi - lo).saturating_mul(self.wall_count(lo)));
+                Box::new((r.c0..lo).chain(hi..r.c1))
+            } else {
+                Box::new(r.c0..r.c1)
+            };
+            for c in ends {
+                total = total.saturating_add(self.wall_count(c));
+            }
+        }
+        total
     }
 }
 
@@ -1108,12 +1395,13 @@ fn check_probes(case: &Case, domain: &Domain) -> Result<(), GeometryError> {
             .find(|r| x <= r.x.1)
             .unwrap_or(&domain.segments[domain.segments.len() - 1]))
     };
-    for p in &case.output.probes {
+    for (i, p) in case.output.probes.iter().enumerate() {
+        let at = |e: GeometryError| e.at(At::Probe(i));
         match p {
             Probe::Profile {
                 x, through, span, ..
             } => {
-                let r = station(*x, *span, "profile")?;
+                let r = station(*x, *span, "profile").map_err(at)?;
                 if domain.dim == 3 {
                     if let Some((axis, pos)) = through {
                         let (name, (lo, hi)) = match axis {
@@ -1138,18 +1426,19 @@ fn check_probes(case: &Case, domain: &Domain) -> Result<(), GeometryError> {
                                     mm(hi),
                                     mm((lo + hi) / 2.0)
                                 ),
-                            ));
+                            )
+                            .at(At::Probe(i)));
                         }
                     }
                 }
             }
             Probe::FlowRate { stations, span } => {
                 for &x in stations {
-                    station(x, *span, "flow-rate")?;
+                    station(x, *span, "flow-rate").map_err(at)?;
                 }
             }
             Probe::WallShear { x, span } => {
-                station(*x, *span, "wall-shear")?;
+                station(*x, *span, "wall-shear").map_err(at)?;
             }
         }
     }

@@ -14,6 +14,7 @@ pub mod case;
 pub mod check;
 pub mod diagnostic;
 pub mod engine;
+pub mod estimate;
 pub mod format;
 pub mod geometry;
 pub mod gpu;

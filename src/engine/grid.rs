@@ -8,6 +8,16 @@
 
 use rayon::prelude::*;
 
+/// Whole cells of at least `min_cell` a period [x0, x1) divides into.
+pub fn periodic_cells(x0: f64, x1: f64, min_cell: f64) -> usize {
+    let n = ((x1 - x0) / min_cell).floor();
+    if n.is_finite() && n > 0.0 {
+        n as usize
+    } else {
+        0
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct Grid {
     pub dim: usize,
@@ -40,7 +50,9 @@ impl Grid {
             n[a] = (((hi[a] - lo[a]) / min_cell).floor() as usize + 1).max(1);
         }
         if let Some((x0, x1)) = period {
-            let nx = ((x1 - x0) / min_cell).floor() as usize;
+            let nx = periodic_cells(x0, x1, min_cell);
+            // geometry::runnable refuses a case with fewer, through the same
+            // function, before a run starts.
             assert!(
                 nx >= 3,
                 "a periodic length must hold at least 3 cells of 2h"

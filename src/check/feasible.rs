@@ -1,0 +1,351 @@
+//! What compile and run would refuse, refused by the checker first, so that
+//! a case `chan check` passes is one that builds and runs: the geometry's
+//! own predicates ([`geometry::plan`], [`geometry::runnable`], the same
+//! functions compile and run call), positions f64 can resolve, and the size
+//! and cost of the run ([`estimate`]). A sweep is checked point by point,
+//! each as the case it is, with what only a point has pointed at its value.
+
+use super::{keyword_span, span, Cx};
+use crate::case::{Case, Probe, Span};
+use crate::diagnostic::Diagnostic;
+use crate::estimate::{self, StepLimit};
+use crate::format::{num, sig};
+use crate::geometry::{self, At, GeometryError};
+use crate::syntax::Rule;
+use pest::iterators::Pair;
+
+/// Spans of the items the checks point at, read from the tree of a file
+/// that checked clean (so every segment and probe in it is in the case, in
+/// order).
+#[derive(Debug, Default)]
+struct Spans {
+    dimensions: Span,
+    channel: Span,
+    start: Option<Span>,
+    walls: Span,
+    spacing: Span,
+    end: Span,
+    vtk: Option<Span>,
+    /// Per segment: its keyword, its `length` value, its section item.
+    segments: Vec<Span>,
+    lengths: Vec<Span>,
+    sections: Vec<Span>,
+    /// The swept values.
+    sweep: Vec<Span>,
+}
+
+impl Spans {
+    fn read(file: Pair<'_, Rule>) -> Spans {
+        let mut s = Spans::default();
+        let value = |it: Pair<'_, Rule>| {
+            it.clone()
+                .into_inner()
+                .find(|q| q.as_rule() == Rule::quantity)
+                .map_or_else(|| span(&it), |q| span(&q))
+        };
+        let mut seen_channel = false;
+        for item in file.into_inner() {
+            match item.as_rule() {
+                Rule::dimensions_item => s.dimensions = span(&item),
+                Rule::channel_block if !seen_channel => {
+                    seen_channel = true;
+                    s.channel = keyword_span(&item);
+                    s.walls = s.channel;
+                    for it in item.into_inner() {
+                        match it.as_rule() {
+                            Rule::start_item => s.start = Some(value(it)),
+                            Rule::walls_item => s.walls = keyword_span(&it),
+                            Rule::segment_block => {
+                                let head = keyword_span(&it);
+                                s.segments.push(head);
+                                let (mut len, mut sec) = (head, head);
+                                for c in it.into_inner() {
+                                    match c.as_rule() {
+                                        Rule::length_item => len = value(c),
+                                        Rule::gap_item | Rule::square_item | Rule::rect_item => {
+                                            sec = span(&c)
+                                        }
+                                        _ => {}
+                                    }
+                                }
+                                s.lengths.push(len);
+                                s.sections.push(sec);
+                            }
+                            _ => {}
+                        }
+                    }
+                }
+                Rule::particles_block => {
+                    for it in item.into_inner() {
+                        if it.as_rule() == Rule::spacing_item {
+                            s.spacing = value(it);
+                        }
+                    }
+                }
+                Rule::time_block => {
+                    for it in item.into_inner() {
+                        if it.as_rule() == Rule::end_item {
+                            s.end = value(it);
+                        }
+                    }
+                }
+                Rule::output_block => {
+                    for it in item.into_inner() {
+                        if it.as_rule() == Rule::vtk_item {
+                            s.vtk = Some(span(&it));
+                        }
+                    }
+                }
+                Rule::sweep_item => {
+                    s.sweep = item
+                        .into_inner()
+                        .filter(|q| q.as_rule() == Rule::quantity)
+                        .map(|q| span(&q))
+                        .collect();
+                }
+                _ => {}
+            }
+        }
+        s
+    }
+
+    /// Where a geometry error points.
+    fn of(&self, case: &Case, e: &GeometryError) -> Span {
+        let pick = |v: &[Span], i: usize| v.get(i).copied();
+        match e.at {
+            At::Spacing => Some(self.spacing),
+            At::Segment(i) => pick(&self.segments, i),
+            At::Length(i) => pick(&self.lengths, i),
+            At::Section(i) => pick(&self.sections, i),
+            At::Probe(i) => case.output.probes.get(i).map(|p| match p {
+                Probe::Profile { span, .. }
+                | Probe::FlowRate { span, .. }
+                | Probe::WallShear { span, .. } => *span,
+            }),
+            At::Case => None,
+        }
+        .or(e.span)
+        .unwrap_or(self.channel)
+    }
+}
+
+/// f64 must resolve particle positions to this fraction of dp.
+const RESOLUTION: f64 = 1e-6;
+
+impl Cx {
+    /// The checks of this module for a case that checked clean otherwise.
+    pub(super) fn feasible(&mut self, case: &Case, file: Pair<'_, Rule>) {
+        let source = file.as_str().to_string();
+        let spans = Spans::read(file);
+        let base = runs(case, &spans);
+        let Some(sweep) = &case.sweep else {
+            self.diags.extend(base);
+            return;
+        };
+        // The sweep's points are what runs, not the case as written: a point
+        // that fails says so at its value; what the case as written has in
+        // common with a point is said once, where the case says it.
+        let name = crate::sweep::param_name(sweep.param);
+        let same = |a: &Diagnostic, b: &Diagnostic| a.code == b.code && a.message == b.message;
+        let mut shared = vec![false; base.len()];
+        let mut own = Vec::new();
+        for (k, &v) in sweep.values.iter().enumerate() {
+            let pc = crate::sweep::apply(case, sweep.param, v);
+            let at = spans.sweep.get(k).copied().unwrap_or(spans.dimensions);
+            let written = source.get(at.0..at.1).unwrap_or("").to_string();
+            let mut cx = Cx::default();
+            cx.cross_checks(&pc, &spans.sections, spans.walls, spans.dimensions);
+            let mut found = cx.diags;
+            found.extend(runs(&pc, &spans));
+            for d in found {
+                if let Some(i) = base.iter().position(|b| same(b, &d)) {
+                    shared[i] = true;
+                } else if !self.diags.iter().any(|b| same(b, &d)) {
+                    own.push(at_point(d, k, name, &written, at));
+                }
+            }
+        }
+        self.diags.extend(
+            base.into_iter()
+                .zip(shared)
+                .filter(|(_, s)| *s)
+                .map(|(d, _)| d),
+        );
+        self.diags.extend(own);
+    }
+}
+
+/// A diagnostic of sweep point k, moved to the swept value; where it
+/// pointed before becomes a secondary span.
+fn at_point(mut d: Diagnostic, k: usize, name: &str, written: &str, at: Span) -> Diagnostic {
+    d.message = format!("sweep point {} ({name} = {written}): {}", k + 1, d.message);
+    if d.span != at {
+        let label = std::mem::replace(&mut d.label, format!("with {name} = {written}"));
+        d.related.push((d.span, label));
+    }
+    d.span = at;
+    d
+}
+
+/// Everything a run of this case needs that the values alone do not show.
+fn runs(case: &Case, spans: &Spans) -> Vec<Diagnostic> {
+    if let Some(d) = resolution(case, spans) {
+        return vec![d];
+    }
+    let plan = match geometry::plan(case) {
+        Ok(p) => p,
+        Err(e) => return vec![geometry_error(case, spans, &e, "cannot be built")],
+    };
+    if let Err(e) = geometry::runnable(case) {
+        return vec![geometry_error(case, spans, &e, "cannot be run")];
+    }
+    cost(case, spans, &estimate::estimate(case, &plan))
+}
+
+fn geometry_error(case: &Case, spans: &Spans, e: &GeometryError, label: &str) -> Diagnostic {
+    Diagnostic::error("chan::geometry", e.message.clone(), spans.of(case, e))
+        .label(label)
+        .help(e.help.clone())
+}
+
+/// Particle positions must be resolved by f64 to [`RESOLUTION`] dp: far
+/// from x = 0 neighbouring lattice columns fall on one number (at `start
+/// 1e12 m` 102 columns land on 33 positions) and the periodic length
+/// collapses to zero.
+fn resolution(case: &Case, spans: &Spans) -> Option<Diagnostic> {
+    let dp = case.particles.spacing;
+    let buffers = match &case.x_boundary {
+        crate::case::XBoundary::InletOutlet { inlet, outlet } => {
+            (inlet.buffer_layers.max(outlet.buffer_layers) + 1) as f64 * dp
+        }
+        crate::case::XBoundary::Periodic => dp,
+    };
+    let far = case
+        .channel
+        .start
+        .abs()
+        .max(case.x_end().abs())
+        .max(case.envelope().0.max(case.envelope().1))
+        + buffers;
+    let step = far * f64::EPSILON;
+    if step.is_finite() && step <= RESOLUTION * dp {
+        return None;
+    }
+    let limit = RESOLUTION * dp / f64::EPSILON;
+    Some(
+        Diagnostic::error(
+            "chan::unresolved_positions",
+            format!(
+                "at |x| = {} m, floating point resolves positions only to {} m = {} dp; \
+                 particles {} dp apart need every |x| below {} m",
+                num(far),
+                num(step),
+                sig(step / dp, 3),
+                num(RESOLUTION),
+                sig(limit, 3)
+            ),
+            spans.start.unwrap_or(spans.channel),
+        )
+        .label("too far from x = 0 for this spacing")
+        .help(format!(
+            "start the channel near x = 0, e.g. `start 0 mm` (the channel is {} long; every |x| must stay below {} m)",
+            crate::format::mm(case.length()),
+            sig(limit, 3)
+        )),
+    )
+}
+
+/// Memory, steps and frames.
+fn cost(case: &Case, spans: &Spans, e: &estimate::Estimate) -> Vec<Diagnostic> {
+    let mut out = Vec::new();
+    let memory = estimate::machine_memory();
+    let total = e.particles.total() as f64;
+    let dim = case.dim as f64;
+    // The spacing at which the run would take `share` of `limit`.
+    let fit = |limit: f64, share: f64| {
+        let dp = case.particles.spacing * (e.bytes / (share * limit)).powf(1.0 / dim);
+        format!(
+            "use a spacing of at least {} m (the count scales as dp^-{}), or a shorter channel",
+            sig(dp * 1.01, 3),
+            case.dim
+        )
+    };
+    let need = format!(
+        "{} particles need about {} of memory to run ({} B each on the CPU)",
+        num(total),
+        estimate::bytes(e.bytes),
+        sig(e.bytes / total.max(1.0), 3)
+    );
+    if e.bytes > memory.total as f64 {
+        out.push(
+            Diagnostic::error(
+                "chan::too_big",
+                format!(
+                    "{need}; {} has {} in all",
+                    memory.source,
+                    estimate::bytes(memory.total as f64)
+                ),
+                spans.spacing,
+            )
+            .label("too fine for this machine")
+            .help(fit(memory.total as f64, 0.8)),
+        );
+    } else if e.bytes > memory.available as f64 {
+        out.push(
+            Diagnostic::warning(
+                "chan::too_big",
+                format!(
+                    "{need}; {} has {} available now ({} in all)",
+                    memory.source,
+                    estimate::bytes(memory.available as f64),
+                    estimate::bytes(memory.total as f64)
+                ),
+                spans.spacing,
+            )
+            .label("more than is free")
+            .help(fit(memory.available as f64, 0.8)),
+        );
+    }
+    if e.steps > estimate::MANY_STEPS {
+        let why = match e.limit {
+            StepLimit::Viscous => "the viscous limit 0.125 h²/ν, which scales as dp²: a coarser spacing or a shorter end time shortens the run",
+            StepLimit::Acoustic => "the sound speed (CFL·h/c0): `sound auto` picks the lowest that keeps the density within 1%",
+            StepLimit::Force => "the body force (CFL·√(h/|g|))",
+        };
+        out.push(
+            Diagnostic::warning(
+                "chan::many_steps",
+                format!(
+                    "about {} time steps to t = {} s (dt ≈ {} s)",
+                    sig(e.steps, 3),
+                    num(case.time.end),
+                    sig(e.dt, 3)
+                ),
+                spans.end,
+            )
+            .label(format!("{} steps", sig(e.steps, 3)))
+            .help(format!("the step is set by {why}")),
+        );
+    }
+    if let Some(frames) = e.frames.filter(|&f| f > estimate::MANY_FRAMES) {
+        let every = case.time.end / 100.0;
+        out.push(
+            Diagnostic::warning(
+                "chan::many_frames",
+                format!(
+                    "{} VTK frames of {} particles each to t = {} s",
+                    num(frames),
+                    num(total),
+                    num(case.time.end)
+                ),
+                spans.vtk.unwrap_or(spans.end),
+            )
+            .label(format!("{} frames", num(frames)))
+            .help(format!(
+                "write `vtk every {} s` for 100 frames, or `vtk off`",
+                num(every)
+            )),
+        );
+    }
+    out
+}
