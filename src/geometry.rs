@@ -418,6 +418,16 @@ fn mm_on_lattice(x: f64, dp: f64, before: f64) -> String {
     format!("{} mm", crate::format::sig(x * 1e3, digits))
 }
 
+/// `length / n` with as few significant digits (at least 6) as keep
+/// `length` a whole number of it when read back.
+fn dividing(length: f64, n: f64) -> String {
+    let dp = length / n;
+    (6..=17)
+        .map(|d| crate::format::sig(dp, d))
+        .find(|t| t.parse::<f64>().is_ok_and(|v| is_whole(length / v)))
+        .unwrap_or_else(|| crate::format::sig(dp, 17))
+}
+
 /// Whether a ratio is a whole number (tolerance covers decimal inputs like
 /// 3.6 mm / 0.02 mm = 180.00000000000003).
 fn is_whole(v: f64) -> bool {
@@ -609,10 +619,10 @@ fn fit_columns(case: &Case, notes: &mut Vec<String>) -> Result<Vec<(i32, i32)>, 
             ),
             Some(segs[last].span),
             format!(
-                "make it {} long, or use a spacing that divides {} (e.g. {:e} m)",
+                "make it {} long, or use a spacing that divides {} (e.g. {} m)",
                 fits.join(" or "),
                 mm(case.length()),
-                case.length() / total.ceil()
+                dividing(case.length(), total.ceil())
             ),
         )
         .at(At::Length(last)));
@@ -980,11 +990,7 @@ pub fn plan(case: &Case) -> Result<Plan, GeometryError> {
             ),
             None,
             format!(
-                "use a coarser spacing: the count scales as dp^-{dim}, so dp × {} gives about {}",
-                crate::format::sig(
-                    (total as f64 / u32::MAX as f64).powf(1.0 / dim as f64) * 1.01,
-                    3
-                ),
+                "use a spacing of at least {} m (the count scales as dp^-{dim}), or a smaller channel",
                 crate::format::sig(
                     dp * (total as f64 / u32::MAX as f64).powf(1.0 / dim as f64) * 1.01,
                     3
