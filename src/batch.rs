@@ -77,12 +77,12 @@ pub fn backend(
             Err(e) => eprintln!("backend: {e}; running on the CPU"),
         }
     }
-    Ok(Box::new(CpuBackend::new(
+    Ok(Box::new(CpuBackend::try_new(
         params.clone(),
         set.domain.clone(),
         state(),
         threads,
-    )))
+    )?))
 }
 
 /// Run one job on `threads` CPU threads (0: every core) and write its report.

@@ -25,6 +25,9 @@ pub struct Case {
     pub time: Time,
     pub output: Output,
     pub sweep: Option<Sweep>,
+    /// The `--set KEY=VALUE` overrides the case was checked with, as given
+    /// (normalised to `key=value`), for the report; empty for the file alone.
+    pub overrides: Vec<String>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -775,6 +775,7 @@ impl Cx {
             physics,
             time,
             sweep: None,
+            overrides: Vec::new(),
         };
         let mut ok = true;
         if let Some((_, p)) = output {

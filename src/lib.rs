@@ -19,6 +19,7 @@ pub mod format;
 pub mod geometry;
 pub mod gpu;
 pub mod output;
+pub mod overrides;
 pub mod physics;
 pub mod plot;
 pub mod probes;

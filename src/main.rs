@@ -42,6 +42,9 @@ enum Command {
         /// Print only diagnostics, no summary.
         #[arg(short, long)]
         quiet: bool,
+        /// Override an item of the case, as for `run` (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Compile a case into its initial particle set, written as VTK (.vtp).
     Compile {
@@ -67,6 +70,12 @@ enum Command {
         /// No progress bar.
         #[arg(short, long)]
         quiet: bool,
+        /// Override an item of the case for this run, checked like the
+        /// file (repeatable): end, cfl, steady, spacing, smoothing, force,
+        /// density, viscosity, sound, diffusion, walls, start, velocity,
+        /// pressure, vtk. E.g. `--set end=0.2s --set spacing=4e-5m`.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
     },
     /// Reproduce the paper: run the cases a manifest lists and write
     /// validation.md with its figures from their reports.
@@ -134,7 +143,11 @@ fn main() -> ExitCode {
             files,
             deny_warnings,
             quiet,
-        } => check_files(&files, deny_warnings, quiet, color),
+            set,
+        } => match overrides(&set) {
+            Ok(sets) => check_files(&files, deny_warnings, quiet, color, &sets),
+            Err(code) => ExitCode::from(code),
+        },
         Command::Compile { file, output } => compile(&file, output, color),
         Command::Run {
             file,
@@ -142,7 +155,11 @@ fn main() -> ExitCode {
             threads,
             backend,
             quiet,
-        } => run(&file, out, threads, backend, quiet, color),
+            set,
+        } => match overrides(&set) {
+            Ok(sets) => run(&file, out, capped(threads), backend, quiet, color, &sets),
+            Err(code) => ExitCode::from(code),
+        },
         Command::Validate {
             manifest,
             work,
@@ -158,11 +175,69 @@ fn main() -> ExitCode {
             docs,
             reuse,
             only,
-            threads,
+            threads: capped(threads),
             backend: backend.into(),
             quiet,
         }),
     }
+}
+
+/// `--threads` above the core count is capped (with a note): more threads
+/// than cores only slow a run, and the OS may refuse them.
+fn capped(threads: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if threads > cores {
+        eprintln!("note: --threads {threads} is more than the {cores} cores here; using {cores}");
+        cores
+    } else {
+        threads
+    }
+}
+
+/// The `--set` arguments, parsed; each key at most once.
+fn overrides(args: &[String]) -> Result<Vec<chan::overrides::Override>, u8> {
+    let mut sets: Vec<chan::overrides::Override> = Vec::new();
+    for a in args {
+        let o = chan::overrides::parse(a).map_err(|e| {
+            eprintln!("error: {e}");
+            EXIT_IO
+        })?;
+        if let Some(prev) = sets.iter().find(|p| p.key == o.key) {
+            eprintln!(
+                "error: --set {} and --set {} set `{}` twice; keep one",
+                prev.text(),
+                o.text(),
+                o.key
+            );
+            return Err(EXIT_IO);
+        }
+        sets.push(o);
+    }
+    Ok(sets)
+}
+
+/// Check a file's bytes with the overrides written in. Returns the name
+/// to show, the text the diagnostics point into, and the outcome; the
+/// case records the overrides.
+fn check_with(
+    path: &Path,
+    bytes: &[u8],
+    sets: &[chan::overrides::Override],
+) -> (String, String, check::Checked) {
+    let name = path.display().to_string();
+    let (text, mut checked) = check::check_bytes(bytes);
+    if sets.is_empty() || std::str::from_utf8(bytes).is_err() {
+        return (name, text, checked);
+    }
+    let (text, spans) = chan::overrides::apply(&text, sets);
+    checked = check::check_source(&text);
+    chan::overrides::name_in(&mut checked.diagnostics, sets, &spans);
+    let list: Vec<String> = sets.iter().map(|o| o.text()).collect();
+    if let Some(case) = checked.case.as_mut() {
+        case.overrides = list.clone();
+    }
+    let name = format!("{name} with --set {}", list.join(" --set "));
+    (name, text, checked)
 }
 
 /// Read, check and compile a case (and, `for_run`, check that the engine
@@ -171,13 +246,13 @@ fn load(
     path: &Path,
     color: bool,
     for_run: bool,
+    sets: &[chan::overrides::Override],
 ) -> Result<(chan::case::Case, chan::geometry::ParticleSet), u8> {
     let bytes = std::fs::read(path).map_err(|e| {
         eprintln!("error: cannot read {}: {e}", path.display());
         EXIT_IO
     })?;
-    let (text, checked) = check::check_bytes(&bytes);
-    let name = path.display().to_string();
+    let (name, text, checked) = check_with(path, &bytes, sets);
     if !checked.diagnostics.is_empty() {
         eprint!(
             "{}",
@@ -209,7 +284,7 @@ fn load(
 }
 
 fn compile(path: &Path, output: Option<PathBuf>, color: bool) -> ExitCode {
-    let (case, set) = match load(path, color, false) {
+    let (case, set) = match load(path, color, false, &[]) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };
@@ -244,8 +319,9 @@ fn run(
     backend: BackendChoice,
     quiet: bool,
     color: bool,
+    sets: &[chan::overrides::Override],
 ) -> ExitCode {
-    let (case, set) = match load(path, color, true) {
+    let (case, set) = match load(path, color, true, sets) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };
@@ -282,7 +358,11 @@ fn run(
                 out: out.join(format!("{name}_{}", k + 1)),
             }),
             Err(e) => {
-                eprintln!("error: sweep point {name} = {v:e}: {e} ({})", e.help);
+                eprintln!(
+                    "error: sweep point {name} = {}: {e} ({})",
+                    chan::format::num(v),
+                    e.help
+                );
                 return ExitCode::from(EXIT_CASE);
             }
         }
@@ -364,7 +444,13 @@ fn exit_for(outcome: &chan::run::Outcome) -> ExitCode {
     }
 }
 
-fn check_files(files: &[PathBuf], deny_warnings: bool, quiet: bool, color: bool) -> ExitCode {
+fn check_files(
+    files: &[PathBuf],
+    deny_warnings: bool,
+    quiet: bool,
+    color: bool,
+    sets: &[chan::overrides::Override],
+) -> ExitCode {
     let mut worst = 0u8;
     for path in files {
         let bytes = match std::fs::read(path) {
@@ -375,8 +461,7 @@ fn check_files(files: &[PathBuf], deny_warnings: bool, quiet: bool, color: bool)
                 continue;
             }
         };
-        let (text, checked) = check::check_bytes(&bytes);
-        let name = path.display().to_string();
+        let (name, text, checked) = check_with(path, &bytes, sets);
         if !checked.diagnostics.is_empty() {
             eprint!(
                 "{}",

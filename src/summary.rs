@@ -140,13 +140,59 @@ pub fn case_summary(case: &Case) -> String {
             None => ", no VTK".to_string(),
         }
     );
-    if let Some(sw) = &case.sweep {
-        let _ = writeln!(
-            o,
-            "  sweep      {:?} over {} values",
-            sw.param,
-            sw.values.len()
-        );
+    match &case.sweep {
+        None => size_and_cost(&mut o, case, "  "),
+        Some(sw) => {
+            let name = crate::sweep::param_name(sw.param);
+            let _ = writeln!(o, "  sweep      {name} over {} values", sw.values.len());
+            for (k, &v) in sw.values.iter().enumerate() {
+                let pc = crate::sweep::apply(case, sw.param, v);
+                let unit = match sw.param {
+                    SweepParam::Force => " m/s2",
+                    SweepParam::Velocity | SweepParam::Sound => " m/s",
+                    SweepParam::Spacing => " m",
+                    SweepParam::Viscosity => " m2/s",
+                    SweepParam::Smoothing => "",
+                };
+                let _ = writeln!(o, "    point {} ({name} = {}{unit})", k + 1, trim(v));
+                size_and_cost(&mut o, &pc, "      ");
+            }
+        }
     }
     o
+}
+
+/// The particle total, the memory a CPU run needs, the expected steps and
+/// frames: from the lattice plan, without building.
+fn size_and_cost(o: &mut String, case: &Case, indent: &str) {
+    let Ok(plan) = crate::geometry::plan(case) else {
+        return;
+    };
+    let e = crate::estimate::estimate(case, &plan);
+    let c = e.particles;
+    let buffers = c.inlet_buffer + c.outlet_buffer;
+    let _ = writeln!(
+        o,
+        "{indent}size       {} particles ({} fluid, {} wall{}), about {} of memory to run on the CPU",
+        c.total(),
+        c.fluid,
+        c.wall,
+        if buffers > 0 {
+            format!(", {buffers} buffer")
+        } else {
+            String::new()
+        },
+        crate::estimate::bytes(e.bytes)
+    );
+    let _ = writeln!(
+        o,
+        "{indent}cost       about {} steps of dt ≈ {} s to t = {} s, {}",
+        crate::format::sig(e.steps, 3),
+        crate::format::sig(e.dt, 3),
+        trim(case.time.end),
+        match e.frames {
+            Some(f) => format!("{} VTK frames", trim(f)),
+            None => "no VTK frames".into(),
+        }
+    );
 }

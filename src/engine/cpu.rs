@@ -331,12 +331,26 @@ struct Limits {
 }
 
 impl CpuBackend {
-    /// `threads` = 0 uses every core.
+    /// `threads` = 0 uses every core. Panics where the thread pool cannot
+    /// be built; [`CpuBackend::try_new`] says why instead.
     pub fn new(params: Params, domain: Domain, state: State, threads: usize) -> Self {
+        Self::try_new(params, domain, state, threads).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    /// As [`CpuBackend::new`], or why its thread pool cannot be built (the
+    /// OS refusing that many threads).
+    pub fn try_new(
+        params: Params,
+        domain: Domain,
+        state: State,
+        threads: usize,
+    ) -> Result<Self, String> {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
-            .expect("thread pool");
+            .map_err(|e| {
+                format!("cannot start {threads} CPU threads ({e}); ask for fewer with --threads")
+            })?;
         let threads = pool.current_num_threads();
         let h = params.h();
         let skin = crate::physics::kernel::SKIN * h;
@@ -415,7 +429,7 @@ impl CpuBackend {
         b.sort();
         let m0 = b.params.rho0() * b.params.dp.powi(b.params.dim as i32);
         b.lattice_sum = shifting::lattice_sum(&b.params.kernel, b.params.dp, b.params.dim, m0);
-        b
+        Ok(b)
     }
 
     /// Particles created, converted and removed so far (inlet/outlet cases).

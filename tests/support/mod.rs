@@ -104,6 +104,7 @@ pub fn case(
             probes: Vec::new(),
         },
         sweep: None,
+        overrides: Vec::new(),
     }
 }
 
