@@ -225,17 +225,12 @@ fn check_with(
     sets: &[chan::overrides::Override],
 ) -> (String, String, check::Checked) {
     let name = path.display().to_string();
-    let (text, mut checked) = check::check_bytes(bytes);
+    let (text, checked) = check::check_bytes(bytes);
     if sets.is_empty() || std::str::from_utf8(bytes).is_err() {
         return (name, text, checked);
     }
-    let (text, spans) = chan::overrides::apply(&text, sets);
-    checked = check::check_source(&text);
-    chan::overrides::name_in(&mut checked.diagnostics, sets, &spans);
+    let (text, checked) = chan::overrides::check(&text, sets);
     let list: Vec<String> = sets.iter().map(|o| o.text()).collect();
-    if let Some(case) = checked.case.as_mut() {
-        case.overrides = list.clone();
-    }
     let name = format!("{name} with --set {}", list.join(" --set "));
     (name, text, checked)
 }

@@ -229,6 +229,18 @@ fn find_block<'a>(file: Pair<'a, Rule>, name: &str) -> Option<Pair<'a, Rule>> {
     })
 }
 
+/// Check a source with the overrides written in: the text the diagnostics
+/// point into and the outcome, whose case records the overrides.
+pub fn check(source: &str, sets: &[Override]) -> (String, crate::check::Checked) {
+    let (text, spans) = apply(source, sets);
+    let mut checked = crate::check::check_source(&text);
+    name_in(&mut checked.diagnostics, sets, &spans);
+    if let Some(case) = checked.case.as_mut() {
+        case.overrides = sets.iter().map(Override::text).collect();
+    }
+    (text, checked)
+}
+
 /// Says, in each diagnostic that points into an override's text, which
 /// override it comes from.
 pub fn name_in(diags: &mut [Diagnostic], sets: &[Override], spans: &[Span]) {
