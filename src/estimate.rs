@@ -40,9 +40,15 @@ pub struct Memory {
 /// Assumed where /proc/meminfo cannot be read: 16 GiB.
 pub const FALLBACK_MEMORY: u64 = 16 << 30;
 
-/// MemTotal and MemAvailable from /proc/meminfo; elsewhere
+/// MemTotal and MemAvailable from /proc/meminfo, read once per process
+/// (a check of many cases, or the fuzzer, reads it once); elsewhere
 /// [`FALLBACK_MEMORY`] for both.
 pub fn machine_memory() -> Memory {
+    static MEMORY: std::sync::OnceLock<Memory> = std::sync::OnceLock::new();
+    MEMORY.get_or_init(read_memory).clone()
+}
+
+fn read_memory() -> Memory {
     let read = || -> Option<(u64, u64)> {
         let text = std::fs::read_to_string("/proc/meminfo").ok()?;
         let field = |name: &str| -> Option<u64> {

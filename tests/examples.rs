@@ -188,8 +188,12 @@ fn ten_to_nineteen_particles_across_is_a_warning() {
     );
 
     // 9.85 rounds to 10: still a warning; 0.985 mm / 0.11 mm = 9: an error.
-    let ten = coarse_case().replace("spacing 6e-5 m", "spacing 9.85e-5 m");
-    assert!(check_source(&ten).case.is_some());
+    // (The periodic length must stay a whole number of dp: 41 × 9.85e-5 m.)
+    let ten = coarse_case()
+        .replace("spacing 6e-5 m", "spacing 9.85e-5 m")
+        .replace("length 4.08 mm", "length 4.0385 mm");
+    let checked = check_source(&ten);
+    assert!(checked.case.is_some(), "{:#?}", checked.diagnostics);
     let nine = coarse_case().replace("spacing 6e-5 m", "spacing 1.1e-4 m");
     let checked = check_source(&nine);
     assert!(checked.case.is_none());

@@ -37,7 +37,7 @@ const DUCT: &str = "case duct_test
 dimensions 3
 fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
 channel {
-    segment duct { length 0.5 mm  square 1 mm }
+    segment duct { length 0.6 mm  square 1 mm }
     walls 4 layers
 }
 periodic
