@@ -137,6 +137,7 @@ pub fn apply(source: &str, sets: &[Override]) -> (String, Vec<Span>) {
     };
     // (range replaced, text, override index); inserts have an empty range.
     let mut edits: Vec<(Span, String, usize)> = Vec::new();
+    let mut items: Vec<String> = Vec::new();
     for (n, o) in sets.iter().enumerate() {
         let block = KEYS.iter().find(|k| k.0 == o.key).and_then(|k| k.1);
         let item = format!("{} {}", o.key, o.value);
@@ -163,6 +164,7 @@ pub fn apply(source: &str, sets: &[Override]) -> (String, Vec<Span>) {
             ((end, end), text)
         });
         edits.push((edit.0, edit.1, n));
+        items.push(item);
     }
     // Later edits first, so earlier offsets stay valid; then the spans of
     // the inserted texts, shifted by the edits before them.
@@ -179,10 +181,10 @@ pub fn apply(source: &str, sets: &[Override]) -> (String, Vec<Span>) {
             continue;
         }
         out.push_str(&source[at..*a]);
-        let lead = text.len() - text.trim_start().len();
-        let start = out.len() + lead;
+        // The item's own text, inside a block added for it.
+        let start = out.len() + text.find(items[i].as_str()).unwrap_or(0);
         out.push_str(text);
-        spans[n] = (start, start + text.trim().len());
+        spans[n] = (start, start + items[i].len());
         at = *b;
     }
     out.push_str(&source[at..]);
