@@ -342,6 +342,23 @@ fn reference_cases() -> Vec<(&'static str, Case)> {
     ]
 }
 
+/// `geometry::plan` counts walls per run of equal columns (one inner column
+/// stands for the run); the fill counts them column by column. On cases with
+/// runs shorter and longer than the wall band, periodic and open, they agree.
+#[test]
+fn plan_counts_agree_with_the_fill() {
+    for (name, c) in reference_cases() {
+        for layers in [1, 2, 5, 9] {
+            let mut c = c.clone();
+            c.channel.wall_layers = layers;
+            let plan = chan::geometry::plan(&c).unwrap();
+            let set = built(&c);
+            assert_eq!(plan.counts, set.counts(), "{name}, {layers} layers");
+            assert_eq!(plan.domain, set.domain, "{name}, {layers} layers");
+        }
+    }
+}
+
 /// Every lattice site of the bounding box, classified from first principles:
 /// mobile if parry's compound of the domain's boxes contains it (kind from
 /// the box), wall if it is within N lattice steps (Chebyshev, x wrapped when
