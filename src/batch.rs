@@ -82,12 +82,12 @@ pub fn backend(
             Err(e) => eprintln!("backend: {e}; running on the CPU"),
         }
     }
-    Ok(Box::new(CpuBackend::new(
+    Ok(Box::new(CpuBackend::try_new(
         params.clone(),
         set.domain.clone(),
         state(),
         threads,
-    )))
+    )?))
 }
 
 /// "N particles (F fluid, W wall, B buffer)", the buffer only where there
