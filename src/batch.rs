@@ -158,6 +158,7 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
             .input
             .as_ref()
             .map(|_| crate::provenance::INPUT_COPY.to_string()),
+        overrides: case.overrides.clone(),
     };
     let report = crate::report::write_report(&job.out, case, &result, Some(&provenance))
         .map_err(|e| format!("cannot write the report in {}: {e}", job.out.display()))?;

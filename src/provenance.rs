@@ -26,6 +26,10 @@ pub struct Provenance {
     pub input: Option<String>,
     /// Its copy, relative to the output directory.
     pub input_copy: Option<String>,
+    /// The `--set KEY=VALUE` overrides the run applied on top of the input
+    /// (the copy is the file as given, without them).
+    #[serde(default)]
+    pub overrides: Vec<String>,
 }
 
 /// chan's version, with `git describe` where the build knew it.

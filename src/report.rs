@@ -809,7 +809,7 @@ fn markdown(r: &Report) -> String {
         let _ = writeln!(
             s,
             "## Provenance\n\nchan {}{}; `{}`; {} ({} thread(s) asked for, 0: every core); \
-             {} to {} (UTC){}.\n",
+             {} to {} (UTC){}{}.\n",
             p.chan_version,
             p.git_describe
                 .as_ref()
@@ -824,6 +824,10 @@ fn markdown(r: &Report) -> String {
                 (Some(i), Some(c)) => format!("; input {i}, copied as [{c}]({c})"),
                 (Some(i), None) => format!("; input {i}"),
                 _ => String::new(),
+            },
+            match p.overrides.as_slice() {
+                [] => String::new(),
+                o => format!("; overridden with `--set {}`", o.join("` `--set ")),
             }
         );
     }

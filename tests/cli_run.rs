@@ -509,6 +509,38 @@ fn outputs_a_user_reads() {
     assert!(stdout.contains("small: t = 0.05 s in "), "{stdout}");
 }
 
+/// `--set` overrides the case for the run and is recorded in its report.
+#[test]
+fn set_overrides_are_recorded_in_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("c.chan"), PLATES).unwrap();
+    let out = chan(
+        &["run", "c.chan", "--quiet", "--set", "end=0.02 s"],
+        dir.path(),
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let res = dir.path().join("res");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(res.join("report.json")).unwrap()).unwrap();
+    assert_eq!(json["provenance"]["overrides"][0], "end=0.02 s");
+    assert!(
+        (json["simulated_time"].as_f64().unwrap() - 0.02).abs() < 1e-9,
+        "{}",
+        json["simulated_time"]
+    );
+    let md = std::fs::read_to_string(res.join("report.md")).unwrap();
+    assert!(md.contains("overridden with `--set end=0.02 s`"), "{md}");
+    // The copy is the file as given; the overrides are on top of it.
+    assert_eq!(
+        std::fs::read_to_string(res.join("input.chan")).unwrap(),
+        PLATES
+    );
+}
+
 /// A directory in use by a live run is refused (exit 2, naming it); a lock
 /// left by a dead process is taken over; a previous run's frames and stale
 /// temporary files are removed.

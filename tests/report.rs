@@ -407,6 +407,7 @@ fn report_names_buffer_particles_and_records_provenance() {
         finished_utc: r.finished_utc.clone(),
         input: Some("c.chan".into()),
         input_copy: Some("input.chan".into()),
+        overrides: Vec::new(),
     };
     let report = write_report(dir.path(), &case, &r, Some(&p)).unwrap();
     let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
