@@ -378,3 +378,47 @@ fn wrong_expectations_fail() {
     )
     .is_err());
 }
+
+/// Lines too long to commit: a span past column 65,535 once panicked in the
+/// renderer (miette pads with `{:width$}`, a u16). Each must give its error,
+/// render without a panic, and say the span's true line and column.
+#[test]
+fn long_single_lines_render() {
+    let cases: [(String, &str, &str); 3] = [
+        // The missing items are reported at the end of the one line.
+        (
+            format!("case {}", "a".repeat(1_000_000)),
+            "chan::missing_item",
+            ":1:1000006]",
+        ),
+        (
+            format!("channel {}", "{".repeat(100_000)),
+            "chan::syntax",
+            ":1:10]",
+        ),
+        (
+            format!("case a\ndimensions 2\n{}densty", " ".repeat(70_000)),
+            "chan::unknown_keyword",
+            ":3:70001]",
+        ),
+    ];
+    for (text, code, at) in &cases {
+        let (text, checked) = check_bytes(text.as_bytes());
+        assert!(checked.case.is_none() && checked.has_errors());
+        let rendered =
+            std::panic::catch_unwind(|| render(&checked.diagnostics, "long.chan", &text, false))
+                .unwrap_or_else(|_| {
+                    panic!("the renderer panicked on a line of {} bytes", text.len())
+                });
+        assert!(
+            checked.diagnostics.iter().any(|d| d.code == *code),
+            "no {code}:\n{rendered}"
+        );
+        assert!(rendered.contains(at), "no `{at}` in:\n{rendered}");
+        assert!(
+            rendered.lines().all(|l| l.chars().count() < 400),
+            "a rendered line is longer than a screen:\n{}",
+            &rendered[..rendered.len().min(2000)]
+        );
+    }
+}
