@@ -56,9 +56,14 @@ pub fn check_bytes(bytes: &[u8]) -> (String, Checked) {
 /// Check a source text.
 pub fn check_source(source: &str) -> Checked {
     let mut cx = Cx::default();
+    let lexical = syntax::lexical(source);
+    if !lexical.is_empty() {
+        cx.diags.extend(lexical);
+        return cx.finish(None);
+    }
     if source.trim().is_empty()
         || source
-            .lines()
+            .split(['\n', '\r'])
             .all(|l| l.trim().is_empty() || l.trim_start().starts_with('#'))
     {
         cx.diags.push(
@@ -209,6 +214,9 @@ fn nearest<'a>(word: &str, valid: &[&'a str]) -> Option<&'a str> {
         .map(|(_, v)| v)
 }
 
+/// The most wall layers a channel may have.
+pub const MAX_WALL_LAYERS: usize = 64;
+
 fn show(v: f64) -> String {
     crate::format::num(v)
 }
@@ -225,6 +233,10 @@ struct Cx {
     diags: Vec<Diagnostic>,
     /// (keyword suggested for a misspelling, where the misspelling is).
     suggested: Vec<(&'static str, Span)>,
+    /// Where the values the plausibility checks judge were written.
+    spans: crate::plausible::Spans,
+    /// Words already reported as a misspelt unit (`1 MM`): not keywords too.
+    unit_words: Vec<Span>,
 }
 
 /// Which items a block has seen, for duplicate detection.
@@ -258,6 +270,8 @@ impl Seen {
 /// A partially checked section of a segment.
 struct SegmentDraft {
     name: String,
+    /// The name as written (None: the default `segmentN`).
+    name_span: Option<Span>,
     length: Option<f64>,
     section: Option<(Section, Span)>,
     span: Span,
@@ -313,6 +327,9 @@ impl Cx {
         };
         let word = word_pair.as_str();
         let sp = span(&word_pair);
+        if self.unit_words.contains(&sp) {
+            return;
+        }
         // `cfl 0.2 s`: a unit after a plain number parses as a stray word.
         let before = word_pair.as_span().get_input()[..sp.0].trim_end_matches([' ', '\t']);
         let prev = before.rsplit(char::is_whitespace).next().unwrap_or("");
@@ -483,6 +500,9 @@ impl Cx {
                 return None;
             }
             (None, _) => {
+                if self.misspelt_unit(&num, dim, what) {
+                    return None;
+                }
                 self.err(
                     Diagnostic::error(
                         "chan::missing_unit",
@@ -507,7 +527,7 @@ impl Cx {
                         span(&u),
                     )
                     .help(format!("{what} is a {dim}: use {}", dim.examples()));
-                    d = match nearest(u.as_str(), units::ALL) {
+                    d = match units::suggest(u.as_str(), Some(dim)) {
                         Some(s) => d.label(format!("did you mean `{s}`?")),
                         None => d.label("not a unit chan knows"),
                     };
@@ -545,6 +565,44 @@ impl Cx {
             return None;
         }
         Some(si)
+    }
+
+    /// `1 MM`: the grammar knows no unit `MM`, so the quantity ends at the
+    /// number and the word parses as an unknown item. Report it as the unit
+    /// it was meant to be; true if so.
+    fn misspelt_unit(&mut self, num: &Pair<'_, Rule>, dim: Dimension, what: &str) -> bool {
+        let input = num.as_span().get_input();
+        let end = span(num).1;
+        let rest = &input[end..];
+        let blanks = rest.len() - rest.trim_start_matches([' ', '\t']).len();
+        let rest = &rest[blanks..];
+        let len = rest
+            .find(|c: char| !(c.is_alphanumeric() || c == '/' || c == '_'))
+            .unwrap_or(rest.len());
+        let word = &rest[..len];
+        if !units::looks_like_unit(word) {
+            return false;
+        }
+        let Some(s) = units::suggest(word, Some(dim)) else {
+            return false;
+        };
+        let at = (end + blanks, end + blanks + len);
+        self.unit_words.push(at);
+        let case_only = s.eq_ignore_ascii_case(word);
+        self.err(
+            Diagnostic::error("chan::unknown_unit", format!("unknown unit `{word}`"), at)
+                .label(format!("did you mean `{s}`?"))
+                .help(format!(
+                    "{}{what} is a {dim}: use {}",
+                    if case_only {
+                        "units are case-sensitive; "
+                    } else {
+                        ""
+                    },
+                    dim.examples()
+                )),
+        );
+        true
     }
 
     /// A quantity that must be > 0.
@@ -705,6 +763,7 @@ impl Cx {
         let force = match take("force") {
             Some(p) => {
                 let q = p.into_inner().nth(1).unwrap();
+                self.spans.force = Some(span(&q));
                 self.quantity(q, Dimension::Acceleration, "the body force")
             }
             None => Some(0.0),
@@ -781,6 +840,8 @@ impl Cx {
             ok &= self.sweep(p, &mut case);
         }
         self.cross_checks(&case, &seg_spans, walls_span, dim_span);
+        self.diags
+            .extend(crate::plausible::check(&case, &self.spans));
         if let (Some(at), None) = (inlet_span, case.physics.diffusion) {
             self.err(
                 Diagnostic::warning(
@@ -849,7 +910,7 @@ impl Cx {
     fn particles(&mut self, p: Pair<'_, Rule>) -> Option<Particles> {
         let head = keyword_span(&p);
         let mut seen = Seen::default();
-        let (mut spacing, mut smoothing) = (None, Some(1.0));
+        let (mut spacing, mut smoothing) = (None, Some(crate::plausible::DEFAULT_SMOOTHING));
         for it in p.into_inner().skip(1) {
             match it.as_rule() {
                 Rule::spacing_item
@@ -862,6 +923,7 @@ impl Cx {
                     if seen.first(self, "smoothing", "particles", keyword_span(&it)) =>
                 {
                     let n = it.into_inner().nth(1).unwrap();
+                    self.spans.smoothing = Some(span(&n));
                     smoothing = self.positive_number(&n, "the smoothing coefficient", false);
                 }
                 Rule::unknown_particles => self.unknown(it, "particles", &["spacing", "smoothing"]),
@@ -915,7 +977,10 @@ impl Cx {
                 Rule::walls_item if seen.first(self, "walls", "channel", keyword_span(&it)) => {
                     let ksp = keyword_span(&it);
                     let n = it.into_inner().nth(1).unwrap();
-                    walls = Some((self.integer(&n, "the number of wall layers", 1, 64), ksp));
+                    walls = Some((
+                        self.integer(&n, "the number of wall layers", 1, MAX_WALL_LAYERS),
+                        ksp,
+                    ));
                 }
                 Rule::segment_block => segments.push(self.segment(it, dim, segments.len())),
                 Rule::unknown_channel => {
@@ -945,6 +1010,7 @@ impl Cx {
                 None
             }
         };
+        self.unique_names(&segments);
         let drafts: Vec<SegmentDraft> = segments.into_iter().collect::<Option<_>>()?;
         let mut out = Vec::new();
         let mut spans = Vec::new();
@@ -973,6 +1039,43 @@ impl Cx {
         ))
     }
 
+    /// Segment names label the report, the CSVs and the frames' `segment`
+    /// field: two alike could not be told apart.
+    fn unique_names(&mut self, segments: &[Option<SegmentDraft>]) {
+        let mut first: HashMap<&str, Span> = HashMap::new();
+        let drafts = segments.iter().flatten();
+        for d in drafts {
+            let at = d
+                .name_span
+                .unwrap_or((d.span.0, d.span.0 + "segment".len()));
+            match first.get(d.name.as_str()) {
+                Some(&prev) => {
+                    let taken: Vec<&str> =
+                        segments.iter().flatten().map(|s| s.name.as_str()).collect();
+                    let free = (2..)
+                        .map(|k| format!("{}{k}", d.name))
+                        .find(|n| !taken.contains(&n.as_str()))
+                        .unwrap_or_default();
+                    self.err(
+                        Diagnostic::error(
+                            "chan::duplicate_name",
+                            format!("two segments are named `{}`", d.name),
+                            at,
+                        )
+                        .label("second segment of this name")
+                        .related(prev, "first named here")
+                        .help(format!(
+                            "segment names label the report, the CSVs and the frames: rename this one, e.g. `segment {free} {{ ... }}`"
+                        )),
+                    );
+                }
+                None => {
+                    first.insert(&d.name, at);
+                }
+            }
+        }
+    }
+
     fn segment(
         &mut self,
         p: Pair<'_, Rule>,
@@ -984,6 +1087,7 @@ impl Cx {
         let mut seen = Seen::default();
         let mut d = SegmentDraft {
             name: format!("segment{}", index + 1),
+            name_span: None,
             length: None,
             section: None,
             span: whole,
@@ -992,7 +1096,10 @@ impl Cx {
         for it in p.into_inner().skip(1) {
             let sp = span(&it);
             match it.as_rule() {
-                Rule::name => d.name = it.as_str().to_string(),
+                Rule::name => {
+                    d.name = it.as_str().to_string();
+                    d.name_span = Some(sp);
+                }
                 Rule::length_item if seen.first(self, "length", "a segment", keyword_span(&it)) => {
                     let q = it.into_inner().nth(1).unwrap();
                     d.length = self.positive(q, Dimension::Length, "the segment length");
@@ -1098,10 +1205,12 @@ impl Cx {
             match it.as_rule() {
                 Rule::velocity_item if seen.first(self, "velocity", "inlet", keyword_span(&it)) => {
                     let q = it.into_inner().nth(1).unwrap();
+                    self.spans.velocity = Some(span(&q));
                     velocity = Some(self.positive(q, Dimension::Velocity, "the inlet velocity"));
                 }
                 Rule::buffer_item if seen.first(self, "buffer", "inlet", keyword_span(&it)) => {
                     let n = it.into_inner().nth(1).unwrap();
+                    self.spans.inlet_buffer = Some(span(&n));
                     buffer = Some(self.integer(&n, "the inlet buffer layers", 1, 64));
                 }
                 Rule::unknown_inlet => self.unknown(it, "inlet", &["velocity", "buffer"]),
@@ -1140,10 +1249,12 @@ impl Cx {
                     if seen.first(self, "pressure", "outlet", keyword_span(&it)) =>
                 {
                     let q = it.into_inner().nth(1).unwrap();
+                    self.spans.pressure = Some(span(&q));
                     pressure = Some(self.quantity(q, Dimension::Pressure, "the outlet pressure"));
                 }
                 Rule::buffer_item if seen.first(self, "buffer", "outlet", keyword_span(&it)) => {
                     let n = it.into_inner().nth(1).unwrap();
+                    self.spans.outlet_buffer = Some(span(&n));
                     buffer = Some(self.integer(&n, "the outlet buffer layers", 1, 64));
                 }
                 Rule::unknown_outlet => self.unknown(it, "outlet", &["pressure", "buffer"]),
@@ -1276,7 +1387,10 @@ impl Cx {
                 }
                 Rule::sound_item => match arg.as_rule() {
                     Rule::k_auto => ph.sound = SoundSpeed::Auto,
-                    _ => match self.positive(arg, Dimension::Velocity, "the sound speed") {
+                    _ => match {
+                        self.spans.sound = Some(span(&arg));
+                        self.positive(arg, Dimension::Velocity, "the sound speed")
+                    } {
                         Some(c) => ph.sound = SoundSpeed::Fixed(c),
                         None => bad = true,
                     },
@@ -1296,6 +1410,7 @@ impl Cx {
 
     fn time(&mut self, p: Pair<'_, Rule>) -> Option<Time> {
         let head = keyword_span(&p);
+        self.spans.time = head;
         let mut seen = Seen::default();
         let mut integrator = Some(Integrator::Symplectic);
         let mut cfl = Some(0.2);
@@ -1343,14 +1458,18 @@ impl Cx {
                     end = Some(self.positive(q, Dimension::Time, "the end time"));
                 }
                 Rule::steady_item if seen.first(self, "steady", "time", keyword_span(&it)) => {
+                    self.spans.steady = Some(keyword_span(&it));
                     let mut inner = it.into_inner().skip(1);
                     let tol = inner.next().and_then(|n| {
+                        self.spans.steady_tol = Some(span(&n));
                         self.positive_number(&n, "the steady-state tolerance", false)
                     });
                     let window = match inner.find(|q| q.as_rule() == Rule::quantity) {
-                        Some(q) => self
-                            .positive(q, Dimension::Time, "the steady-state window")
-                            .map(Some),
+                        Some(q) => {
+                            self.spans.steady_window = Some(span(&q));
+                            self.positive(q, Dimension::Time, "the steady-state window")
+                                .map(Some)
+                        }
                         None => Some(None),
                     };
                     steady = match (tol, window) {
@@ -1404,13 +1523,32 @@ impl Cx {
                             .help("write e.g. `output \"out/plates2d\" { ... }`"),
                         );
                         ok = false;
+                    } else if Path::new(dir).file_name().is_none() {
+                        // `/`, `.`, `..`, `C:\`: a directory the run would
+                        // fill with frames and clear of old ones.
+                        self.err(
+                            Diagnostic::error(
+                                "chan::output_path",
+                                format!("the output directory `{dir}` names no directory of its own"),
+                                item_span,
+                            )
+                            .label("a root, `.` or `..`")
+                            .help(format!(
+                                "a run writes (and clears) frames in its output directory: write e.g. `output \"out/{}\" {{ ... }}`",
+                                case.name
+                            )),
+                        );
+                        ok = false;
                     } else {
                         case.output.dir = PathBuf::from(dir);
                     }
                 }
                 Rule::vtk_item if seen.first(self, "vtk", "output", keyword_span(&it)) => {
                     match it.into_inner().find(|q| q.as_rule() == Rule::quantity) {
-                        Some(q) => match self.positive(q, Dimension::Time, "the VTK interval") {
+                        Some(q) => match {
+                            self.spans.vtk = Some(span(&q));
+                            self.positive(q, Dimension::Time, "the VTK interval")
+                        } {
                             Some(v) => case.output.vtk_every = Some(v),
                             None => ok = false,
                         },
@@ -1683,7 +1821,19 @@ impl Cx {
                     case.channel.wall_layers as f64,
                     2.0 * h / dp
                 ))
-                .help(format!("write `walls {needed} layers`")),
+                .help(if needed > MAX_WALL_LAYERS {
+                    // No `walls` line can be written: say what smoothing fits.
+                    let root = (case.dim as f64).sqrt();
+                    format!(
+                        "no wall thickness can cover it: at most {MAX_WALL_LAYERS} layers are allowed, which cover smoothing ≤ {}; with `walls {} layers`, write `smoothing {}` or less (the usual is {})",
+                        crate::format::sig(MAX_WALL_LAYERS as f64 / (2.0 * root), 3),
+                        case.channel.wall_layers,
+                        crate::format::sig(case.channel.wall_layers as f64 / (2.0 * root), 3),
+                        crate::format::num(crate::plausible::DEFAULT_SMOOTHING)
+                    )
+                } else {
+                    format!("write `walls {needed} layers`")
+                }),
             );
         }
         if case.is_periodic() && case.body_force == 0.0 {

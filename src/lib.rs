@@ -19,6 +19,7 @@ pub mod geometry;
 pub mod gpu;
 pub mod output;
 pub mod physics;
+pub mod plausible;
 pub mod plot;
 pub mod probes;
 pub mod report;

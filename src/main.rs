@@ -253,6 +253,15 @@ fn run(
         eprintln!("note: {n}");
     }
     let out = out.unwrap_or_else(|| case.output.dir.clone());
+    // Said before anything is created: creating the directory would fail
+    // with "File exists", which does not say what is wrong.
+    if out.exists() && !out.is_dir() {
+        eprintln!(
+            "error: the output directory {} is a file, not a directory\n  help: name a directory with --out (it is created if missing), or move the file",
+            out.display()
+        );
+        return ExitCode::from(EXIT_IO);
+    }
     let _ = ctrlc::set_handler(|| {
         chan::run::INTERRUPTED.store(true, std::sync::atomic::Ordering::Relaxed)
     });

@@ -22,6 +22,114 @@ pub fn parse(source: &str) -> Result<Pair<'_, Rule>, Diagnostic> {
     }
 }
 
+/// Characters that look like nothing (or like a blank) but are not the
+/// blanks the grammar takes, with their names.
+const INVISIBLE: &[(char, &str)] = &[
+    ('\u{feff}', "a byte-order mark (U+FEFF)"),
+    ('\u{200b}', "a zero-width space (U+200B)"),
+    ('\u{200c}', "a zero-width non-joiner (U+200C)"),
+    ('\u{200d}', "a zero-width joiner (U+200D)"),
+    ('\u{2060}', "a word joiner (U+2060)"),
+    ('\u{00a0}', "a no-break space (U+00A0)"),
+];
+
+/// Problems of the text itself, found before parsing because the parser
+/// would misread them: strings left open at the end of their line,
+/// invisible characters inside a token, hexadecimal numbers. When
+/// any is found the file is not parsed (its errors would only follow
+/// from these).
+pub fn lexical(source: &str) -> Vec<Diagnostic> {
+    let mut out = Vec::new();
+    let bytes = source.as_bytes();
+    let is_ident = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == '-' || c == '.';
+    let (mut in_comment, mut string_at) = (false, None::<usize>);
+    let mut chars = source.char_indices().peekable();
+    let mut prev: Option<char> = None;
+    while let Some((i, c)) = chars.next() {
+        let next = chars.peek().map(|&(_, n)| n);
+        // A lone CR ends a line too (classic Mac OS), as in the grammar.
+        if c == '\n' || c == '\r' {
+            if let Some(q) = string_at.take() {
+                out.push(unclosed_string(source, q));
+            }
+            in_comment = false;
+        } else if in_comment {
+        } else if let Some(_q) = string_at {
+            if c == '"' {
+                string_at = None;
+            }
+        } else if c == '"' {
+            string_at = Some(i);
+        } else if c == '#' {
+            in_comment = true;
+        } else if let Some(&(_, name)) = INVISIBLE.iter().find(|(ch, _)| *ch == c) {
+            // A BOM between tokens (two files put together) is a blank;
+            // inside a token it splits it.
+            let inside = prev.is_some_and(|p| !p.is_whitespace())
+                && next.is_some_and(|n| !n.is_whitespace());
+            if c != '\u{feff}' || (i > 0 && inside) {
+                out.push(
+                    Diagnostic::error(
+                        "chan::invisible_char",
+                        format!("{name} in the text"),
+                        (i, i + c.len_utf8()),
+                    )
+                    .label("an invisible character here")
+                    .help(if c == '\u{00a0}' {
+                        "replace it with an ordinary space"
+                    } else {
+                        "delete it (editors do not show it; it often comes with pasted text)"
+                    }),
+                );
+            }
+        } else if c == '0'
+            && matches!(next, Some('x' | 'X'))
+            && !prev.is_some_and(is_ident)
+            && bytes.get(i + 2).is_some_and(u8::is_ascii_hexdigit)
+        {
+            let len = source[i + 2..]
+                .find(|c: char| !c.is_ascii_hexdigit())
+                .map_or(source.len() - i - 2, |n| n);
+            let digits = &source[i + 2..i + 2 + len];
+            let help = match u128::from_str_radix(digits, 16) {
+                Ok(v) => format!("chan reads decimal numbers only: write `{v}`"),
+                Err(_) => "chan reads decimal numbers only: write it in decimal".to_string(),
+            };
+            out.push(
+                Diagnostic::error(
+                    "chan::hex_number",
+                    format!("`{}` is a hexadecimal number", &source[i..i + 2 + len]),
+                    (i, i + 2 + len),
+                )
+                .label("hexadecimal")
+                .help(help),
+            );
+        }
+        prev = Some(c);
+    }
+    if let Some(q) = string_at {
+        out.push(unclosed_string(source, q));
+    }
+    out
+}
+
+fn unclosed_string(source: &str, at: usize) -> Diagnostic {
+    let line_end = source[at..]
+        .find(['\n', '\r'])
+        .map_or(source.len(), |n| at + n);
+    Diagnostic::error(
+        "chan::unclosed_string",
+        "unclosed string: this `\"` opens a string that its line never closes",
+        (at, at + 1),
+    )
+    .label("the string starts here")
+    .related(
+        (line_end, line_end),
+        "the line ends with the string still open",
+    )
+    .help("close it with `\"` on the same line (a string cannot span lines)")
+}
+
 fn parse_error(source: &str, e: pest::error::Error<Rule>) -> Diagnostic {
     if let ErrorVariant::CustomError { message } = &e.variant {
         // pest's own limits ("stack limit reached"): only deep nesting gets there.
@@ -108,7 +216,7 @@ fn unbalanced_brace(source: &str) -> Option<Unbalanced> {
     let (mut in_comment, mut in_string) = (false, false);
     for (i, c) in source.char_indices() {
         match c {
-            '\n' => {
+            '\n' | '\r' => {
                 in_comment = false;
                 in_string = false;
             }
@@ -219,4 +327,40 @@ fn rule_word(r: Rule) -> Option<&'static str> {
         // Item keywords of the blocks: one word covers them.
         _ => return None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn codes(src: &str) -> Vec<&'static str> {
+        lexical(src).iter().map(|d| d.code).collect()
+    }
+
+    #[test]
+    fn lexical_problems_are_named() {
+        assert_eq!(codes("force 0x10 m/s2\n"), ["chan::hex_number"]);
+        // Not at a token start: `a0x1` is a name.
+        assert!(codes("case a0x1\n").is_empty());
+        assert_eq!(codes("output \"a {\n}\n"), ["chan::unclosed_string"]);
+        assert_eq!(codes("output \"a"), ["chan::unclosed_string"]);
+        assert!(codes("output \"a\" { }\n# \"x\n").is_empty());
+        assert_eq!(codes("force 1\u{feff}000 m/s2\n"), ["chan::invisible_char"]);
+        // A BOM at the start or between tokens is a blank.
+        assert!(codes("\u{feff}case a\n\u{feff}dimensions 2\n").is_empty());
+        assert_eq!(codes("case\u{a0}a\n"), ["chan::invisible_char"]);
+    }
+
+    #[test]
+    fn a_lone_cr_ends_a_comment() {
+        let lf = "# a comment\ncase a\ndimensions 2\n";
+        let cr = lf.replace('\n', "\r");
+        let names = |src: &str| {
+            let file = parse(src).unwrap();
+            file.into_inner()
+                .map(|p| format!("{:?}", p.as_rule()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(names(&cr), names(lf));
+    }
 }

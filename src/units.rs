@@ -95,9 +95,46 @@ pub const ALL: &[&str] = &[
     "kg/m3", "g/cm3", "m2/s", "mm2/s", "cSt", "Pa", "kPa", "MPa",
 ];
 
+/// The known unit a misspelling most likely means: the same letters in
+/// another case first (`MM` → `mm`, `mpa` → `MPa`: units are
+/// case-sensitive), then the nearest spelling, preferring units of `dim`.
+pub fn suggest(word: &str, dim: Option<Dimension>) -> Option<&'static str> {
+    if let Some(u) = ALL.iter().find(|u| u.eq_ignore_ascii_case(word)) {
+        return Some(u);
+    }
+    let of_dim = |u: &&str| dim.is_none_or(|d| lookup(u).is_some_and(|(ud, _)| ud == d));
+    let near = |pool: &mut dyn Iterator<Item = &'static str>| {
+        pool.map(|u| (strsim::damerau_levenshtein(word, u), u))
+            .filter(|&(d, u)| d <= 2.max(u.len() / 3) && d < u.len())
+            .min()
+            .map(|(_, u)| u)
+    };
+    near(&mut ALL.iter().copied().filter(of_dim)).or_else(|| near(&mut ALL.iter().copied()))
+}
+
+/// Whether a word could be meant as a unit: it looks like one of the known
+/// spellings in another case or with a slip of one letter.
+pub fn looks_like_unit(word: &str) -> bool {
+    !word.is_empty() && word.len() <= 8 && suggest(word, None).is_some()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn suggestions_respect_case_first() {
+        assert_eq!(suggest("MM", None), Some("mm"));
+        assert_eq!(suggest("MPA", Some(Dimension::Pressure)), Some("MPa"));
+        assert_eq!(suggest("mpa", None), Some("MPa"));
+        assert_eq!(suggest("M/S", None), Some("m/s"));
+        assert_eq!(suggest("kpa", None), Some("kPa"));
+        assert_eq!(
+            suggest("mm/s3", Some(Dimension::Acceleration)),
+            Some("mm/s2")
+        );
+        assert_eq!(suggest("furlong", None), None);
+    }
 
     #[test]
     fn every_listed_unit_is_known() {
