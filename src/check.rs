@@ -1534,7 +1534,7 @@ impl Cx {
                             )
                             .label("a root, `.` or `..`")
                             .help(format!(
-                                "a run writes (and clears) frames in its output directory: write e.g. `output \"out/{}\" {{ ... }}`",
+                                "a run writes its frames, CSVs and report into its output directory: write e.g. `output \"out/{}\" {{ ... }}`",
                                 case.name
                             )),
                         );

@@ -11,7 +11,13 @@
 //! # label: "did you mean `density`?"              substrings of the diagnostic
 //! # help: "belongs inside"                         matched by the expect above
 //! # message: "twice"
+//! # warning: chan::mach at "1e-9 m/s"            a warning, not an error
 //! ```
+//!
+//! `expect` wants an error at the span, `warning` a warning; `label`,
+//! `help` and `message` belong to the `expect` or `warning` above them. A
+//! file whose expectations are all warnings must check clean otherwise: the
+//! case is accepted, with those warnings.
 //!
 //! Quoted text is searched for after the last directive line; if it occurs
 //! more than once there, `#N` must say which. Files that cannot hold a
@@ -36,6 +42,8 @@ enum Where {
 
 #[derive(Debug, Default)]
 struct Expect {
+    /// A warning (`# warning:`) rather than an error (`# expect:`).
+    warning: bool,
     code: String,
     at: Option<Where>,
     label: Vec<String>,
@@ -96,7 +104,7 @@ fn parse_expect(s: &str) -> Result<Expect, String> {
     })
 }
 
-const DIRECTIVES: &[&str] = &["expect", "label", "help", "message"];
+const DIRECTIVES: &[&str] = &["expect", "warning", "label", "help", "message"];
 
 /// The expectations in a file's header and the byte offset where its body
 /// (the part quoted text is searched in) starts.
@@ -137,10 +145,14 @@ fn parse_header(text: &str) -> Result<(Vec<Expect>, usize), String> {
         body = offset;
         match word {
             "expect" => expects.push(parse_expect(arg)?),
+            "warning" => expects.push(Expect {
+                warning: true,
+                ..parse_expect(arg)?
+            }),
             _ => {
                 let last = expects
                     .last_mut()
-                    .ok_or_else(|| format!("`# {word}:` before any `# expect:`"))?;
+                    .ok_or_else(|| format!("`# {word}:` before any `# expect:` or `# warning:`"))?;
                 let q = quoted(arg)?;
                 match word {
                     "label" => last.label.push(q),
@@ -224,7 +236,18 @@ fn verify(bytes: &[u8], expects: &[Expect], body: usize) -> Result<(), String> {
     }
     let (text, checked) = check_bytes(bytes);
     let mut problems = Vec::new();
-    if checked.case.is_some() || !checked.has_errors() {
+    let only_warnings = expects.iter().all(|e| e.warning);
+    if only_warnings {
+        if let Some(e) = checked.diagnostics.iter().find(|d| d.is_error()) {
+            problems.push(format!(
+                "only warnings expected, but {} is an error",
+                e.code
+            ));
+        }
+        if checked.case.is_none() {
+            problems.push("the case was refused".to_string());
+        }
+    } else if checked.case.is_some() || !checked.has_errors() {
         problems.push("the case was accepted".to_string());
     }
     for d in &checked.diagnostics {
@@ -245,10 +268,11 @@ fn verify(bytes: &[u8], expects: &[Expect], body: usize) -> Result<(), String> {
         let Some(d) = checked
             .diagnostics
             .iter()
-            .find(|d| d.code == e.code && d.span == at)
+            .find(|d| d.code == e.code && d.span == at && d.is_error() != e.warning)
         else {
             problems.push(format!(
-                "no {} at {}..{} {:?}",
+                "no {} {} at {}..{} {:?}",
+                if e.warning { "warning" } else { "error" },
                 e.code,
                 at.0,
                 at.1,
@@ -344,6 +368,8 @@ fn wrong_expectations_fail() {
         "# expect: chan::bad_dimensions at \"4\"#2\ncase a\ndimensions 4\n",
         "# expect: chan::bad_dimensions at 0..1\ncase a\ndimensions 4\n",
         "# expect: chan::bad_dimensions at \"4\"\n# help: \"no such help\"\ncase a\ndimensions 4\n",
+        // an error expected as a warning
+        "# warning: chan::bad_dimensions at \"4\"\ncase a\ndimensions 4\n",
         // no expectation at all; a case that checks clean
         "# just a comment\ncase a\ndimensions 4\n",
         "# expect: chan::bad_dimensions at \"2\"\ncase a\ndimensions 2\n",
@@ -421,4 +447,20 @@ fn long_single_lines_render() {
             &rendered[..rendered.len().min(2000)]
         );
     }
+}
+
+/// Classic Mac OS line ends (a lone CR): once the first comment swallowed
+/// the whole file ("the case is empty"). The case reads as with LF.
+#[test]
+fn cr_only_line_ends_read_like_lf() {
+    let lf = "# a comment on the first line\ncase plates\ndimensions 2\n\
+              fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }\n\
+              channel { segment { length 1 mm  gap 0.4 mm }  walls 4 layers }  # trailing\n\
+              periodic\nforce 0.001 m/s2\nparticles { spacing 2e-5 m }\ntime { end 1 s }\n";
+    let cr = lf.replace('\n', "\r");
+    let (_, from_lf) = check_bytes(lf.as_bytes());
+    let (_, from_cr) = check_bytes(cr.as_bytes());
+    assert!(from_lf.case.is_some(), "{:?}", from_lf.diagnostics);
+    assert!(from_cr.case.is_some(), "{:?}", from_cr.diagnostics);
+    assert_eq!(from_cr.case, from_lf.case);
 }
