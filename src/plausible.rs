@@ -659,6 +659,7 @@ mod tests {
         // 2h = 2.83 dp in 2D (smoothing 1): the 5×5 block less its corners
         // and the centre, plus the four points at distance 2 along the axes.
         assert_eq!(neighbours(2.0 * 2f64.sqrt(), 2), 24.0);
+        assert_eq!(neighbours(2.0 * 3f64.sqrt(), 3), 170.0);
         assert_eq!(neighbours(0.5, 2), 0.0);
         assert_eq!(neighbours(1.01, 3), 6.0);
         // The volume estimate joins the count within a few percent.
