@@ -605,6 +605,18 @@ impl Cx {
         true
     }
 
+    /// A given sound speed (its span kept for the plausibility checks).
+    fn sound_speed(&mut self, q: Pair<'_, Rule>) -> Option<f64> {
+        self.spans.sound = Some(span(&q));
+        self.positive(q, Dimension::Velocity, "the sound speed")
+    }
+
+    /// The VTK frame interval (its span kept for the plausibility checks).
+    fn vtk_interval(&mut self, q: Pair<'_, Rule>) -> Option<f64> {
+        self.spans.vtk = Some(span(&q));
+        self.positive(q, Dimension::Time, "the VTK interval")
+    }
+
     /// A quantity that must be > 0.
     fn positive(&mut self, p: Pair<'_, Rule>, dim: Dimension, what: &str) -> Option<f64> {
         let sp = span(&p);
@@ -1387,10 +1399,7 @@ impl Cx {
                 }
                 Rule::sound_item => match arg.as_rule() {
                     Rule::k_auto => ph.sound = SoundSpeed::Auto,
-                    _ => match {
-                        self.spans.sound = Some(span(&arg));
-                        self.positive(arg, Dimension::Velocity, "the sound speed")
-                    } {
+                    _ => match self.sound_speed(arg) {
                         Some(c) => ph.sound = SoundSpeed::Fixed(c),
                         None => bad = true,
                     },
@@ -1545,10 +1554,7 @@ impl Cx {
                 }
                 Rule::vtk_item if seen.first(self, "vtk", "output", keyword_span(&it)) => {
                     match it.into_inner().find(|q| q.as_rule() == Rule::quantity) {
-                        Some(q) => match {
-                            self.spans.vtk = Some(span(&q));
-                            self.positive(q, Dimension::Time, "the VTK interval")
-                        } {
+                        Some(q) => match self.vtk_interval(q) {
                             Some(v) => case.output.vtk_every = Some(v),
                             None => ok = false,
                         },

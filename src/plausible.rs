@@ -160,6 +160,9 @@ fn steps_text(n: f64) -> String {
     crate::format::sig(n, 2)
 }
 
+/// What drives the flow: its name, unit, value, span, and how to set it.
+type Drive<'a> = (&'a str, &'a str, f64, Option<Span>, fn(&mut Case, f64));
+
 /// A run whose step the sound speed (or the force) makes so short that it
 /// needs more than [`MAX_STEPS`] steps. Where the viscous limit binds, the
 /// spacing and the end time decide the count, and that is a matter of
@@ -229,27 +232,26 @@ fn steps(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
             // The automatic sound speed follows the flow (Mach 0.1 at the
             // expected velocity), and the force limit follows the force: a
             // smaller drive is what gives a longer step.
-            let (what, unit, value, at, set): (&str, &str, f64, Option<Span>, fn(&mut Case, f64)) =
-                match &case.x_boundary {
-                    XBoundary::InletOutlet { inlet, .. } if case.body_force == 0.0 => (
-                        "inlet velocity",
-                        "m/s",
-                        inlet.velocity,
-                        spans.velocity,
-                        |k, v| {
-                            if let XBoundary::InletOutlet { inlet, .. } = &mut k.x_boundary {
-                                inlet.velocity = v;
-                            }
-                        },
-                    ),
-                    _ => (
-                        "body force",
-                        "m/s2",
-                        case.body_force.abs(),
-                        spans.force,
-                        |k, v| k.body_force = v.copysign(k.body_force),
-                    ),
-                };
+            let (what, unit, value, at, set): Drive = match &case.x_boundary {
+                XBoundary::InletOutlet { inlet, .. } if case.body_force == 0.0 => (
+                    "inlet velocity",
+                    "m/s",
+                    inlet.velocity,
+                    spans.velocity,
+                    |k, v| {
+                        if let XBoundary::InletOutlet { inlet, .. } = &mut k.x_boundary {
+                            inlet.velocity = v;
+                        }
+                    },
+                ),
+                _ => (
+                    "body force",
+                    "m/s2",
+                    case.body_force.abs(),
+                    spans.force,
+                    |k, v| k.body_force = v.copysign(k.body_force),
+                ),
+            };
             let why = match limit {
                 Limit::Sound => format!(
                     "with `sound auto` the sound speed follows the flow: c0 = {} m/s for an expected peak velocity of {} m/s",
@@ -294,7 +296,8 @@ fn mach(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
     };
     let p = Params::new(case);
     let mach = p.u_ref / c0;
-    if !(mach > MAX_MACH) {
+    // (NaN, from no expected flow, is not judged.)
+    if mach.is_nan() || mach <= MAX_MACH {
         return;
     }
     let mut auto = case.clone();
