@@ -90,20 +90,22 @@ pub fn bytes(b: f64) -> String {
     format!("{} {}", crate::format::sig(v, 3), units[u])
 }
 
-/// Lattice sites inside the kernel support 2h, the neighbours a particle has.
-pub fn neighbours(case: &Case) -> f64 {
-    let r = case.support() / case.particles.spacing;
-    if case.dim == 2 {
-        std::f64::consts::PI * r * r
+/// The volume of the kernel support of radius `support` (in dp) in lattice
+/// cells, π r² or 4π/3 r³: about the neighbours a particle has (counted
+/// exactly by [`crate::plausible::neighbours`]), and the variable of the
+/// memory model above.
+pub fn support_cells(support: f64, dim: usize) -> f64 {
+    if dim == 2 {
+        std::f64::consts::PI * support * support
     } else {
-        4.0 / 3.0 * std::f64::consts::PI * r * r * r
+        4.0 / 3.0 * std::f64::consts::PI * support.powi(3)
     }
 }
 
 /// Bytes per particle of a CPU run of this case.
 pub fn bytes_per_particle(case: &Case) -> f64 {
     let (a, b) = if case.dim == 2 { BYTES_2D } else { BYTES_3D };
-    a + b * neighbours(case)
+    a + b * support_cells(case.support() / case.particles.spacing, case.dim)
 }
 
 /// What limits the time step.
@@ -133,20 +135,18 @@ pub struct Estimate {
     pub frames: Option<f64>,
 }
 
-/// The estimate for a case and its plan.
-pub fn estimate(case: &Case, plan: &Plan) -> Estimate {
-    let particles = plan.counts;
-    let total = particles.total() as f64;
-    let params = Params::new(case);
-    let h = case.smoothing_length();
+/// The time step a run starts with and what sets it: the engine's own
+/// parameters and step rule, at rest (the body force is the only force).
+pub fn start_step(case: &Case) -> (f64, StepLimit) {
+    let p = Params::new(case);
     let verlet = match case.time.integrator {
         Integrator::Verlet { full_step_every } => Some(full_step_every),
         Integrator::Symplectic => None,
     };
-    let visc = timestep::viscous_limit(h, case.fluid.viscosity, verlet);
+    let visc = timestep::viscous_limit(p.h(), p.nu, verlet);
     let g = case.body_force.abs();
-    let dt = timestep::dt(case.time.cfl, h, params.eos.c0, visc, g, 0.0);
-    let acoustic = case.time.cfl * h / params.eos.c0;
+    let dt = timestep::dt(p.cfl, p.h(), p.eos.c0, visc, g, 0.0);
+    let acoustic = timestep::dt(p.cfl, p.h(), p.eos.c0, f64::INFINITY, 0.0, 0.0);
     let limit = if dt >= visc {
         StepLimit::Viscous
     } else if dt >= acoustic {
@@ -154,6 +154,14 @@ pub fn estimate(case: &Case, plan: &Plan) -> Estimate {
     } else {
         StepLimit::Force
     };
+    (dt, limit)
+}
+
+/// The estimate for a case and its plan.
+pub fn estimate(case: &Case, plan: &Plan) -> Estimate {
+    let particles = plan.counts;
+    let total = particles.total() as f64;
+    let (dt, limit) = start_step(case);
     let end = case.time.end;
     let frames = case
         .output

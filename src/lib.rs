@@ -22,6 +22,7 @@ pub mod outdir;
 pub mod output;
 pub mod overrides;
 pub mod physics;
+pub mod plausible;
 pub mod plot;
 pub mod probes;
 pub mod provenance;
