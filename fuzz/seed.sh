@@ -4,6 +4,9 @@
 # the renderer panic). Run from fuzz/: `sh seed.sh`, then
 #   cargo +nightly fuzz run check corpus/check -- -dict=chan.dict -max_len=131072
 #   cargo +nightly fuzz run geometry corpus/geometry -- -dict=chan.dict
+# (`cargo fuzz build -O` builds with other flags than `cargo fuzz run`, which
+# then rebuilds everything: either use `run` alone, or run the binaries that
+# `build -O` left in target/x86_64-unknown-linux-gnu/release/ directly.)
 set -e
 for t in check geometry; do
     mkdir -p corpus/$t
