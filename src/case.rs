@@ -316,6 +316,19 @@ impl Case {
             (y, z)
         }
     }
+    /// The steady-state test's tolerance and window, s: the window given,
+    /// or the viscous time H²/(π²ν) of the narrowest section, over which a
+    /// start-up's slowest mode decays by 1/e.
+    pub fn steady_window(&self) -> Option<(f64, f64)> {
+        self.time.steady.map(|s| {
+            let w = s.window.unwrap_or_else(|| {
+                let h = self.narrowest_section();
+                h * h / (std::f64::consts::PI.powi(2) * self.fluid.viscosity)
+            });
+            (s.tolerance, w)
+        })
+    }
+
     /// The smallest section dimension over all segments, m.
     pub fn narrowest_section(&self) -> f64 {
         self.channel

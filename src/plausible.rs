@@ -537,18 +537,9 @@ fn steady(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
             )),
         );
     }
-    // The window the run uses: the given one, or the viscous time H²/(π²ν)
-    // of the narrowest section (as src/run.rs chooses it).
-    let (window, given) = match st.window {
-        Some(w) => (w, true),
-        None => {
-            let h = case.narrowest_section();
-            (
-                h * h / (std::f64::consts::PI.powi(2) * case.fluid.viscosity),
-                false,
-            )
-        }
-    };
+    // The window the run uses: the given one, or the automatic one.
+    let given = st.window.is_some();
+    let window = case.steady_window().map_or(f64::INFINITY, |(_, w)| w);
     if window >= end {
         let at = if given {
             spans.steady_window.or(spans.steady)

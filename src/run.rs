@@ -499,13 +499,7 @@ pub fn run(
     let mut win_acc = vec![0.0; monitored_n];
     let mut win_w = 0.0f64;
     let mut prof_n = 0usize;
-    let steady_window = case.time.steady.map(|s| {
-        let w = s.window.unwrap_or_else(|| {
-            let h = case.narrowest_section();
-            h * h / (std::f64::consts::PI.powi(2) * case.fluid.viscosity)
-        });
-        (s.tolerance, w)
-    });
+    let steady_window = case.steady_window();
     // Chunks of a tenth of the window; with an inlet, at least two passages
     // of a lattice column through a station (dp/V), whose streaming makes the
     // station flow rates oscillate at that period.

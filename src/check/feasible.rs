@@ -156,6 +156,7 @@ impl Cx {
             let mut cx = Cx::default();
             cx.cross_checks(&pc, &spans.sections, spans.walls, spans.dimensions);
             let mut found = cx.diags;
+            found.extend(crate::plausible::check(&pc, &self.spans));
             found.extend(runs(&pc, &spans));
             for d in found {
                 if let Some(i) = base.iter().position(|b| same(b, &d)) {
@@ -306,12 +307,10 @@ fn cost(case: &Case, spans: &Spans, e: &estimate::Estimate) -> Vec<Diagnostic> {
             .help(fit(memory.available as f64, 0.8)),
         );
     }
-    if e.steps > estimate::MANY_STEPS {
-        let why = match e.limit {
-            StepLimit::Viscous => "the viscous limit 0.125 h²/ν, which scales as dp²: a coarser spacing or a shorter end time shortens the run",
-            StepLimit::Acoustic => "the sound speed (CFL·h/c0): `sound auto` picks the lowest that keeps the density within 1%",
-            StepLimit::Force => "the body force (CFL·√(h/|g|))",
-        };
+    // Where the sound speed or the force sets the step, so many steps are
+    // an error of plausible.rs (`chan::too_many_steps`) at the value to
+    // change; where the viscous limit sets it, a warning here.
+    if e.steps > estimate::MANY_STEPS && e.limit == StepLimit::Viscous {
         out.push(
             Diagnostic::warning(
                 "chan::many_steps",
@@ -324,7 +323,7 @@ fn cost(case: &Case, spans: &Spans, e: &estimate::Estimate) -> Vec<Diagnostic> {
                 spans.end,
             )
             .label(format!("{} steps", sig(e.steps, 3)))
-            .help(format!("the step is set by {why}")),
+            .help("the step is set by the viscous limit 0.125 h²/ν, which scales as dp²: a coarser spacing or a shorter end time shortens the run"),
         );
     }
     if let Some(frames) = e.frames.filter(|&f| f > estimate::MANY_FRAMES) {
