@@ -45,11 +45,16 @@ fn build(case: &Case, text_len: usize) {
         return;
     }
     let _ = chan::geometry::runnable(case);
+    // The plan (what `chan check` counts without building) and the build
+    // must agree: on success the counts per kind, on failure the refusal.
+    let planned = chan::geometry::plan(case);
     match chan::geometry::build(case) {
         Ok(set) => {
             let n = set.len();
             assert!(n as f64 <= bound, "{n} particles, bound {bound}");
             assert_eq!(set.counts().total(), n);
+            let plan = planned.expect("the build succeeded where the plan refused");
+            assert_eq!(plan.counts, set.counts(), "plan and build counts differ");
             assert_eq!(set.vel.len(), n);
             assert_eq!(set.density.len(), n);
             assert_eq!(set.mass.len(), n);
@@ -66,6 +71,7 @@ fn build(case: &Case, text_len: usize) {
             let _ = set.summary();
         }
         Err(e) => {
+            assert!(planned.is_err(), "the build refused what the plan passed: {}", e.message);
             if let Some((a, b)) = e.span {
                 assert!(a <= b && b <= text_len, "geometry span {a}..{b}");
             }
