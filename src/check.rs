@@ -511,7 +511,7 @@ impl Cx {
                         format!("{what} needs a unit of {dim}"),
                         sp,
                     )
-                    .label(format!("a {dim} without a unit"))
+                    .label(format!("{} without a unit", dim.with_article()))
                     .help(format!(
                         "write e.g. `{} {}` (units of {dim}: {})",
                         num.as_str(),
@@ -528,7 +528,11 @@ impl Cx {
                         format!("unknown unit `{}`", u.as_str()),
                         span(&u),
                     )
-                    .help(format!("{what} is a {dim}: use {}", dim.examples()));
+                    .help(format!(
+                        "{what} is {}: use {}",
+                        dim.with_article(),
+                        dim.examples()
+                    ));
                     d = match units::suggest(u.as_str(), Some(dim)) {
                         Some(s) => d.label(format!("did you mean `{s}`?")),
                         None => d.label("not a unit chan knows"),
@@ -595,12 +599,13 @@ impl Cx {
             Diagnostic::error("chan::unknown_unit", format!("unknown unit `{word}`"), at)
                 .label(format!("did you mean `{s}`?"))
                 .help(format!(
-                    "{}{what} is a {dim}: use {}",
+                    "{}{what} is {}: use {}",
                     if case_only {
                         "units are case-sensitive; "
                     } else {
                         ""
                     },
+                    dim.with_article(),
                     dim.examples()
                 )),
         );
@@ -636,7 +641,8 @@ impl Cx {
                 )
                 .label("must be greater than zero")
                 .help(format!(
-                    "write a {dim} greater than zero (in {})",
+                    "write {} greater than zero (in {})",
+                    dim.with_article(),
                     dim.examples()
                 )),
             );

@@ -107,11 +107,11 @@ pub fn case_summary(case: &Case) -> String {
         },
         match ph.sound {
             SoundSpeed::Auto => "auto".to_string(),
-            SoundSpeed::Fixed(c) => format!("{c} m/s"),
+            SoundSpeed::Fixed(c) => format!("{} m/s", trim(c)),
         },
         match ph.diffusion {
             None => "off".to_string(),
-            Some(d) => format!("δ = {d}"),
+            Some(d) => format!("δ = {}", trim(d)),
         }
     );
     let t = &case.time;

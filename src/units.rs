@@ -60,6 +60,19 @@ impl fmt::Display for Dimension {
     }
 }
 
+impl Dimension {
+    /// The dimension with its article, for a sentence: "a length",
+    /// "an acceleration", "a plain number".
+    pub fn with_article(&self) -> String {
+        match self {
+            // Its name already reads as "a plain number".
+            Dimension::None => self.to_string(),
+            Dimension::Acceleration => format!("an {self}"),
+            _ => format!("a {self}"),
+        }
+    }
+}
+
 /// Dimension and factor to SI of a unit spelling; None if unknown.
 pub fn lookup(unit: &str) -> Option<(Dimension, f64)> {
     use Dimension::*;
@@ -121,6 +134,13 @@ pub fn looks_like_unit(word: &str) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dimensions_read_with_their_article() {
+        assert_eq!(Dimension::Acceleration.with_article(), "an acceleration");
+        assert_eq!(Dimension::Length.with_article(), "a length");
+        assert_eq!(Dimension::None.with_article(), "a plain number");
+    }
 
     #[test]
     fn suggestions_respect_case_first() {
