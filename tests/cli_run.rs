@@ -555,6 +555,11 @@ fn output_directory_is_locked_and_cleared() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("afile is a file, not a directory"), "{err}");
+    assert!(!err.contains("File exists"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("afile")).unwrap(),
+        "x"
+    );
     let res = dir.path().join("res");
     std::fs::create_dir_all(&res).unwrap();
     let lock = res.join(".chan.lock");
