@@ -17,7 +17,7 @@ fn case(
     path: &str,
     edit: &dyn Fn(&mut chan::case::Case),
 ) -> (chan::case::Case, chan::geometry::ParticleSet) {
-    let mut c = chan::check::load_case(path).expect("example checks");
+    let mut c = chan::lang::check::load_case(path).expect("example checks");
     edit(&mut c);
     let set = chan::geometry::build(&c).expect("example builds");
     (c, set)

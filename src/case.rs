@@ -7,8 +7,7 @@
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
-/// A byte range in the source text, for diagnostics raised after checking.
-pub type Span = (usize, usize);
+pub use crate::lang::diagnostic::Span;
 
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Case {

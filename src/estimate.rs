@@ -87,12 +87,12 @@ pub fn bytes(b: f64) -> String {
         v /= 1000.0;
         u += 1;
     }
-    format!("{} {}", crate::format::sig(v, 3), units[u])
+    format!("{} {}", crate::io::format::sig(v, 3), units[u])
 }
 
 /// The volume of the kernel support of radius `support` (in dp) in lattice
 /// cells, π r² or 4π/3 r³: about the neighbours a particle has (counted
-/// exactly by [`crate::plausible::neighbours`]), and the variable of the
+/// exactly by [`crate::lang::check::plausible::neighbours`]), and the variable of the
 /// memory model above.
 pub fn support_cells(support: f64, dim: usize) -> f64 {
     if dim == 2 {

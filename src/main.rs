@@ -1,8 +1,8 @@
 //! The `chan` command line.
 
-use chan::batch::Job;
-use chan::check;
-use chan::diagnostic::{self, Severity};
+use chan::app::batch::Job;
+use chan::lang::check;
+use chan::lang::diagnostic::{self, Severity};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::io::{IsTerminal, Write as _};
 use std::path::{Path, PathBuf};
@@ -195,10 +195,10 @@ fn capped(threads: usize) -> usize {
 }
 
 /// The `--set` arguments, parsed; each key at most once.
-fn overrides(args: &[String]) -> Result<Vec<chan::overrides::Override>, u8> {
-    let mut sets: Vec<chan::overrides::Override> = Vec::new();
+fn overrides(args: &[String]) -> Result<Vec<chan::lang::overrides::Override>, u8> {
+    let mut sets: Vec<chan::lang::overrides::Override> = Vec::new();
     for a in args {
-        let o = chan::overrides::parse(a).map_err(|e| {
+        let o = chan::lang::overrides::parse(a).map_err(|e| {
             eprintln!("error: {e}");
             EXIT_IO
         })?;
@@ -222,14 +222,14 @@ fn overrides(args: &[String]) -> Result<Vec<chan::overrides::Override>, u8> {
 fn check_with(
     path: &Path,
     bytes: &[u8],
-    sets: &[chan::overrides::Override],
+    sets: &[chan::lang::overrides::Override],
 ) -> (String, String, check::Checked) {
     let name = path.display().to_string();
     let (text, checked) = check::check_bytes(bytes);
     if sets.is_empty() || std::str::from_utf8(bytes).is_err() {
         return (name, text, checked);
     }
-    let (text, checked) = chan::overrides::check(&text, sets);
+    let (text, checked) = chan::lang::overrides::check(&text, sets);
     let list: Vec<String> = sets.iter().map(|o| o.text()).collect();
     let name = format!("{name} with --set {}", list.join(" --set "));
     (name, text, checked)
@@ -241,7 +241,7 @@ fn load(
     path: &Path,
     color: bool,
     for_run: bool,
-    sets: &[chan::overrides::Override],
+    sets: &[chan::lang::overrides::Override],
 ) -> Result<(chan::case::Case, chan::geometry::ParticleSet), u8> {
     let bytes = std::fs::read(path).map_err(|e| {
         eprintln!("error: cannot read {}: {e}", path.display());
@@ -294,7 +294,7 @@ fn compile(path: &Path, output: Option<PathBuf>, color: bool) -> ExitCode {
         }
     }
     let t = std::time::Instant::now();
-    if let Err(e) = chan::vtk::write_particles(&out, &set) {
+    if let Err(e) = chan::io::vtk::write_particles(&out, &set) {
         eprintln!("error: {e}");
         return ExitCode::from(EXIT_IO);
     }
@@ -314,7 +314,7 @@ fn run(
     backend: BackendChoice,
     quiet: bool,
     color: bool,
-    sets: &[chan::overrides::Override],
+    sets: &[chan::lang::overrides::Override],
 ) -> ExitCode {
     let (case, set) = match load(path, color, true, sets) {
         Ok(x) => x,
@@ -324,7 +324,7 @@ fn run(
         eprintln!("note: {n}");
     }
     let out = out.unwrap_or_else(|| case.output.dir.clone());
-    chan::signals::install();
+    chan::app::signals::install();
     let Some(sweep) = case.sweep.clone() else {
         let job = Job {
             case,
@@ -332,7 +332,7 @@ fn run(
             out,
             input: Some(path.to_path_buf()),
         };
-        return match chan::batch::run_one(&job, threads, backend.into(), quiet) {
+        return match chan::app::batch::run_one(&job, threads, backend.into(), quiet) {
             Ok(d) => {
                 // After a SIGHUP the terminal may be gone: a failed write
                 // must not turn the exit code into a panic's.
@@ -346,10 +346,10 @@ fn run(
         };
     };
     // A sweep: one run per value, each in its own directory, then the fit.
-    let name = chan::sweep::param_name(sweep.param);
+    let name = chan::app::sweep::param_name(sweep.param);
     let mut jobs = Vec::new();
     for (k, &v) in sweep.values.iter().enumerate() {
-        let mut pc = chan::sweep::apply(&case, sweep.param, v);
+        let mut pc = chan::app::sweep::apply(&case, sweep.param, v);
         pc.name = format!("{}_{name}{}", case.name, k + 1);
         match chan::geometry::build(&pc).and_then(|s| chan::geometry::runnable(&pc).map(|_| s)) {
             Ok(s) => jobs.push(Job {
@@ -361,7 +361,7 @@ fn run(
             Err(e) => {
                 eprintln!(
                     "error: sweep point {name} = {}: {e} ({})",
-                    chan::format::num(v),
+                    chan::io::format::num(v),
                     e.help
                 );
                 return ExitCode::from(EXIT_CASE);
@@ -370,7 +370,7 @@ fn run(
     }
     // The sweep's own directory (sweep.md and the points' directories) is
     // held for the whole sweep; each point's run locks its own.
-    let _lock = match chan::outdir::lock(&out) {
+    let _lock = match chan::io::outdir::lock(&out) {
         Ok(l) => l,
         Err(e) => {
             eprintln!("error: {e}");
@@ -378,7 +378,7 @@ fn run(
         }
     };
     eprintln!("sweep of {name}: {} points", jobs.len());
-    let results = chan::batch::run_all(&jobs, threads, backend.into(), quiet);
+    let results = chan::app::batch::run_all(&jobs, threads, backend.into(), quiet);
     let mut points = Vec::new();
     for ((job, &v), r) in jobs.iter().zip(&sweep.values).zip(results) {
         let d = match r {
@@ -391,9 +391,14 @@ fn run(
         if !d.result.outcome.finished() {
             return exit_for(&d.result.outcome);
         }
-        points.push(chan::sweep::point(v, &job.case, &job.set.domain, &d.report));
+        points.push(chan::app::sweep::point(
+            v,
+            &job.case,
+            &job.set.domain,
+            &d.report,
+        ));
     }
-    match chan::sweep::write_summary(&out, &case, sweep.param, &points) {
+    match chan::app::sweep::write_summary(&out, &case, sweep.param, &points) {
         Ok(Some(c)) => println!(
             "sweep of {name}: f = {c:.3}/Re; see {}",
             out.join("sweep.md").display()
@@ -410,18 +415,18 @@ fn run(
     ExitCode::SUCCESS
 }
 
-impl From<BackendChoice> for chan::batch::Where {
+impl From<BackendChoice> for chan::app::batch::Where {
     fn from(c: BackendChoice) -> Self {
         match c {
-            BackendChoice::Auto => chan::batch::Where::Auto,
-            BackendChoice::Cpu => chan::batch::Where::Cpu,
-            BackendChoice::Gpu => chan::batch::Where::Gpu,
+            BackendChoice::Auto => chan::app::batch::Where::Auto,
+            BackendChoice::Cpu => chan::app::batch::Where::Cpu,
+            BackendChoice::Gpu => chan::app::batch::Where::Gpu,
         }
     }
 }
 
 fn validate(opts: chan::validate::Options) -> ExitCode {
-    chan::signals::install();
+    chan::app::signals::install();
     match chan::validate::validate(&opts) {
         Ok((_, path)) => {
             println!("wrote {}", path.display());
@@ -444,12 +449,12 @@ fn exit_for(outcome: &chan::run::Outcome) -> ExitCode {
             ExitCode::from(EXIT_BLOWUP)
         }
         chan::run::Outcome::Interrupted => {
-            let by = chan::signals::received().map_or("a signal", |(_, name)| name);
+            let by = chan::app::signals::received().map_or("a signal", |(_, name)| name);
             let _ = writeln!(
                 std::io::stderr(),
                 "interrupted by {by}: frames so far, the .pvd and the report are valid"
             );
-            ExitCode::from(chan::signals::exit_code())
+            ExitCode::from(chan::app::signals::exit_code())
         }
         chan::run::Outcome::Steady { .. } => {
             let _ = writeln!(std::io::stdout(), "stopped: steady state");
@@ -464,7 +469,7 @@ fn check_files(
     deny_warnings: bool,
     quiet: bool,
     color: bool,
-    sets: &[chan::overrides::Override],
+    sets: &[chan::lang::overrides::Override],
 ) -> ExitCode {
     let mut worst = 0u8;
     for path in files {
@@ -494,7 +499,7 @@ fn check_files(
             worst = worst.max(EXIT_CASE);
         } else if let Some(case) = &checked.case {
             if !quiet {
-                print!("{}", chan::summary::case_summary(case));
+                print!("{}", chan::app::summary::case_summary(case));
             }
             println!("{name}: ok ({warnings} warning(s))");
         }

@@ -24,8 +24,8 @@
 //! comment (empty, binary, not UTF-8) have their expectations in
 //! tests/bad/expect.txt as `FILE: CODE at SPEC`.
 
-use chan::check::check_bytes;
-use chan::diagnostic::{render, Diagnostic};
+use chan::lang::check::check_bytes;
+use chan::lang::diagnostic::{render, Diagnostic};
 use std::collections::BTreeMap;
 use std::path::Path;
 

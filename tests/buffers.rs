@@ -14,7 +14,7 @@ outlet { pressure 0 Pa  buffer 4 layers }
 particles { spacing 2e-5 m }
 time { end 1 s }
 ";
-    let c = chan::check::check_source(src);
+    let c = chan::lang::check::check_source(src);
     assert!(!c.has_errors(), "{:#?}", c.diagnostics);
     c.case.unwrap()
 }

@@ -3,7 +3,7 @@
 //! input reaches an allocation abort or a panic, and `--set` overrides are
 //! checked like the file.
 
-use chan::check::check_source;
+use chan::lang::check::check_source;
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -52,7 +52,7 @@ fn summary_gives_the_particle_total_memory_steps_and_frames() {
     assert!(out.status.success(), "{}", text(&out));
     let stdout = String::from_utf8_lossy(&out.stdout);
     // The total is the built set's; the estimate's figures are its own.
-    let case = chan::check::load_case(&path).unwrap();
+    let case = chan::lang::check::load_case(&path).unwrap();
     let set = chan::geometry::build(&case).unwrap();
     let c = set.counts();
     let plan = chan::geometry::plan(&case).unwrap();
@@ -68,7 +68,7 @@ fn summary_gives_the_particle_total_memory_steps_and_frames() {
             "about {} of memory",
             chan::estimate::bytes(set.len() as f64 * chan::estimate::bytes_per_particle(&case))
         ),
-        format!("about {} steps", chan::format::sig(e.steps, 3)),
+        format!("about {} steps", chan::io::format::sig(e.steps, 3)),
         format!("{} VTK frames", 1.0 + (case.time.end / 0.25).round()),
     ] {
         assert!(stdout.contains(&want), "no {want:?} in\n{stdout}");
@@ -86,7 +86,7 @@ fn the_plan_counts_what_the_build_places() {
         if p.extension().is_none_or(|e| e != "chan") {
             continue;
         }
-        let case = chan::check::load_case(&p).unwrap();
+        let case = chan::lang::check::load_case(&p).unwrap();
         let plan = chan::geometry::plan(&case).unwrap();
         let set = chan::geometry::build(&case).unwrap();
         assert_eq!(plan.counts, set.counts(), "{}", p.display());
@@ -136,7 +136,7 @@ fn a_case_too_big_for_memory_is_refused_not_aborted() {
         );
     }
     // geometry::build refuses by itself, before allocating.
-    let mut case = chan::check::load_case(repo("examples/duct3d_periodic.chan")).unwrap();
+    let mut case = chan::lang::check::load_case(repo("examples/duct3d_periodic.chan")).unwrap();
     case.particles.spacing = 1.5e-6;
     case.channel.segments[0].length = 6666.0 * 1.5e-6;
     case.output.probes.clear();
@@ -279,11 +279,11 @@ fn set_overrides_an_item_and_is_checked_like_the_file() {
 fn set_records_the_overrides_on_the_case() {
     let dir = tiny_dir();
     let sets = [
-        chan::overrides::parse("end=0.2 s").unwrap(),
-        chan::overrides::parse("walls=4").unwrap(),
+        chan::lang::overrides::parse("end=0.2 s").unwrap(),
+        chan::lang::overrides::parse("walls=4").unwrap(),
     ];
     let src = std::fs::read_to_string(dir.path().join("c.chan")).unwrap();
-    let (_, checked) = chan::overrides::check(&src, &sets);
+    let (_, checked) = chan::lang::overrides::check(&src, &sets);
     let case = checked.case.unwrap();
     assert_eq!(case.time.end, 0.2);
     assert_eq!(case.channel.wall_layers, 4);

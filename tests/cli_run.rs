@@ -34,7 +34,7 @@ fn compile_writes_a_vtp_that_reads_back() {
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("fluid"), "{stdout}");
-    let back = chan::vtk::read_particles(&dir.path().join("p.vtp")).unwrap();
+    let back = chan::io::vtk::read_particles(&dir.path().join("p.vtp")).unwrap();
     // 25 columns × 20 rows of fluid, 2 walls × 3 layers × 25 columns.
     assert_eq!(back.pos.len(), 25 * 20 + 2 * 3 * 25);
 }
@@ -50,7 +50,7 @@ fn run_writes_frames_series_and_report() {
         String::from_utf8_lossy(&out.stderr)
     );
     let res = dir.path().join("res");
-    let pvd = chan::vtk::read_pvd(&res.join("small.pvd")).unwrap();
+    let pvd = chan::io::vtk::read_pvd(&res.join("small.pvd")).unwrap();
     assert_eq!(pvd.len(), 6, "frames at 0, 0.01, ..., 0.05 s: {pvd:?}");
     for f in [
         "report.json",
@@ -200,9 +200,9 @@ output \"res\" { vtk every 0.1 s  flowrate at x = 0.3 mm }
         "{err}"
     );
     let res = dir.path().join("res");
-    let pvd = chan::vtk::read_pvd(&res.join("blowup.pvd")).unwrap();
+    let pvd = chan::io::vtk::read_pvd(&res.join("blowup.pvd")).unwrap();
     let last = &pvd.last().unwrap().1;
-    let frame = chan::vtk::read_points(&res.join(last)).unwrap();
+    let frame = chan::io::vtk::read_points(&res.join(last)).unwrap();
     assert!(!frame.points.is_empty());
     assert!(frame.array("pressure").is_some() && frame.array("velocity").is_some());
     let report = std::fs::read_to_string(res.join("report.md")).unwrap();
@@ -377,7 +377,7 @@ fn signals_leave_valid_outputs() {
         let pvd_path = dir.path().join("res/small.pvd");
         // Wait until a few frames exist, then send the signal.
         let t0 = std::time::Instant::now();
-        while chan::vtk::read_pvd(&pvd_path).map_or(0, |p| p.len()) < 3 {
+        while chan::io::vtk::read_pvd(&pvd_path).map_or(0, |p| p.len()) < 3 {
             assert!(t0.elapsed().as_secs() < 60, "no frames after 60 s");
             std::thread::sleep(std::time::Duration::from_millis(50));
         }
@@ -389,9 +389,9 @@ fn signals_leave_valid_outputs() {
         let status = child.wait().unwrap();
         assert_eq!(status.code(), Some(code), "SIG{sig}");
         let res = dir.path().join("res");
-        let pvd = chan::vtk::read_pvd(&pvd_path).unwrap();
+        let pvd = chan::io::vtk::read_pvd(&pvd_path).unwrap();
         for (_, f) in &pvd {
-            chan::vtk::read_points(&res.join(f)).unwrap();
+            chan::io::vtk::read_points(&res.join(f)).unwrap();
         }
         let json: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(res.join("report.json")).unwrap())
@@ -461,7 +461,7 @@ fn outputs_a_user_reads() {
         assert!(pvd.contains(&format!("timestep=\"{t}\"")), "{pvd}");
     }
     // Frames carry what ParaView's SPH filters need.
-    let frame = chan::vtk::read_points(&res.join("small_00005.vtp")).unwrap();
+    let frame = chan::io::vtk::read_points(&res.join("small_00005.vtp")).unwrap();
     let n = frame.points.len();
     assert_eq!(n, 650);
     for (name, comps) in [
@@ -595,7 +595,7 @@ fn output_directory_is_locked_and_cleared() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("taking it over"), "{err}");
     assert!(err.contains("removed a previous run's outputs"), "{err}");
-    let pvd = chan::vtk::read_pvd(&res.join("small.pvd")).unwrap();
+    let pvd = chan::io::vtk::read_pvd(&res.join("small.pvd")).unwrap();
     let listed: Vec<&str> = pvd.iter().map(|(_, f)| f.as_str()).collect();
     let mut on_disk: Vec<String> = std::fs::read_dir(&res)
         .unwrap()
@@ -640,7 +640,7 @@ fn frames_open_in_vtk() {
     let ids: Vec<u32> = (0..n as u32).map(|i| i * 7).collect();
     let seg: Vec<u16> = (0..n).map(|i| (i % 3) as u16).collect();
     let kinds: Vec<u8> = (0..n).map(|i| (i % 4) as u8).collect();
-    use chan::vtk::{write_points, PointArray, Values};
+    use chan::io::vtk::{write_points, PointArray, Values};
     let path = dir.path().join("a.vtp");
     write_points(
         &path,
@@ -750,7 +750,7 @@ print(json.dumps(out))
     );
     same("mass", get(&block, "mass"), exact);
     // The run's frame: VTK reads what chan's reader reads, array by array.
-    let ours = chan::vtk::read_points(&frame).unwrap();
+    let ours = chan::io::vtk::read_points(&frame).unwrap();
     assert_eq!(ours.points.len(), 650);
     same("frame points", get(&frame, "points"), flat(&ours.points));
     for a in &ours.arrays {

@@ -8,14 +8,14 @@ use chan::case::{Axis, Case};
 use chan::engine::{cpu::CpuBackend, Backend, Params, State};
 use chan::geometry::{self, Kind, ParticleSet};
 use chan::gpu::{engine::GpuBackend, Gpu};
-use chan::probes::{self, ProfileProbe};
+use chan::run::probes::{self, ProfileProbe};
 use chan::run::{self, Outcome, RunOptions};
 
 const GAP: f64 = 0.985e-3;
 const NU: f64 = 1e-6;
 
 fn case(src: &str) -> Case {
-    let c = chan::check::check_source(src);
+    let c = chan::lang::check::check_source(src);
     assert!(!c.has_errors(), "{:#?}", c.diagnostics);
     c.case.unwrap()
 }
@@ -331,7 +331,7 @@ fn run_stops_at_steady_state_and_writes_outputs() {
         r.outcome
     );
     assert!(r.time < 2.0 && r.time > 0.3, "steady at t = {}", r.time);
-    let pvd = chan::vtk::read_pvd(&dir.path().join("plates.pvd")).unwrap();
+    let pvd = chan::io::vtk::read_pvd(&dir.path().join("plates.pvd")).unwrap();
     assert_eq!(pvd.len(), r.frames.len());
     assert!(pvd.len() >= 2);
     for (_, f) in &pvd {

@@ -1,8 +1,8 @@
 //! The shipped examples check clean, and `chan check` keeps its promises:
 //! exit codes, the summary on stdout, diagnostics on stderr with file and line.
 
-use chan::check::{check_bytes, check_source};
-use chan::diagnostic::Severity;
+use chan::lang::check::{check_bytes, check_source};
+use chan::lang::diagnostic::Severity;
 use std::path::PathBuf;
 use std::process::{Command, Output};
 

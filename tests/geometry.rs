@@ -974,8 +974,8 @@ fn vtp_round_trip_keeps_every_array() {
     let s = built(&c);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("particles.vtp");
-    chan::vtk::write_particles(&path, &s).unwrap();
-    let r = chan::vtk::read_particles(&path).unwrap();
+    chan::io::vtk::write_particles(&path, &s).unwrap();
+    let r = chan::io::vtk::read_particles(&path).unwrap();
     assert_eq!(r.pos, s.pos);
     assert_eq!(r.vel, s.vel);
     assert_eq!(r.density, s.density);
@@ -994,13 +994,13 @@ fn vtp_round_trip_keeps_every_array() {
 
 #[test]
 fn frame_writer_takes_extra_arrays_and_rejects_bad_lengths() {
-    use chan::vtk::{read_points, write_points, PointArray, Values};
+    use chan::io::vtk::{read_points, write_points, PointArray, Values};
     let s = built(&reference_cases().swap_remove(0).1);
     let pressure: Vec<f64> = (0..s.len()).map(|i| i as f64 * 0.25 - 3.0).collect();
     let force: Vec<[f64; 3]> = (0..s.len()).map(|i| [i as f64, -1e-9, 0.5]).collect();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("frame_0001.vtp");
-    let mut arrays = chan::vtk::particle_arrays(&s);
+    let mut arrays = chan::io::vtk::particle_arrays(&s);
     arrays.push(PointArray::new("pressure", Values::F64(&pressure)));
     arrays.push(PointArray::new("force", Values::Vec3(&force)));
     write_points(&path, &s.pos, &arrays).unwrap();
@@ -1036,20 +1036,20 @@ fn frame_writer_takes_extra_arrays_and_rejects_bad_lengths() {
 fn pvd_collection_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let pvd = dir.path().join("run.pvd");
-    let mut col = chan::vtk::Collection::new(&pvd);
+    let mut col = chan::io::vtk::Collection::new(&pvd);
     let times = [0.0, 0.1, 1.0 / 3.0, 2.5e-4];
     for (n, &t) in times.iter().enumerate() {
         col.push(t, &dir.path().join(format!("frame_{n:04}.vtp")))
             .unwrap();
         // Valid after every push.
-        assert_eq!(chan::vtk::read_pvd(&pvd).unwrap().len(), n + 1);
+        assert_eq!(chan::io::vtk::read_pvd(&pvd).unwrap().len(), n + 1);
     }
-    let back = chan::vtk::read_pvd(&pvd).unwrap();
+    let back = chan::io::vtk::read_pvd(&pvd).unwrap();
     assert_eq!(back, col.entries());
     assert_eq!(back[2], (1.0 / 3.0, "frame_0002.vtp".to_string()));
     let weird = [(1.5, "a&b \"c\".vtp".to_string())];
-    chan::vtk::write_pvd(&pvd, &weird).unwrap();
-    assert_eq!(chan::vtk::read_pvd(&pvd).unwrap(), weird);
+    chan::io::vtk::write_pvd(&pvd, &weird).unwrap();
+    assert_eq!(chan::io::vtk::read_pvd(&pvd).unwrap(), weird);
     let text = std::fs::read_to_string(&pvd).unwrap();
     assert!(text.contains("type=\"Collection\""));
 }
@@ -1111,7 +1111,7 @@ fn example_counts_are_within_10_percent_of_the_papers_n_p() {
         // the stated geometry, so only its building is checked here.
         let exempt = name == "expansion_contraction3d";
         let path = format!("{}/examples/{name}.chan", env!("CARGO_MANIFEST_DIR"));
-        let case = match chan::check::load_case(&path) {
+        let case = match chan::lang::check::load_case(&path) {
             Ok(c) => c,
             Err(e) => {
                 bad.push(format!("{name}: does not load: {e}"));

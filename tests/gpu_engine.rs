@@ -6,7 +6,7 @@ use chan::case::Case;
 use chan::engine::{cpu::CpuBackend, Backend, Params, Rates, State};
 use chan::geometry::{self, Kind, ParticleSet};
 use chan::gpu::{engine::GpuBackend, Gpu};
-use chan::probes;
+use chan::run::probes;
 
 const GAP: f64 = 0.985e-3;
 const NU: f64 = 1e-6;
@@ -23,7 +23,7 @@ fn gpu() -> Option<Gpu> {
 }
 
 fn case(src: &str) -> Case {
-    let c = chan::check::check_source(src);
+    let c = chan::lang::check::check_source(src);
     assert!(!c.has_errors(), "{:#?}", c.diagnostics);
     c.case.unwrap()
 }

@@ -7,10 +7,10 @@
 use chan::case::Axis;
 use chan::engine::{cpu::CpuBackend, Backend, Params, State};
 use chan::geometry::{self, Domain, Kind};
-use chan::probes::{flow_rate, Profile, ProfileProbe};
+use chan::run::probes::{flow_rate, Profile, ProfileProbe};
 
 fn case(src: &str) -> chan::case::Case {
-    let c = chan::check::check_source(src);
+    let c = chan::lang::check::check_source(src);
     assert!(!c.has_errors(), "{:#?}", c.diagnostics);
     c.case.unwrap()
 }

@@ -4,12 +4,12 @@
 
 use chan::analytic::{Duct, Plates};
 use chan::case::Case;
-use chan::probes::{wall_shear_rate, Profile};
 use chan::report::{comparisons, write_report, Comparison};
+use chan::run::probes::{wall_shear_rate, Profile};
 use chan::run::{FlowRates, Outcome, ProfileSeries, RunResult, SeriesProfile, ShearResult};
 
 fn case(src: &str) -> Case {
-    let checked = chan::check::check_source(src);
+    let checked = chan::lang::check::check_source(src);
     assert!(!checked.has_errors(), "{:#?}", checked.diagnostics);
     checked.case.expect("a case")
 }
@@ -397,7 +397,7 @@ fn report_names_buffer_particles_and_records_provenance() {
     let case = case(PLATES);
     let mut r = plates_result(&case, 1.0);
     (r.particles, r.fluid, r.walls, r.buffer, r.particles_final) = (6464, 4800, 1424, 240, 6452);
-    let p = chan::provenance::Provenance {
+    let p = chan::io::provenance::Provenance {
         chan_version: "0.1.0".into(),
         git_describe: Some("v0.1.0-3-gabcdef".into()),
         command_line: vec!["chan".into(), "run".into(), "c.chan".into()],
@@ -418,7 +418,7 @@ fn report_names_buffer_particles_and_records_provenance() {
         "{md}"
     );
     assert_eq!(
-        chan::batch::particle_counts(6464, 4800, 1424, 240),
+        chan::app::batch::particle_counts(6464, 4800, 1424, 240),
         "6464 particles (4800 fluid, 1424 wall, 240 buffer)"
     );
     assert!(

@@ -3,9 +3,9 @@
 //!
 //! `PROPTEST_CASES=N` overrides every case count here (for longer runs).
 
-use chan::check::{check_bytes, Checked};
-use chan::diagnostic::render;
-use chan::summary::case_summary;
+use chan::app::summary::case_summary;
+use chan::lang::check::{check_bytes, Checked};
+use chan::lang::diagnostic::render;
 use proptest::prelude::*;
 use proptest::sample::{select, Index};
 use std::time::{Duration, Instant};

@@ -5,7 +5,7 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let (text, checked) = chan::check::check_bytes(data);
+    let (text, checked) = chan::lang::check::check_bytes(data);
     assert_eq!(checked.case.is_some(), !checked.has_errors());
     for d in &checked.diagnostics {
         for &(a, b) in std::iter::once(&d.span).chain(d.related.iter().map(|(s, _)| s)) {
@@ -13,8 +13,8 @@ fuzz_target!(|data: &[u8]| {
             assert!(text.is_char_boundary(a) && text.is_char_boundary(b));
         }
     }
-    let _ = chan::diagnostic::render(&checked.diagnostics, "fuzz.chan", &text, false);
+    let _ = chan::lang::diagnostic::render(&checked.diagnostics, "fuzz.chan", &text, false);
     if let Some(case) = &checked.case {
-        let _ = chan::summary::case_summary(case);
+        let _ = chan::app::summary::case_summary(case);
     }
 });

@@ -37,8 +37,8 @@ fn particle_bound(case: &Case) -> f64 {
 }
 
 fn build(case: &Case, text_len: usize) {
-    let _ = chan::summary::case_summary(case);
-    let steps = chan::plausible::expected_steps(case);
+    let _ = chan::app::summary::case_summary(case);
+    let steps = chan::lang::check::plausible::expected_steps(case);
     assert!(!steps.is_nan(), "the step estimate is NaN");
     let bound = particle_bound(case);
     if !(bound <= MAX_PARTICLES) {
@@ -81,14 +81,14 @@ fn build(case: &Case, text_len: usize) {
 }
 
 fuzz_target!(|data: &[u8]| {
-    let (text, checked) = chan::check::check_bytes(data);
+    let (text, checked) = chan::lang::check::check_bytes(data);
     let Some(case) = checked.case else {
         return;
     };
     build(&case, text.len());
     if let Some(sweep) = &case.sweep {
         for &v in &sweep.values {
-            build(&chan::sweep::apply(&case, sweep.param, v), text.len());
+            build(&chan::app::sweep::apply(&case, sweep.param, v), text.len());
         }
     }
 });

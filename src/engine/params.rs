@@ -3,7 +3,7 @@
 
 use crate::analytic;
 use crate::case::{Case, Integrator, SoundSpeed, ViscosityModel, WallModel, XBoundary};
-use crate::format::{num, sig};
+use crate::io::format::{num, sig};
 use crate::physics::eos::Eos;
 use crate::physics::kernel::Kernel;
 use crate::physics::shifting;

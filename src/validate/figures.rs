@@ -7,10 +7,10 @@ use super::manifest::Quantity;
 use super::measure::Slab;
 use super::{EntryRuns, Run};
 use crate::analytic::Duct;
-use crate::plot::linear_mesh;
-use crate::plot::{axis_label, exponent, legend, length, num, range};
+use crate::app::sweep::Point;
+use crate::report::plot::linear_mesh;
+use crate::report::plot::{axis_label, exponent, legend, length, num, range};
 use crate::report::FinalProfile;
-use crate::sweep::Point;
 use plotters::prelude::*;
 
 type Svg = Result<Option<String>, String>;
@@ -264,7 +264,7 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
             .map(|r| (String::from("chan, last window"), r))
             .collect()
     } else {
-        let pname = e.sweep.map(crate::sweep::param_name).unwrap_or("");
+        let pname = e.sweep.map(crate::app::sweep::param_name).unwrap_or("");
         e.points
             .iter()
             .map(|(v, r)| (format!("{pname} = {}", num(*v)), r))

@@ -3,10 +3,10 @@
 
 use super::manifest::Quantity;
 use super::{EntryRuns, Run};
+use crate::app::sweep::Point;
 use crate::case::XBoundary;
 use crate::geometry::Kind;
 use crate::report::{Comparison, Report};
-use crate::sweep::Point;
 use serde::{Deserialize, Serialize};
 
 /// A measured quantity against its reference.
@@ -200,7 +200,7 @@ pub fn points(e: &EntryRuns) -> Vec<Point> {
         .iter()
         .filter_map(|(v, run)| {
             let r = run.report.as_ref()?;
-            Some(crate::sweep::point(
+            Some(crate::app::sweep::point(
                 *v,
                 &run.job.case,
                 &run.job.set.domain,
@@ -216,7 +216,7 @@ pub fn f_re(e: &EntryRuns) -> Option<(f64, f64, Vec<Point>)> {
     if pts.len() < e.points.len() || pts.len() < 2 {
         return None;
     }
-    let c = crate::sweep::fit_f_re(&pts)?;
+    let c = crate::app::sweep::fit_f_re(&pts)?;
     let case = &e.points.first()?.1.job.case;
     let exact = crate::analytic::f_re(&case.channel.segments.first()?.section);
     Some((c, exact, pts))
@@ -311,13 +311,13 @@ pub struct Slab {
 /// directory; None where the run wrote no frame or x is outside the channel.
 pub fn slab(run: &Run, x: f64) -> Result<Option<Slab>, String> {
     let pvd = run.job.out.join(format!("{}.pvd", run.job.case.name));
-    let frames = crate::vtk::read_pvd(&pvd).map_err(|e| e.to_string())?;
+    let frames = crate::io::vtk::read_pvd(&pvd).map_err(|e| e.to_string())?;
     let Some((time, file)) = frames.last() else {
         return Ok(None);
     };
     // A frame has positions, velocity and kind (no masses): read just those.
     let path = run.job.out.join(file);
-    let frame = crate::vtk::read_points(&path).map_err(|e| e.to_string())?;
+    let frame = crate::io::vtk::read_points(&path).map_err(|e| e.to_string())?;
     let (Some(vel), Some(kind)) = (frame.array("velocity"), frame.array("kind")) else {
         return Err(format!("{}: no velocity or kind array", path.display()));
     };

@@ -17,7 +17,7 @@ pub mod manifest;
 pub mod measure;
 pub mod record;
 
-use crate::batch::{self, Job, Where};
+use crate::app::batch::{self, Job, Where};
 use crate::case::{Case, SweepParam, XBoundary};
 use crate::report::Report;
 use manifest::{Entry, Manifest};
@@ -177,8 +177,8 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
     if let Some(t) = entry.end_time {
         changes.push(format!(
             "end time {} s instead of the example's {} s",
-            crate::plot::num(t),
-            crate::plot::num(case.time.end)
+            crate::report::plot::num(t),
+            crate::report::plot::num(case.time.end)
         ));
         case.time.end = t;
     }
@@ -201,10 +201,10 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
     single.sweep = None;
     single.name = entry.name.clone();
     if let Some((param, values)) = sweep {
-        let pname = crate::sweep::param_name(param);
+        let pname = crate::app::sweep::param_name(param);
         out.sweep = Some(param);
         for (k, &v) in values.iter().enumerate() {
-            let mut pc = crate::sweep::apply(&single, param, v);
+            let mut pc = crate::app::sweep::apply(&single, param, v);
             pc.name = format!("{}_{pname}{}", entry.name, k + 1);
             out.points
                 .push((v, run(pc, dir.join(format!("{pname}_{}", k + 1)))?));
@@ -241,7 +241,7 @@ fn run(case: Case, out: PathBuf) -> Result<Run, String> {
 /// Read and check an example; its diagnostics are errors here.
 pub fn load(path: &Path) -> Result<Case, String> {
     let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    let (_, checked) = crate::check::check_bytes(&bytes);
+    let (_, checked) = crate::lang::check::check_bytes(&bytes);
     checked.case.ok_or_else(|| {
         let msgs: Vec<String> = checked
             .diagnostics
@@ -264,8 +264,8 @@ pub fn at_spacing(case: &Case, dp: f64, changes: &mut Vec<String>) -> Case {
     let mut c = case.clone();
     changes.push(format!(
         "spacing {} m instead of the example's {} m",
-        crate::plot::num(dp),
-        crate::plot::num(case.particles.spacing)
+        crate::report::plot::num(dp),
+        crate::report::plot::num(case.particles.spacing)
     ));
     c.particles.spacing = dp;
     if matches!(c.x_boundary, XBoundary::Periodic) {
@@ -278,8 +278,8 @@ pub fn at_spacing(case: &Case, dp: f64, changes: &mut Vec<String>) -> Case {
                 changes.push(format!(
                     "segment `{}` {} long so that the periodic module is {n} spacings ({})",
                     last.name,
-                    crate::plot::length(last.length),
-                    crate::plot::length(n * dp)
+                    crate::report::plot::length(last.length),
+                    crate::report::plot::length(n * dp)
                 ));
             }
         }

@@ -8,7 +8,7 @@
 
 use super::measure::{self, Slab};
 use super::{EntryRuns, Run};
-use crate::output::write_atomic;
+use crate::io::atomic::write_atomic;
 use std::path::{Path, PathBuf};
 
 /// The record of the runs whose document goes to `docs`.

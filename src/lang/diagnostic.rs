@@ -1,12 +1,14 @@
 //! Diagnostics: what the checker (and later stages) say about a case, with the
 //! byte span it points at, and their rustc-style rendering through miette.
 
-use crate::case::Span;
 use miette::{
     GraphicalReportHandler, GraphicalTheme, LabeledSpan, MietteSpanContents, NamedSource,
     SourceCode, SpanContents,
 };
 use std::fmt;
+
+/// A byte range in the source text, for diagnostics raised after checking.
+pub type Span = (usize, usize);
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Severity {

@@ -4,9 +4,9 @@
 
 use crate::case::Case;
 use crate::engine::{cpu::CpuBackend, Backend, Params, State};
-use crate::format::num;
 use crate::geometry::ParticleSet;
 use crate::gpu::{engine::GpuBackend, Gpu, GpuError};
+use crate::io::format::num;
 use crate::report::Report;
 use crate::run::RunResult;
 use std::fmt::Write as _;
@@ -107,8 +107,8 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
     let (case, set) = (&job.case, &job.set);
     let params = Params::new(case);
     let mut backend = backend(choice, &params, set, threads)?;
-    let _lock = crate::outdir::lock(&job.out)?;
-    let (frames, files) = crate::outdir::clear(&job.out, &case.name)?;
+    let _lock = crate::io::outdir::lock(&job.out)?;
+    let (frames, files) = crate::io::outdir::clear(&job.out, &case.name)?;
     if frames + files > 0 {
         eprintln!(
             "note: removed a previous run's outputs from {} ({frames} frame(s), {files} other file(s))",
@@ -116,7 +116,7 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
         );
     }
     if let Some(input) = &job.input {
-        crate::provenance::copy_input(input, &job.out).map_err(|e| {
+        crate::io::provenance::copy_input(input, &job.out).map_err(|e| {
             format!(
                 "cannot copy {} into {}: {e}",
                 input.display(),
@@ -144,8 +144,8 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
     };
     let result =
         crate::run::run(case, set, &params, backend.as_mut(), &opts).map_err(|e| e.to_string())?;
-    let (chan_version, git_describe) = crate::provenance::version();
-    let provenance = crate::provenance::Provenance {
+    let (chan_version, git_describe) = crate::io::provenance::version();
+    let provenance = crate::io::provenance::Provenance {
         chan_version,
         git_describe,
         command_line: std::env::args().collect(),
@@ -157,7 +157,7 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
         input_copy: job
             .input
             .as_ref()
-            .map(|_| crate::provenance::INPUT_COPY.to_string()),
+            .map(|_| crate::io::provenance::INPUT_COPY.to_string()),
         overrides: case.overrides.clone(),
     };
     let report = crate::report::write_report(&job.out, case, &result, Some(&provenance))
@@ -203,8 +203,8 @@ fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String
         result.case,
         num(result.time),
         result.steps,
-        crate::format::sig(result.wall_seconds, 3),
-        crate::format::sig(result.particle_steps_per_second(), 4),
+        crate::io::format::sig(result.wall_seconds, 3),
+        crate::io::format::sig(result.particle_steps_per_second(), 4),
         out.display()
     );
     s

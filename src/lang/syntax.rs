@@ -1,7 +1,7 @@
 //! The syntax tree: the pest grammar in `grammar/chan.pest`, and the
 //! conversion of a parse failure into a diagnostic.
 
-use crate::diagnostic::Diagnostic;
+use crate::lang::diagnostic::Diagnostic;
 use pest::error::{ErrorVariant, InputLocation};
 use pest::iterators::Pair;
 use pest::Parser;

@@ -248,7 +248,7 @@ fn write_atomic(
     path: &Path,
     f: impl FnOnce(&mut BufWriter<File>) -> Result<(), VtkError>,
 ) -> Result<(), VtkError> {
-    crate::output::write_atomic_with(path, f, |p, source| VtkError::Io {
+    crate::io::atomic::write_atomic_with(path, f, |p, source| VtkError::Io {
         path: p.to_path_buf(),
         source,
     })

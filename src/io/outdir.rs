@@ -76,7 +76,7 @@ pub fn lock(dir: &Path) -> Result<Lock, String> {
         "pid {}\ncommand `{}`\nstarted {}\n",
         std::process::id(),
         std::env::args().collect::<Vec<_>>().join(" "),
-        crate::provenance::now_utc()
+        crate::io::provenance::now_utc()
     );
     for _ in 0..2 {
         match std::fs::OpenOptions::new()

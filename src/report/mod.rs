@@ -9,12 +9,14 @@
 //! The references use the section as built (snapped to whole layers of dp),
 //! since that is the channel that was simulated.
 
+pub mod plot;
+
 use crate::analytic::{self, Duct, Plates};
 use crate::case::{Case, Section};
-use crate::format::num;
-use crate::output::write_atomic;
-use crate::plot::linear_mesh;
-use crate::plot::{axis_label, exponent, legend, length, range, PlotResult};
+use crate::io::atomic::write_atomic;
+use crate::io::format::num;
+use crate::report::plot::linear_mesh;
+use crate::report::plot::{axis_label, exponent, legend, length, range, PlotResult};
 use crate::run::{Outcome, ProfileSeries, RunResult};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
@@ -130,7 +132,7 @@ pub struct Report {
     /// wall-clock start and end, the input (None in reports written before
     /// it was recorded, and for reports written outside `chan run`).
     #[serde(default)]
-    pub provenance: Option<crate::provenance::Provenance>,
+    pub provenance: Option<crate::io::provenance::Provenance>,
 }
 
 /// An exact reference for a single periodic segment, in the built section.
@@ -636,7 +638,7 @@ pub fn write_report(
     dir: &Path,
     case: &Case,
     result: &RunResult,
-    provenance: Option<&crate::provenance::Provenance>,
+    provenance: Option<&crate::io::provenance::Provenance>,
 ) -> Result<Report, std::io::Error> {
     std::fs::create_dir_all(dir)?;
     let Analysis {
@@ -763,7 +765,7 @@ fn markdown(r: &Report) -> String {
         },
         num(c.dp),
         num(c.h),
-        crate::batch::particle_counts(c.particles, c.fluid, c.walls, c.buffer),
+        crate::app::batch::particle_counts(c.particles, c.fluid, c.walls, c.buffer),
         match c.particles_final {
             Some(n) if n != c.particles => format!(" at the start, {n} at the end"),
             _ => String::new(),

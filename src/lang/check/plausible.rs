@@ -11,10 +11,10 @@
 //! run will use.
 
 use crate::case::{Case, SoundSpeed, Span, XBoundary};
-use crate::diagnostic::Diagnostic;
 use crate::engine::params::Params;
 use crate::estimate::{self, StepLimit};
-use crate::format::num;
+use crate::io::format::num;
+use crate::lang::diagnostic::Diagnostic;
 
 /// Where the items this module judges were written; None where the case
 /// left them at their default.
@@ -124,7 +124,7 @@ fn largest(hi: f64, ok: impl Fn(f64) -> bool) -> Option<f64> {
 }
 
 fn steps_text(n: f64) -> String {
-    crate::format::sig(n, 2)
+    crate::io::format::sig(n, 2)
 }
 
 /// What drives the flow: its name, unit, value, span, and how to set it.
@@ -276,13 +276,13 @@ fn mach(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
             format!(
                 "the sound speed {} m/s is Mach {} at the expected peak velocity {} m/s: weakly compressible SPH needs Mach ≤ {} (density errors ~Mach²)",
                 num(c0),
-                crate::format::sig(mach, 3),
+                crate::io::format::sig(mach, 3),
                 num(p.u_ref),
                 num(MAX_MACH)
             ),
             spans.sound.unwrap_or(spans.time),
         )
-        .label(format!("Mach {}", crate::format::sig(mach, 3)))
+        .label(format!("Mach {}", crate::io::format::sig(mach, 3)))
         .help(format!(
             "write `sound auto` (c0 = {} m/s here), or at least `sound {} m/s`",
             num(c_auto),
@@ -325,7 +325,7 @@ fn smoothing(case: &Case, spans: &Spans, support: f64, out: &mut Vec<Diagnostic>
     let usual = format!(
         "`smoothing {}` (2h = {} dp, {} neighbours)",
         num(DEFAULT_SMOOTHING),
-        crate::format::sig(2.0 * DEFAULT_SMOOTHING * root, 3),
+        crate::io::format::sig(2.0 * DEFAULT_SMOOTHING * root, 3),
         neighbours(2.0 * DEFAULT_SMOOTHING * root, dim)
     );
     let count = neighbours(support, dim);
@@ -336,7 +336,7 @@ fn smoothing(case: &Case, spans: &Spans, support: f64, out: &mut Vec<Diagnostic>
                 format!(
                     "smoothing {} gives a kernel support 2h = {} dp: no neighbour lies within it, so every SPH sum holds only the particle itself",
                     num(coef),
-                    crate::format::sig(support, 3)
+                    crate::io::format::sig(support, 3)
                 ),
                 at,
             )
@@ -354,7 +354,7 @@ fn smoothing(case: &Case, spans: &Spans, support: f64, out: &mut Vec<Diagnostic>
                 format!(
                     "smoothing {} gives 2h = {} dp: only {count} neighbours, too few for the kernel sums to approximate the fluid",
                     num(coef),
-                    crate::format::sig(support, 3)
+                    crate::io::format::sig(support, 3)
                 ),
                 at,
             )
@@ -362,7 +362,7 @@ fn smoothing(case: &Case, spans: &Spans, support: f64, out: &mut Vec<Diagnostic>
             .help(format!(
                 "a support of at least {} dp needs smoothing ≥ {}; the usual is {usual}",
                 num(SUPPORT_FEW),
-                crate::format::sig(coef_for(SUPPORT_FEW), 3)
+                crate::io::format::sig(coef_for(SUPPORT_FEW), 3)
             )),
         );
     }
@@ -376,16 +376,16 @@ fn smoothing(case: &Case, spans: &Spans, support: f64, out: &mut Vec<Diagnostic>
                 "chan::smoothing_range",
                 format!(
                     "the kernel support 2h = {} is wider than half the narrowest section ({}): every particle's sums reach across the channel and the velocity profile is smoothed away",
-                    crate::format::mm(h2),
-                    crate::format::mm(half)
+                    crate::io::format::mm(h2),
+                    crate::io::format::mm(half)
                 ),
                 at,
             )
-            .label(format!("2h = {} dp", crate::format::sig(support, 3)))
+            .label(format!("2h = {} dp", crate::io::format::sig(support, 3)))
             .help(format!(
                 "smoothing at most {} fits this channel (2h ≤ {} dp); the usual is {usual}",
-                crate::format::sig(coef_for(fits), 3),
-                crate::format::sig(fits, 3)
+                crate::io::format::sig(coef_for(fits), 3),
+                crate::io::format::sig(fits, 3)
             )),
         );
     } else if support > SUPPORT_WIDE {
@@ -395,8 +395,8 @@ fn smoothing(case: &Case, spans: &Spans, support: f64, out: &mut Vec<Diagnostic>
                 format!(
                     "smoothing {} gives 2h = {} dp and {count} neighbours: each step costs that many pair evaluations a particle, and the kernel smooths the profile over {} dp",
                     num(coef),
-                    crate::format::sig(support, 3),
-                    crate::format::sig(support, 3)
+                    crate::io::format::sig(support, 3),
+                    crate::io::format::sig(support, 3)
                 ),
                 at,
             )
@@ -404,7 +404,7 @@ fn smoothing(case: &Case, spans: &Spans, support: f64, out: &mut Vec<Diagnostic>
             .help(format!(
                 "a support of at most {} dp needs smoothing ≤ {}; the usual is {usual}",
                 num(SUPPORT_WIDE),
-                crate::format::sig(coef_for(SUPPORT_WIDE), 3)
+                crate::io::format::sig(coef_for(SUPPORT_WIDE), 3)
             )),
         );
     }
@@ -429,7 +429,7 @@ fn outlet(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
         .min(-eos.pressure(-OUTLET_DENSITY_WARN * eos.rho0));
     let help = format!(
         "only pressure differences drive the flow: write `pressure 0 Pa`, or keep |p| ≤ {} Pa (density within {}% of ρ0 at c0 = {} m/s)",
-        crate::format::sig(band, 2),
+        crate::io::format::sig(band, 2),
         num(OUTLET_DENSITY_WARN * 100.0),
         num(eos.c0)
     );
@@ -463,12 +463,12 @@ fn outlet(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
                 format!(
                     "an outlet pressure of {} Pa changes the density by {}% at c0 = {} m/s: the fluid is no longer nearly incompressible",
                     num(p),
-                    crate::format::sig(change * 100.0, 3),
+                    crate::io::format::sig(change * 100.0, 3),
                     num(eos.c0)
                 ),
                 at,
             )
-            .label(format!("ρ/ρ0 = {}", crate::format::sig(1.0 + change, 4)))
+            .label(format!("ρ/ρ0 = {}", crate::io::format::sig(1.0 + change, 4)))
             .help(help),
         );
     }
@@ -521,7 +521,7 @@ fn steady(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
                 format!(
                     "a steady-state tolerance of {} allows a relative change of {}% over the window: {}",
                     num(st.tolerance),
-                    crate::format::sig(st.tolerance * 100.0, 3),
+                    crate::io::format::sig(st.tolerance * 100.0, 3),
                     if st.tolerance >= STEADY_TOL_ERROR {
                         "the test passes at the first window, whatever the flow does"
                     } else {
@@ -591,15 +591,15 @@ fn buffers(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
                     "chan::buffer_length",
                     format!(
                         "the {which} buffer ({layers} layers = {}) is longer than the channel ({})",
-                        crate::format::mm(long),
-                        crate::format::mm(length)
+                        crate::io::format::mm(long),
+                        crate::io::format::mm(length)
                     ),
                     at.unwrap_or(spans.time),
                 )
                 .label("longer than the channel")
                 .help(format!(
                     "a buffer needs to cover the kernel support only: write `buffer {needed} layers` ({}), or lengthen the channel",
-                    crate::format::mm(needed as f64 * dp)
+                    crate::io::format::mm(needed as f64 * dp)
                 )),
             );
         }

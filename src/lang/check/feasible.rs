@@ -7,11 +7,11 @@
 
 use super::{keyword_span, span, Cx};
 use crate::case::{Case, Probe, Span};
-use crate::diagnostic::Diagnostic;
 use crate::estimate::{self, StepLimit};
-use crate::format::{num, sig};
 use crate::geometry::{self, At, GeometryError};
-use crate::syntax::Rule;
+use crate::io::format::{num, sig};
+use crate::lang::diagnostic::Diagnostic;
+use crate::lang::syntax::Rule;
 use pest::iterators::Pair;
 
 /// Spans of the items the checks point at, read from the tree of a file
@@ -145,18 +145,18 @@ impl Cx {
         // The sweep's points are what runs, not the case as written: a point
         // that fails says so at its value; what the case as written has in
         // common with a point is said once, where the case says it.
-        let name = crate::sweep::param_name(sweep.param);
+        let name = crate::app::sweep::param_name(sweep.param);
         let same = |a: &Diagnostic, b: &Diagnostic| a.code == b.code && a.message == b.message;
         let mut shared = vec![false; base.len()];
         let mut own = Vec::new();
         for (k, &v) in sweep.values.iter().enumerate() {
-            let pc = crate::sweep::apply(case, sweep.param, v);
+            let pc = crate::app::sweep::apply(case, sweep.param, v);
             let at = spans.sweep.get(k).copied().unwrap_or(spans.dimensions);
             let written = source.get(at.0..at.1).unwrap_or("").to_string();
             let mut cx = Cx::default();
             cx.cross_checks(&pc, &spans.sections, spans.walls, spans.dimensions);
             let mut found = cx.diags;
-            found.extend(crate::plausible::check(&pc, &self.spans));
+            found.extend(crate::lang::check::plausible::check(&pc, &self.spans));
             found.extend(runs(&pc, &spans));
             for d in found {
                 if let Some(i) = base.iter().position(|b| same(b, &d)) {
@@ -250,7 +250,7 @@ fn resolution(case: &Case, spans: &Spans) -> Option<Diagnostic> {
         .label("too far from x = 0 for this spacing")
         .help(format!(
             "start the channel near x = 0, e.g. `start 0 mm` (the channel is {} long; every |x| must stay below {} m)",
-            crate::format::mm(case.length()),
+            crate::io::format::mm(case.length()),
             sig(limit, 3)
         )),
     )

@@ -74,7 +74,7 @@ pub fn rfc3339(t: SystemTime) -> String {
 /// may be that very file).
 pub fn copy_input(input: &Path, out: &Path) -> std::io::Result<()> {
     let bytes = std::fs::read(input)?;
-    crate::output::write_atomic(&out.join(INPUT_COPY), &bytes)
+    crate::io::atomic::write_atomic(&out.join(INPUT_COPY), &bytes)
 }
 
 #[cfg(test)]

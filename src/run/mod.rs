@@ -2,13 +2,15 @@
 //! samples the probes, writes VTK frames, CSV series and the report, and
 //! stops cleanly on a blow-up or an interrupt.
 
+pub mod probes;
+
 use crate::case::{Case, Probe};
 use crate::engine::{Backend, Failure, Params, State};
-use crate::format::num;
 use crate::geometry::{Domain, Kind, ParticleSet};
-use crate::output::write_atomic;
-use crate::probes::{self, Profile, ProfileProbe};
-use crate::vtk::{self, Collection, PointArray, Values};
+use crate::io::atomic::write_atomic;
+use crate::io::format::num;
+use crate::io::vtk::{self, Collection, PointArray, Values};
+use probes::{Profile, ProfileProbe};
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -268,7 +270,7 @@ pub fn scheduled(k: u64, period: f64) -> f64 {
 /// the label of an output at an unscheduled time (a steady or interrupted
 /// stop), 0.9601 rather than 0.9600999999999106.
 fn clean(t: f64) -> f64 {
-    crate::format::sig(t, 12).parse().unwrap_or(t)
+    crate::io::format::sig(t, 12).parse().unwrap_or(t)
 }
 
 /// The steady-state monitor: flow rates averaged over chunks (a tenth of the
@@ -346,12 +348,12 @@ impl Steady {
         match self.last_change {
             None => format!(
                 "steady test: {} of {} s window",
-                crate::format::sig(t.min(self.window), 2),
+                crate::io::format::sig(t.min(self.window), 2),
                 num(self.window)
             ),
             Some(c) => format!(
                 "steady test: ΔQ {} over {} s, stops below {}",
-                crate::format::sig(c, 2),
+                crate::io::format::sig(c, 2),
                 num(self.window),
                 num(self.tolerance)
             ),
@@ -368,7 +370,7 @@ fn duration(s: f64) -> String {
     } else if s < 5400.0 {
         format!("{} min", (s / 60.0).ceil())
     } else {
-        format!("{} h", crate::format::sig(s / 3600.0, 2))
+        format!("{} h", crate::io::format::sig(s / 3600.0, 2))
     }
 }
 
@@ -384,9 +386,9 @@ fn bar_message(t: f64, end: f64, steps: u64, elapsed: f64, steady: Option<&Stead
     };
     let mut m = format!(
         "t = {} of {} s, {} steps/s | ",
-        crate::format::sig(t, 4),
+        crate::io::format::sig(t, 4),
         num(end),
-        crate::format::sig(rate, 3)
+        crate::io::format::sig(rate, 3)
     );
     match steady {
         Some(st) => {
@@ -451,7 +453,7 @@ pub fn run(
 ) -> Result<RunResult, RunError> {
     let out = &opts.out;
     std::fs::create_dir_all(out).map_err(io(out))?;
-    let started_utc = crate::provenance::now_utc();
+    let started_utc = crate::io::provenance::now_utc();
     let domain: &Domain = &set.domain;
     let end = case.time.end;
     let interval = case.output.vtk_every.unwrap_or(end / 20.0);
@@ -537,7 +539,7 @@ pub fn run(
     let stride = backend.probe_stride().max(1);
     let outcome;
     loop {
-        if crate::signals::stop_requested() {
+        if crate::app::signals::stop_requested() {
             outcome = Outcome::Interrupted;
             break;
         }
@@ -724,12 +726,12 @@ pub fn run(
         last_dt,
         wall_seconds: started.elapsed().as_secs_f64(),
         signal: match outcome {
-            Outcome::Interrupted => crate::signals::received().map(|(_, n)| n.to_string()),
+            Outcome::Interrupted => crate::app::signals::received().map(|(_, n)| n.to_string()),
             _ => None,
         },
         outcome,
         started_utc,
-        finished_utc: crate::provenance::now_utc(),
+        finished_utc: crate::io::provenance::now_utc(),
         flow_rates: flow,
         profiles: profile_lines
             .iter()

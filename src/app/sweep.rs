@@ -3,7 +3,7 @@
 
 use crate::case::{Case, SoundSpeed, SweepParam, XBoundary};
 use crate::geometry::Domain;
-use crate::output::write_atomic;
+use crate::io::atomic::write_atomic;
 use crate::report::Report;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;

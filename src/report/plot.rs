@@ -29,7 +29,7 @@ pub fn num(v: f64) -> String {
 
 /// A length in mm, for station and section names.
 pub fn length(m: f64) -> String {
-    crate::format::mm(m)
+    crate::io::format::mm(m)
 }
 
 /// A power of ten (a multiple of 3) that brings `max_abs` into 1..1000.

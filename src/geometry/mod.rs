@@ -411,11 +411,13 @@ fn mm(x: f64) -> String {
 fn mm_on_lattice(x: f64, dp: f64, before: f64) -> String {
     let digits = (6..=17)
         .find(|&d| {
-            let back: f64 = crate::format::sig(x * 1e3, d).parse().unwrap_or(f64::NAN);
+            let back: f64 = crate::io::format::sig(x * 1e3, d)
+                .parse()
+                .unwrap_or(f64::NAN);
             is_whole((back * 1e-3 + before) / dp)
         })
         .unwrap_or(17);
-    format!("{} mm", crate::format::sig(x * 1e3, digits))
+    format!("{} mm", crate::io::format::sig(x * 1e3, digits))
 }
 
 /// `length / n` with as few significant digits (at least 6) as keep
@@ -423,9 +425,9 @@ fn mm_on_lattice(x: f64, dp: f64, before: f64) -> String {
 fn dividing(length: f64, n: f64) -> String {
     let dp = length / n;
     (6..=17)
-        .map(|d| crate::format::sig(dp, d))
+        .map(|d| crate::io::format::sig(dp, d))
         .find(|t| t.parse::<f64>().is_ok_and(|v| is_whole(length / v)))
-        .unwrap_or_else(|| crate::format::sig(dp, 17))
+        .unwrap_or_else(|| crate::io::format::sig(dp, 17))
 }
 
 /// Whether a ratio is a whole number (tolerance covers decimal inputs like
@@ -985,13 +987,13 @@ pub fn plan(case: &Case) -> Result<Plan, GeometryError> {
         return Err(GeometryError::new(
             format!(
                 "{} particles exceed the 32-bit id range ({} at most)",
-                crate::format::num(total as f64),
+                crate::io::format::num(total as f64),
                 u32::MAX
             ),
             None,
             format!(
                 "use a spacing of at least {} m (the count scales as dp^-{dim}), or a smaller channel",
-                crate::format::sig(
+                crate::io::format::sig(
                     dp * (total as f64 / u32::MAX as f64).powf(1.0 / dim as f64) * 1.01,
                     3
                 )
@@ -1056,7 +1058,7 @@ pub fn build(case: &Case) -> Result<ParticleSet, GeometryError> {
         return Err(GeometryError::new(
             format!(
                 "{} particles need {} for the particle set alone; {} has {} available",
-                crate::format::num(total as f64),
+                crate::io::format::num(total as f64),
                 crate::estimate::bytes(bytes),
                 memory.source,
                 crate::estimate::bytes(memory.available as f64)

@@ -8,7 +8,7 @@ fn mm(x: f64) -> String {
 }
 
 fn trim(x: f64) -> String {
-    crate::format::num(x)
+    crate::io::format::num(x)
 }
 
 fn section(s: &Section) -> String {
@@ -143,10 +143,10 @@ pub fn case_summary(case: &Case) -> String {
     match &case.sweep {
         None => size_and_cost(&mut o, case, "  "),
         Some(sw) => {
-            let name = crate::sweep::param_name(sw.param);
+            let name = crate::app::sweep::param_name(sw.param);
             let _ = writeln!(o, "  sweep      {name} over {} values", sw.values.len());
             for (k, &v) in sw.values.iter().enumerate() {
-                let pc = crate::sweep::apply(case, sw.param, v);
+                let pc = crate::app::sweep::apply(case, sw.param, v);
                 let unit = match sw.param {
                     SweepParam::Force => " m/s2",
                     SweepParam::Velocity | SweepParam::Sound => " m/s",
@@ -187,8 +187,8 @@ fn size_and_cost(o: &mut String, case: &Case, indent: &str) {
     let _ = writeln!(
         o,
         "{indent}cost       about {} steps of dt ≈ {} s to t = {} s, {}",
-        crate::format::sig(e.steps, 3),
-        crate::format::sig(e.dt, 3),
+        crate::io::format::sig(e.steps, 3),
+        crate::io::format::sig(e.dt, 3),
         trim(case.time.end),
         match e.frames {
             Some(f) => format!("{} VTK frames", trim(f)),

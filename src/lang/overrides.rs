@@ -4,9 +4,9 @@
 //! and diagnostic the file's own text would; a diagnostic that points into
 //! an override's text names it.
 
-use crate::case::Span;
-use crate::diagnostic::Diagnostic;
-use crate::syntax::{self, Rule};
+use crate::lang::diagnostic::Diagnostic;
+use crate::lang::diagnostic::Span;
+use crate::lang::syntax::{self, Rule};
 use pest::iterators::Pair;
 
 /// The keys `--set` takes: (key, the block it lives in, what it sets).
@@ -233,9 +233,9 @@ fn find_block<'a>(file: Pair<'a, Rule>, name: &str) -> Option<Pair<'a, Rule>> {
 
 /// Check a source with the overrides written in: the text the diagnostics
 /// point into and the outcome, whose case records the overrides.
-pub fn check(source: &str, sets: &[Override]) -> (String, crate::check::Checked) {
+pub fn check(source: &str, sets: &[Override]) -> (String, crate::lang::check::Checked) {
     let (text, spans) = apply(source, sets);
-    let mut checked = crate::check::check_source(&text);
+    let mut checked = crate::lang::check::check_source(&text);
     name_in(&mut checked.diagnostics, sets, &spans);
     if let Some(case) = checked.case.as_mut() {
         case.overrides = sets.iter().map(Override::text).collect();

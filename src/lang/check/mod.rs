@@ -4,10 +4,12 @@
 //! Every problem found is reported (the checker does not stop at the first);
 //! a case is returned only when there is no error.
 
+pub mod plausible;
+
 use crate::case::*;
-use crate::diagnostic::Diagnostic;
-use crate::syntax::{self, Rule};
-use crate::units::{self, Dimension};
+use crate::lang::diagnostic::Diagnostic;
+use crate::lang::syntax::{self, Rule};
+use crate::lang::units::{self, Dimension};
 use pest::iterators::Pair;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -115,7 +117,7 @@ pub fn load_case(path: impl AsRef<Path>) -> Result<Case, LoadError> {
         Some(case) => Ok(case),
         None => Err(LoadError::Invalid {
             path: path.to_path_buf(),
-            rendered: crate::diagnostic::render(
+            rendered: crate::lang::diagnostic::render(
                 &checked.diagnostics,
                 &path.display().to_string(),
                 &text,
@@ -220,7 +222,7 @@ fn nearest<'a>(word: &str, valid: &[&'a str]) -> Option<&'a str> {
 pub const MAX_WALL_LAYERS: usize = 64;
 
 fn show(v: f64) -> String {
-    crate::format::num(v)
+    crate::io::format::num(v)
 }
 
 fn span(p: &Pair<'_, Rule>) -> Span {
@@ -236,7 +238,7 @@ struct Cx {
     /// (keyword suggested for a misspelling, where the misspelling is).
     suggested: Vec<(&'static str, Span)>,
     /// Where the values the plausibility checks judge were written.
-    spans: crate::plausible::Spans,
+    spans: crate::lang::check::plausible::Spans,
     /// Words already reported as a misspelt unit (`1 MM`): not keywords too.
     unit_words: Vec<Span>,
 }
@@ -863,7 +865,7 @@ impl Cx {
         }
         self.cross_checks(&case, &seg_spans, walls_span, dim_span);
         self.diags
-            .extend(crate::plausible::check(&case, &self.spans));
+            .extend(crate::lang::check::plausible::check(&case, &self.spans));
         if let (Some(at), None) = (inlet_span, case.physics.diffusion) {
             self.err(
                 Diagnostic::warning(
@@ -936,7 +938,8 @@ impl Cx {
     fn particles(&mut self, p: Pair<'_, Rule>) -> Option<Particles> {
         let head = keyword_span(&p);
         let mut seen = Seen::default();
-        let (mut spacing, mut smoothing) = (None, Some(crate::plausible::DEFAULT_SMOOTHING));
+        let (mut spacing, mut smoothing) =
+            (None, Some(crate::lang::check::plausible::DEFAULT_SMOOTHING));
         for it in p.into_inner().skip(1) {
             match it.as_rule() {
                 Rule::spacing_item
@@ -1846,10 +1849,10 @@ impl Cx {
                     let root = (case.dim as f64).sqrt();
                     format!(
                         "no wall thickness can cover it: at most {MAX_WALL_LAYERS} layers are allowed, which cover smoothing ≤ {}; with `walls {} layers`, write `smoothing {}` or less (the usual is {})",
-                        crate::format::sig(MAX_WALL_LAYERS as f64 / (2.0 * root), 3),
+                        crate::io::format::sig(MAX_WALL_LAYERS as f64 / (2.0 * root), 3),
                         case.channel.wall_layers,
-                        crate::format::sig(case.channel.wall_layers as f64 / (2.0 * root), 3),
-                        crate::format::num(crate::plausible::DEFAULT_SMOOTHING)
+                        crate::io::format::sig(case.channel.wall_layers as f64 / (2.0 * root), 3),
+                        crate::io::format::num(crate::lang::check::plausible::DEFAULT_SMOOTHING)
                     )
                 } else {
                     format!("write `walls {needed} layers`")
