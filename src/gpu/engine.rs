@@ -1,5 +1,5 @@
-//! The GPU backend: the CPU backend's step (`engine/cpu.rs`) as WGSL compute
-//! shaders (`sph.wgsl`), in f32 with positions relative to cells and
+//! The GPU backend: the CPU backend's step (`engine/cpu`) as WGSL compute
+//! shaders (`shaders/`, one file per stage), in f32 with positions relative to cells and
 //! densities as deviations. The particle data stays on the GPU; a step reads
 //! back 20 bytes (dt, the largest speed, the failure flag), and the state is
 //! downloaded only when the time loop asks for it (probes, frames).
@@ -13,34 +13,15 @@
 //! depend on the order of atomics); removed particles are marked and
 //! dropped by the next sort.
 
+use super::uniforms::{Counts, Uniforms};
 use super::{grid as workgroups, scan::Scan, sort::CountingSort, Gpu, GpuError};
-use crate::case::{Integrator, ViscosityModel, WallModel};
+use crate::case::{Integrator, WallModel};
 use crate::engine::cpu::Exchange;
 use crate::engine::grid::Grid;
 use crate::engine::{
     first_failure, nearest_surface, Backend, Failure, Params, Rates, State, StepInfo,
 };
 use crate::geometry::{Domain, Kind};
-
-#[repr(C)]
-#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
-struct Uniforms {
-    size: [f32; 4],
-    origin: [f32; 4],
-    n: [u32; 4],
-    flags: [u32; 4],
-    kern: [f32; 4],
-    phys: [f32; 4],
-    force: [f32; 4],
-    stepc: [f32; 4],
-    misc: [u32; 4],
-    check: [f32; 4],
-    pcell: [u32; 4],
-    poff: [i32; 4],
-    inflow: [f32; 4],
-    ids: [u32; 4],
-    quantum: [f32; 4],
-}
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -52,7 +33,7 @@ struct GatherParams {
 
 /// Quanta per cell side of the fixed-point offsets: 2^30 leaves room in an
 /// i32 for the skin on either side of the cell.
-const QUANTA: f64 = (1u64 << 30) as f64;
+pub(crate) const QUANTA: f64 = (1u64 << 30) as f64;
 
 /// Storage buffers of the shared layout (binding 0 is the uniform block).
 const STORAGE: u32 = 21;
@@ -64,8 +45,8 @@ struct Pipes {
     count_lists: wgpu::ComputePipeline,
     fill_lists: wgpu::ComputePipeline,
     eos: wgpu::ComputePipeline,
-    walls: wgpu::ComputePipeline,
-    interact: wgpu::ComputePipeline,
+    wall_fits: wgpu::ComputePipeline,
+    interaction: wgpu::ComputePipeline,
     slab_sum: wgpu::ComputePipeline,
     slab_remove: wgpu::ComputePipeline,
     timestep: wgpu::ComputePipeline,
@@ -74,7 +55,7 @@ struct Pipes {
     verlet: wgpu::ComputePipeline,
     check: wgpu::ComputePipeline,
     gradients: wgpu::ComputePipeline,
-    buffers: wgpu::ComputePipeline,
+    buffer_fits: wgpu::ComputePipeline,
     cross: wgpu::ComputePipeline,
     create: wgpu::ComputePipeline,
     gather4: wgpu::ComputePipeline,
@@ -327,90 +308,16 @@ impl GpuBackend {
         q.write_buffer(&b.id, 0, bytemuck::cast_slice(&state.id));
         q.write_buffer(&b.mirror, 0, bytemuck::cast_slice(&mirror));
         q.write_buffer(&b.regions, 0, bytemuck::cast_slice(&regions));
-        let k = params.kernel;
-        let verlet_every = match params.integrator {
-            Integrator::Verlet { full_step_every } => Some(full_step_every),
-            Integrator::Symplectic => None,
-        };
-        let (row, _) = workgroups(n as u32 + 1);
-        let uniforms = Uniforms {
-            size: [size[0] as f32, size[1] as f32, size[2] as f32, h as f32],
-            origin: [
-                origin[0] as f32,
-                origin[1] as f32,
-                origin[2] as f32,
-                grid.period.unwrap_or(0.0) as f32,
-            ],
-            n: [
-                grid.n[0] as u32,
-                grid.n[1] as u32,
-                grid.n[2] as u32,
-                n as u32,
-            ],
-            flags: [
-                params.dim as u32,
-                grid.period.is_some() as u32,
-                noslip as u32,
-                matches!(params.viscosity, ViscosityModel::Artificial { .. }) as u32,
-            ],
-            kern: [
-                k.alpha as f32,
-                (-5.0 * k.alpha / (h * h)) as f32,
-                (1.0 / h) as f32,
-                (k.support() * k.support()) as f32,
-            ],
-            phys: [
-                params.eos.rho0 as f32,
-                params.eos.b as f32,
-                params.nu as f32,
-                params.eta2 as f32,
-            ],
-            force: [
-                params.g[0] as f32,
-                params.g[1] as f32,
-                params.g[2] as f32,
-                params.eos.c0 as f32,
-            ],
-            stepc: [
-                params.cfl as f32,
-                crate::physics::timestep::viscous_limit(h, params.nu, verlet_every) as f32,
-                match params.viscosity {
-                    ViscosityModel::Artificial { alpha } => alpha as f32,
-                    ViscosityModel::Laminar => 0.0,
-                },
-                ((2.0 * h + skin) * (2.0 * h + skin)) as f32,
-            ],
-            misc: [row, (regions.len() / 2) as u32, 0, 0],
-            check: [
-                (0.5 * params.dp) as f32,
-                0.05,
-                (params.delta * h * params.eos.c0) as f32,
-                params.background_pressure() as f32,
-            ],
-            pcell: [0, 0, 0, cap as u32],
-            poff: [0; 4],
-            inflow: [
-                params.inflow.unwrap_or(0.0) as f32,
-                params.outlet_pressure as f32,
-                m0 as f32,
-                crate::physics::shifting::lattice_sum(&k, params.dp, params.dim, m0) as f32,
-            ],
-            // Slabs: count and per cell column (0: shifting off).
-            ids: [
-                max_id as u32 + 1,
-                slabs.map_or(0, |s| s.n as u32),
-                slabs.map_or(0, |s| s.per_cell as u32),
-                0,
-            ],
-            quantum: [
-                quantum[0] as f32,
-                quantum[1] as f32,
-                quantum[2] as f32,
-                // The relaxed fraction per second (shifting::rate / dt).
-                crate::physics::shifting::rate(1.0, params.eos.c0, h) as f32,
-            ],
-        };
-        let mut uniforms = uniforms;
+        let mut uniforms = Uniforms::new(
+            &params,
+            &grid,
+            Counts {
+                particles: n as u32,
+                capacity: cap as u32,
+                regions: (regions.len() / 2) as u32,
+                next_id: max_id as u32 + 1,
+            },
+        );
         let mut exchange = None;
         if let (Some(xi), Some(xo), Some(ib), Some(ob)) = (
             domain.inlet_x,
@@ -427,9 +334,8 @@ impl GpuBackend {
             let (ci, oi) = plane(xi);
             let (co, oo) = plane(xo);
             let (ce, oe) = plane(ob.x.1);
-            uniforms.pcell = [ci, co, ce, cap as u32];
             let depth = ((xi - ib.x.0) / quantum[0]).round() as i32;
-            uniforms.poff = [oi, oo, oe, depth];
+            uniforms.set_planes((ci, oi), (co, oo), (ce, oe), depth);
             exchange = Some(Exchanges {
                 counts: Exchange::default(),
                 per_step: inlet_count,
@@ -441,7 +347,7 @@ impl GpuBackend {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        q.write_buffer(&ubuf, 0, bytemuck::bytes_of(&uniforms));
+        q.write_buffer(&ubuf, 0, uniforms.bytes());
         let layout = layout(&gpu);
         let pipes = pipes(&gpu, &layout);
         let bind = bind(&gpu, &layout, &ubuf, &b);
@@ -508,11 +414,10 @@ impl GpuBackend {
 
     /// The particle count the kernels see.
     fn set_count(&mut self, n: u32) {
-        self.uniforms.n[3] = n;
-        self.uniforms.misc[0] = workgroups(n + 1).0;
+        self.uniforms.set_particle_count(n);
         self.gpu
             .queue
-            .write_buffer(&self.ubuf, 0, bytemuck::bytes_of(&self.uniforms));
+            .write_buffer(&self.ubuf, 0, self.uniforms.bytes());
     }
 
     /// Room for `need` particles: larger arrays, the live part copied over.
@@ -525,8 +430,8 @@ impl GpuBackend {
             &self.gpu,
             cap,
             self.grid.ncells(),
-            self.uniforms.misc[1] as usize * 2,
-            self.uniforms.ids[1] as usize,
+            self.uniforms.region_count as usize * 2,
+            self.uniforms.slab_count as usize,
         )?;
         let n = self.n_alloc as u64;
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
@@ -547,7 +452,7 @@ impl GpuBackend {
         enc.copy_buffer_to_buffer(&old.regions, 0, &nb.regions, 0, old.regions.size());
         self.gpu.queue.submit([enc.finish()]);
         self.b = nb;
-        self.uniforms.pcell[3] = cap as u32;
+        self.uniforms.capacity = cap as u32;
         self.bind = bind(&self.gpu, &self.layout, &self.ubuf, &self.b);
         Ok(())
     }
@@ -638,11 +543,11 @@ impl GpuBackend {
         if rebind {
             self.bind = bind(gpu, &self.layout, &self.ubuf, &self.b);
         }
-        if lists != (self.uniforms.misc[3] == 1) {
-            self.uniforms.misc[3] = lists as u32;
+        if lists != (self.uniforms.neighbour_lists == 1) {
+            self.uniforms.neighbour_lists = lists as u32;
             self.gpu
                 .queue
-                .write_buffer(&self.ubuf, 0, bytemuck::bytes_of(&self.uniforms));
+                .write_buffer(&self.ubuf, 0, self.uniforms.bytes());
         }
         if lists {
             let mut enc = self.gpu.device.create_command_encoder(&Default::default());
@@ -658,16 +563,16 @@ impl GpuBackend {
     fn record_rates(&self, enc: &mut wgpu::CommandEncoder) {
         self.dispatch(enc, &self.pipes.eos);
         if self.exchange.is_some() {
-            self.dispatch(enc, &self.pipes.buffers);
+            self.dispatch(enc, &self.pipes.buffer_fits);
         }
         if self.params.wall == WallModel::NoSlip {
-            self.dispatch(enc, &self.pipes.walls);
+            self.dispatch(enc, &self.pipes.wall_fits);
         }
         if self.params.delta > 0.0 {
             self.dispatch(enc, &self.pipes.gradients);
         }
-        self.dispatch(enc, &self.pipes.interact);
-        let slabs = self.uniforms.ids[1];
+        self.dispatch(enc, &self.pipes.interaction);
+        let slabs = self.uniforms.slab_count;
         if slabs > 0 {
             self.dispatch_groups(enc, &self.pipes.slab_sum, slabs);
             self.dispatch(enc, &self.pipes.slab_remove);
@@ -703,7 +608,7 @@ impl GpuBackend {
 
     /// Whether the sums walk neighbour lists (else the cells around them).
     pub fn uses_lists(&self) -> bool {
-        self.uniforms.misc[3] == 1
+        self.uniforms.neighbour_lists == 1
     }
 
     /// Build no neighbour lists (as for a case too big for them), or allow
@@ -824,10 +729,10 @@ impl GpuBackend {
         if full {
             self.verlet_count = 0;
         }
-        self.uniforms.misc[2] = full as u32;
+        self.uniforms.verlet_full_step = full as u32;
         self.gpu
             .queue
-            .write_buffer(&self.ubuf, 0, bytemuck::bytes_of(&self.uniforms));
+            .write_buffer(&self.ubuf, 0, self.uniforms.bytes());
         let mut enc = self.begin_step();
         self.copy(&mut enc, &self.b.vel, &self.b.save_vel);
         self.copy(&mut enc, &self.b.vel0, &self.b.save_prev);
@@ -891,11 +796,11 @@ impl Backend for GpuBackend {
             }
             self.n_alloc = self.n + created;
             self.removed = removed;
-            self.uniforms.ids[0] += created;
+            self.uniforms.next_id += created;
             if created > 0 {
                 self.gpu
                     .queue
-                    .write_buffer(&self.ubuf, 0, bytemuck::bytes_of(&self.uniforms));
+                    .write_buffer(&self.ubuf, 0, self.uniforms.bytes());
             }
         }
         Ok(StepInfo { dt })
@@ -999,7 +904,7 @@ fn bind(
 }
 
 fn pipes(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> Pipes {
-    let m = gpu.module("sph", include_str!("sph.wgsl"));
+    let m = gpu.module("sph", &super::shaders::sph());
     let pl = gpu
         .device
         .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -1018,8 +923,8 @@ fn pipes(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> Pipes {
         count_lists: p("count_lists"),
         fill_lists: p("fill_lists"),
         eos: p("eos"),
-        walls: p("walls"),
-        interact: p("interact"),
+        wall_fits: p("wall_fits"),
+        interaction: p("interaction"),
         slab_sum: p("slab_sum"),
         slab_remove: p("slab_remove"),
         timestep: p("timestep"),
@@ -1028,7 +933,7 @@ fn pipes(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> Pipes {
         verlet: p("verlet"),
         check: p("check"),
         gradients: p("gradients"),
-        buffers: p("buffers"),
+        buffer_fits: p("buffer_fits"),
         cross: p("cross_planes"),
         create: p("create"),
         gather4: gpu.pipeline(&g4, "gather"),

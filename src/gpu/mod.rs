@@ -1,13 +1,15 @@
 //! The GPU backend's device and its data-parallel building blocks (wgpu).
 //!
-//! So far: the device (any adapter wgpu finds for Vulkan, Metal or DX12; a
-//! software one such as lavapipe counts, `hardware()` does not take it), the
-//! prefix sum and the counting sort that bin particles into cells. The SPH
-//! step itself is not on the GPU yet.
+//! The device (any adapter wgpu finds for Vulkan, Metal or DX12; a software
+//! one such as lavapipe counts, `hardware()` does not take it), the prefix
+//! sum and the counting sort that bin particles into cells, and the SPH step
+//! (`engine`, with its shaders and uniform block).
 
 pub mod engine;
 pub mod scan;
+pub mod shaders;
 pub mod sort;
+pub mod uniforms;
 
 use wgpu::util::DeviceExt;
 
@@ -185,6 +187,43 @@ impl Gpu {
         drop(view);
         staging.unmap();
         out
+    }
+
+    /// Runs `entry` of the WGSL `source` over `items` workgroups (one
+    /// item each), with `uniform` at binding 0, `input` at 1 and room for
+    /// `items × outputs_per_item` vec4s at 2, and returns binding 2: how
+    /// `tests/gpu.rs` evaluates single shader functions.
+    pub fn run_items(
+        &self,
+        source: &str,
+        entry: &str,
+        uniform: &[u8],
+        input: &[[f32; 4]],
+        items: u32,
+        outputs_per_item: usize,
+    ) -> Vec<[f32; 4]> {
+        let module = self.module(entry, source);
+        let pipe = self.pipeline(&module, entry);
+        let ubuf = self
+            .device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some("probe uniforms"),
+                contents: uniform,
+                usage: wgpu::BufferUsages::UNIFORM,
+            });
+        let inp = self.upload("probe input", input);
+        let len = items as usize * outputs_per_item;
+        let out = self.upload("probe output", &vec![[0.0f32; 4]; len]);
+        let bind = self.bind(&pipe, &[&ubuf, &inp, &out]);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(&pipe);
+            pass.set_bind_group(0, &bind, &[]);
+            pass.dispatch_workgroups(items, 1, 1);
+        }
+        self.queue.submit([enc.finish()]);
+        self.download(&out, len)
     }
 
     /// A compute pipeline for one entry point of a WGSL module (layout from
