@@ -203,7 +203,35 @@ impl Gpu {
         outputs_per_item: usize,
     ) -> Vec<[f32; 4]> {
         let module = self.module(entry, source);
-        let pipe = self.pipeline(&module, entry);
+        let entry_of = |binding, ty| wgpu::BindGroupLayoutEntry {
+            binding,
+            visibility: wgpu::ShaderStages::COMPUTE,
+            ty: wgpu::BindingType::Buffer {
+                ty,
+                has_dynamic_offset: false,
+                min_binding_size: None,
+            },
+            count: None,
+        };
+        // Explicit, so an entry point that reads no uniform still binds one.
+        let layout = self
+            .device
+            .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                label: Some("probe"),
+                entries: &[
+                    entry_of(0, wgpu::BufferBindingType::Uniform),
+                    entry_of(1, wgpu::BufferBindingType::Storage { read_only: true }),
+                    entry_of(2, wgpu::BufferBindingType::Storage { read_only: false }),
+                ],
+            });
+        let pl = self
+            .device
+            .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                label: Some("probe"),
+                bind_group_layouts: &[Some(&layout)],
+                immediate_size: 0,
+            });
+        let pipe = self.pipeline_with(Some(&pl), &module, entry);
         let ubuf = self
             .device
             .create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -214,7 +242,7 @@ impl Gpu {
         let inp = self.upload("probe input", input);
         let len = items as usize * outputs_per_item;
         let out = self.upload("probe output", &vec![[0.0f32; 4]; len]);
-        let bind = self.bind(&pipe, &[&ubuf, &inp, &out]);
+        let bind = self.bind_layout(&layout, &[&ubuf, &inp, &out]);
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
