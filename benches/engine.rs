@@ -30,7 +30,7 @@ fn bench(
     steps: usize,
     threads: usize,
 ) {
-    let params = Params::new(c);
+    let params = Params::new(c, &set.domain);
     let gpu = std::env::var("CHAN_BACKEND").is_ok_and(|b| b == "gpu");
     let mut b: Box<dyn Backend> = if gpu {
         let g = Gpu::new().expect("a GPU adapter");

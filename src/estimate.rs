@@ -4,7 +4,6 @@
 //! of VTK frames, and the memory the machine has.
 
 use crate::case::{Case, Integrator};
-use crate::engine::params::Params;
 use crate::geometry::{KindCounts, Plan};
 use crate::physics::timestep;
 
@@ -138,15 +137,19 @@ pub struct Estimate {
 /// The time step a run starts with and what sets it: the engine's own
 /// parameters and step rule, at rest (the body force is the only force).
 pub fn start_step(case: &Case) -> (f64, StepLimit) {
-    let p = Params::new(case);
+    let (h, c0, cfl) = (
+        case.smoothing_length(),
+        crate::numerics::sound_speed(case).c0,
+        case.time.cfl,
+    );
     let verlet = match case.time.integrator {
         Integrator::Verlet { full_step_every } => Some(full_step_every),
         Integrator::Symplectic => None,
     };
-    let visc = timestep::viscous_limit(p.h(), p.nu, verlet);
+    let visc = timestep::viscous_limit(h, case.fluid.viscosity, verlet);
     let g = case.body_force.abs();
-    let dt = timestep::dt(p.cfl, p.h(), p.eos.c0, visc, g, 0.0);
-    let acoustic = timestep::dt(p.cfl, p.h(), p.eos.c0, f64::INFINITY, 0.0, 0.0);
+    let dt = timestep::dt(cfl, h, c0, visc, g, 0.0);
+    let acoustic = timestep::dt(cfl, h, c0, f64::INFINITY, 0.0, 0.0);
     let limit = if dt >= visc {
         StepLimit::Viscous
     } else if dt >= acoustic {

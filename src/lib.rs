@@ -17,6 +17,7 @@ pub mod geometry;
 pub mod gpu;
 pub mod io;
 pub mod lang;
+pub mod numerics;
 pub mod physics;
 pub mod report;
 pub mod run;

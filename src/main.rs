@@ -448,6 +448,13 @@ fn exit_for(outcome: &chan::run::Outcome) -> ExitCode {
             );
             ExitCode::from(EXIT_BLOWUP)
         }
+        chan::run::Outcome::DeviceFailed { message, .. } => {
+            let _ = writeln!(
+                std::io::stderr(),
+                "error: {message}; the last good state is the last frame"
+            );
+            ExitCode::from(EXIT_IO)
+        }
         chan::run::Outcome::Interrupted => {
             let by = chan::app::signals::received().map_or("a signal", |(_, name)| name);
             let _ = writeln!(

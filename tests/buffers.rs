@@ -30,7 +30,7 @@ fn buffers_conserve_particles_and_keep_the_inlet_density() {
     let n_fluid = set.count(Kind::Fluid);
     let d = set.domain.clone();
     let mut b = CpuBackend::new(
-        Params::new(&case),
+        Params::new(&case, &set.domain),
         d.clone(),
         State::from_particles(&set),
         0,
@@ -93,9 +93,8 @@ fn buffers_conserve_particles_and_keep_the_inlet_density() {
 fn the_initial_lattice_is_at_the_summation_reference() {
     let case = developing();
     let set = geometry::build(&case).unwrap();
-    let p = Params::new(&case);
-    let m0 = p.rho0() * p.dp * p.dp;
-    let lattice = chan::physics::shifting::lattice_sum(&p.kernel, p.dp, 2, m0);
+    let p = Params::new(&case, &set.domain);
+    let lattice = p.lattice_sum;
     let mut b = CpuBackend::new(p, set.domain.clone(), State::from_particles(&set), 0);
     let r = b.evaluate_rates();
     let s = b.state();

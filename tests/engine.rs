@@ -34,7 +34,7 @@ fn plates(n: usize, cols: usize, g: f64, extra: &str) -> Case {
 fn backend(c: &Case, threads: usize) -> (CpuBackend, chan::geometry::ParticleSet) {
     let set = geometry::build(c).expect("builds");
     let b = CpuBackend::new(
-        Params::new(c),
+        Params::new(c, &set.domain),
         set.domain.clone(),
         State::from_particles(&set),
         threads,
@@ -57,7 +57,7 @@ enum On {
 /// A backend for a state: None where the GPU tests skip.
 fn on(which: On, c: &Case, d: &chan::geometry::Domain, state: State) -> Option<Box<dyn Backend>> {
     Some(match which {
-        On::Cpu => Box::new(CpuBackend::new(Params::new(c), d.clone(), state, 0)),
+        On::Cpu => Box::new(CpuBackend::new(Params::new(c, d), d.clone(), state, 0)),
         On::Gpu => {
             let g = match Gpu::new() {
                 Ok(g) => g,
@@ -67,7 +67,7 @@ fn on(which: On, c: &Case, d: &chan::geometry::Domain, state: State) -> Option<B
                     return None;
                 }
             };
-            Box::new(GpuBackend::new(g, Params::new(c), d.clone(), state).expect("GPU backend"))
+            Box::new(GpuBackend::new(g, Params::new(c, d), d.clone(), state).expect("GPU backend"))
         }
     })
 }
@@ -312,7 +312,7 @@ fn run_stops_at_steady_state_and_writes_outputs() {
          output { vtk every 0.5 s  profile at x = 0.2 mm along y  flowrate at x = 0.1 mm, 0.3 mm  shear at x = 0.2 mm }",
     );
     let set = geometry::build(&c).unwrap();
-    let params = Params::new(&c);
+    let params = Params::new(&c, &set.domain);
     let mut b = CpuBackend::new(
         params.clone(),
         set.domain.clone(),

@@ -132,9 +132,14 @@ fn one_evaluation_all(c: &Case, seed: u64) -> Option<[f64; 4]> {
     let g = gpu()?;
     let set = geometry::build(c).expect("builds");
     let state = stirred(&set, seed);
-    let mut cpu = CpuBackend::new(Params::new(c), set.domain.clone(), state.clone(), 0);
-    let mut gpu =
-        GpuBackend::new(g, Params::new(c), set.domain.clone(), state).expect("GPU backend");
+    let mut cpu = CpuBackend::new(
+        Params::new(c, &set.domain),
+        set.domain.clone(),
+        state.clone(),
+        0,
+    );
+    let mut gpu = GpuBackend::new(g, Params::new(c, &set.domain), set.domain.clone(), state)
+        .expect("GPU backend");
     let reference = cpu.evaluate_rates();
     assert!(gpu.uses_lists());
     let l = compare_all(&reference, &gpu.evaluate_rates());
@@ -170,7 +175,13 @@ fn one_evaluation_matches_the_cpu_2d() {
     let rates = |extra: &str| {
         let c = plates(20, 12, extra);
         let set = geometry::build(&c).unwrap();
-        CpuBackend::new(Params::new(&c), set.domain.clone(), stirred(&set, 7), 0).evaluate_rates()
+        CpuBackend::new(
+            Params::new(&c, &set.domain),
+            set.domain.clone(),
+            stirred(&set, 7),
+            0,
+        )
+        .evaluate_rates()
     };
     let (_, change) = compare(
         &rates("time { end 1 s }"),
@@ -184,8 +195,13 @@ fn one_evaluation_matches_the_cpu_2d() {
     // and the shifting (on with an inlet: its acceleration and kernel sums).
     let c = case(DEVELOPING);
     let set = geometry::build(&c).unwrap();
-    let r =
-        CpuBackend::new(Params::new(&c), set.domain.clone(), stirred(&set, 5), 0).evaluate_rates();
+    let r = CpuBackend::new(
+        Params::new(&c, &set.domain),
+        set.domain.clone(),
+        stirred(&set, 5),
+        0,
+    )
+    .evaluate_rates();
     assert!(
         r.shift.iter().any(|s| s[0] != 0.0) && r.shift.iter().any(|s| s[3] > 0.0),
         "the inlet case shifts"
@@ -207,8 +223,13 @@ fn one_evaluation_matches_the_cpu_2d() {
         .filter(|&i| state.kind[i] == chan::geometry::Kind::Fluid)
         .map(|i| state.id[i])
         .collect();
-    let mut gpu = GpuBackend::new(gpu().unwrap(), Params::new(&c), set.domain.clone(), state)
-        .expect("GPU backend");
+    let mut gpu = GpuBackend::new(
+        gpu().unwrap(),
+        Params::new(&c, &set.domain),
+        set.domain.clone(),
+        state,
+    )
+    .expect("GPU backend");
     for (name, r) in [("CPU", &r), ("GPU", &gpu.evaluate_rates())] {
         let mut at = std::collections::HashMap::new();
         for (k, &id) in r.id.iter().enumerate() {
@@ -243,9 +264,19 @@ fn gpu_inlet_outlet_matches_the_cpu() {
     let c = case(DEVELOPING);
     let set = geometry::build(&c).expect("builds");
     let d = &set.domain;
-    let mut cpu = CpuBackend::new(Params::new(&c), d.clone(), State::from_particles(&set), 0);
-    let mut gpu = GpuBackend::new(g, Params::new(&c), d.clone(), State::from_particles(&set))
-        .expect("GPU backend");
+    let mut cpu = CpuBackend::new(
+        Params::new(&c, &set.domain),
+        d.clone(),
+        State::from_particles(&set),
+        0,
+    );
+    let mut gpu = GpuBackend::new(
+        g,
+        Params::new(&c, &set.domain),
+        d.clone(),
+        State::from_particles(&set),
+    )
+    .expect("GPU backend");
     let fluid0 = set.counts().fluid as i64;
     let stations = [0.2e-3, 0.4e-3];
     let mut results = Vec::new();
@@ -337,8 +368,9 @@ fn steps_match_the_cpu_with_both_integrators() {
             .copied()
             .zip(state.pos.iter().copied())
             .collect();
-        let mut cpu = CpuBackend::new(Params::new(&c), d.clone(), state.clone(), 0);
-        let mut gpu = GpuBackend::new(g, Params::new(&c), d.clone(), state).expect("GPU backend");
+        let mut cpu = CpuBackend::new(Params::new(&c, &set.domain), d.clone(), state.clone(), 0);
+        let mut gpu = GpuBackend::new(g, Params::new(&c, &set.domain), d.clone(), state)
+            .expect("GPU backend");
         for _ in 0..60 {
             cpu.step().unwrap_or_else(|f| panic!("{f}"));
             gpu.step().unwrap_or_else(|f| panic!("{f}"));

@@ -94,7 +94,7 @@ impl Sim {
         let c = case(src);
         let set = geometry::build(&c).unwrap();
         let d = set.domain.clone();
-        let p = Params::new(&c);
+        let p = Params::new(&c, &set.domain);
         let v = p.inflow.unwrap();
         let inlet = d.segments.first().unwrap();
         let area = if d.dim == 2 {
@@ -398,7 +398,7 @@ output { flowrate at x = 0.3 mm }
     );
     let set = geometry::build(&c).unwrap();
     let n0 = set.count(Kind::Fluid);
-    let params = Params::new(&c);
+    let params = Params::new(&c, &set.domain);
     let period = set.domain.dp / params.inflow.unwrap();
     let mut b = CpuBackend::new(
         params.clone(),

@@ -105,7 +105,7 @@ pub fn particle_counts(total: usize, fluid: usize, wall: usize, buffer: usize) -
 /// there are removed first.
 pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<Done, String> {
     let (case, set) = (&job.case, &job.set);
-    let params = Params::new(case);
+    let params = Params::new(case, &set.domain);
     let mut backend = backend(choice, &params, set, threads)?;
     let _lock = crate::io::outdir::lock(&job.out)?;
     let (frames, files) = crate::io::outdir::clear(&job.out, &case.name)?;

@@ -32,6 +32,19 @@ pub struct Grid {
 }
 
 impl Grid {
+    /// The grid a run's neighbour search uses: cells of the kernel's
+    /// [`cell_size`](crate::physics::kernel::cell_size) over the domain's
+    /// bounds, periodic in x where the domain is (both backends).
+    pub fn for_run(params: &super::Params, domain: &crate::geometry::Domain) -> Grid {
+        let (lo, hi) = domain.bounds;
+        Grid::new(
+            params.dim,
+            lo,
+            hi,
+            crate::physics::kernel::cell_size(params.h()),
+            domain.periodic_x,
+        )
+    }
     /// A grid over `lo..hi` with cells of at least `min_cell`. With a period
     /// `(x0, x1)`, x is divided into whole cells of the period; the period
     /// must hold at least 3 cells so the neighbour stencil does not wrap onto

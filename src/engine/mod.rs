@@ -50,13 +50,58 @@ impl State {
     }
 }
 
+/// Particles created, converted and removed by the buffers.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Exchange {
+    /// New inlet buffer particles.
+    pub created: u64,
+    /// Inlet buffer → fluid.
+    pub entered: u64,
+    /// Fluid → outlet buffer.
+    pub left: u64,
+    /// Outlet buffer particles past the buffer's end.
+    pub removed: u64,
+}
+
+/// A fluid particle's density may leave ρ0 by this fraction before the run is
+/// stopped as blown up (both backends).
+pub const DENSITY_LIMIT: f64 = 0.05;
+/// A fluid particle this many spacings outside every fluid box has gone
+/// through a wall (both backends).
+pub const WALL_MARGIN_SPACINGS: f64 = 0.5;
+
+/// Why a step did not complete.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StepError {
+    /// The solution is no longer physical (the state is the last good step).
+    Failure(Failure),
+    /// The device failed (a GPU lost, out of memory, a mapping refused).
+    Device(String),
+}
+
+impl fmt::Display for StepError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            StepError::Failure(e) => e.fmt(f),
+            StepError::Device(e) => write!(f, "the device failed: {e}"),
+        }
+    }
+}
+
+impl From<Failure> for StepError {
+    fn from(f: Failure) -> Self {
+        StepError::Failure(f)
+    }
+}
+
 /// Why a run stopped early because the solution is no longer physical.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FailureReason {
     NotFinite,
-    /// ρ/ρ0 − 1 outside ±5%.
+    /// ρ/ρ0 − 1 outside ±[`DENSITY_LIMIT`].
     Density(f64),
-    /// A fluid particle went through the wall surface (by more than dp/2).
+    /// A fluid particle went through the wall surface (by more than
+    /// [`WALL_MARGIN_SPACINGS`] dp).
     InsideWall,
 }
 
@@ -74,7 +119,11 @@ impl fmt::Display for Failure {
         let what = match &self.reason {
             FailureReason::NotFinite => "a non-finite value (NaN or infinity)".to_string(),
             FailureReason::Density(d) => {
-                format!("a density {:+.2}% off the reference (limit ±5%)", d * 100.0)
+                format!(
+                    "a density {:+.2}% off the reference (limit ±{}%)",
+                    d * 100.0,
+                    crate::io::format::num(DENSITY_LIMIT * 100.0)
+                )
             }
             FailureReason::InsideWall => "a fluid particle inside a wall".to_string(),
         };
@@ -110,7 +159,7 @@ pub trait Backend {
     /// The device it runs on, for the log and the report.
     fn describe(&self) -> String;
     /// Advance one step. On failure the state is left at the last good step.
-    fn step(&mut self) -> Result<StepInfo, Failure>;
+    fn step(&mut self) -> Result<StepInfo, StepError>;
     /// The current state, with pressures filled in (the GPU backend
     /// downloads it: ask for `time` and `steps` where they are enough).
     fn state(&mut self) -> &State;
@@ -129,7 +178,7 @@ pub trait Backend {
         1
     }
     /// What the inlet/outlet buffers created, converted and removed.
-    fn exchange(&self) -> Option<cpu::Exchange> {
+    fn exchange(&self) -> Option<Exchange> {
         None
     }
 }
@@ -140,7 +189,7 @@ pub trait Backend {
 pub fn first_failure(s: &State, params: &Params, domain: &Domain) -> Option<Failure> {
     use rayon::prelude::*;
     let rho0 = params.rho0();
-    let margin = 0.5 * params.dp;
+    let margin = params.wall_margin();
     // Buffers and no-slip walls hold densities extrapolated from the
     // fluid's (an impulsive start's pressure wave, linearly continued,
     // can pass 5% there); the fluid's own check catches what matters.
@@ -156,7 +205,7 @@ pub fn first_failure(s: &State, params: &Params, domain: &Domain) -> Option<Fail
             let finite = p.iter().chain(v.iter()).all(|x| x.is_finite()) && s.drho[i].is_finite();
             let reason = if !finite {
                 FailureReason::NotFinite
-            } else if (s.drho[i] / rho0).abs() > 0.05 && !derived(s.kind[i]) {
+            } else if (s.drho[i] / rho0).abs() > DENSITY_LIMIT && !derived(s.kind[i]) {
                 FailureReason::Density(s.drho[i] / rho0)
             } else if s.kind[i] == Kind::Fluid && inside_wall(domain, p, margin) {
                 FailureReason::InsideWall

@@ -1,9 +1,8 @@
-//! Run parameters derived from the checked case: kernel, equation of state
-//! (with the automatic sound speed), models, limits.
+//! The engine's run parameters: kernel, equation of state, models, the
+//! particle mass and lattice sum, the blow-up limits. Built from the `Domain`
+//! and the case's settings by `crate::numerics` (the engine never sees the case).
 
-use crate::analytic;
-use crate::case::{Case, Integrator, SoundSpeed, ViscosityModel, WallModel, XBoundary};
-use crate::io::format::{num, sig};
+use crate::case::{Integrator, ViscosityModel, WallModel};
 use crate::physics::eos::Eos;
 use crate::physics::kernel::Kernel;
 use crate::physics::shifting;
@@ -12,6 +11,11 @@ use crate::physics::shifting;
 pub struct Params {
     pub dim: usize,
     pub dp: f64,
+    /// ρ0·dp^dim, kg (kg/m in 2D): the mass of every particle (the Domain's).
+    pub particle_mass: f64,
+    /// Σⱼ mⱼWᵢⱼ over a perfect lattice (the summation density of a full
+    /// neighbourhood), for the shifting's relaxation.
+    pub lattice_sum: f64,
     pub kernel: Kernel,
     pub eos: Eos,
     pub nu: f64,
@@ -39,35 +43,6 @@ pub struct Params {
 }
 
 impl Params {
-    pub fn new(case: &Case) -> Self {
-        let h = case.smoothing_length();
-        let (c0, sound_reason, u_ref) = sound_speed(case);
-        Params {
-            dim: case.dim,
-            dp: case.particles.spacing,
-            kernel: Kernel::new(h, case.dim),
-            eos: Eos::new(case.fluid.density, c0),
-            nu: case.fluid.viscosity,
-            eta2: 0.01 * h * h,
-            g: [case.body_force, 0.0, 0.0],
-            cfl: case.time.cfl,
-            integrator: case.time.integrator,
-            viscosity: case.physics.viscosity,
-            wall: case.physics.wall,
-            delta: case.physics.diffusion.unwrap_or(0.0),
-            sound_reason,
-            u_ref,
-            inflow: match &case.x_boundary {
-                XBoundary::InletOutlet { inlet, .. } => Some(inlet.velocity),
-                XBoundary::Periodic => None,
-            },
-            outlet_pressure: match &case.x_boundary {
-                XBoundary::InletOutlet { outlet, .. } => outlet.pressure,
-                XBoundary::Periodic => 0.0,
-            },
-            shifting: !case.is_periodic(),
-        }
-    }
     pub fn h(&self) -> f64 {
         self.kernel.h
     }
@@ -88,80 +63,14 @@ impl Params {
             0.0
         }
     }
-}
-
-/// The automatic sound speed: the smallest c0 with Mach ≤ 0.1 at the
-/// expected peak velocity and the expected viscous pressure drop ≤ 1% of
-/// ρ0c0² (so density stays within ~1% of ρ0). The "10 × u_max" rule alone
-/// gives c0 ~ 1e-3 m/s here, far too soft for pressure-driven flow. With an
-/// inlet and an outlet the whole drop stands as a static pressure at the
-/// inlet (a periodic case balances its body force by shear instead), and
-/// it is larger than the estimate (the entrance loss: measured 0.0169 Pa
-/// against 0.0150 Pa on a 2D developing channel), and where the plug inflow
-/// meets the no-slip walls the corner adds a density spike about as large
-/// again (0.54% of ρ0 at the inlet with the drop at 0.25%). So there the drop
-/// must stay below 0.2% to keep the density next to the inlet within 0.5%.
-/// Returns (c0, reason, u_ref).
-fn sound_speed(case: &Case) -> (f64, String, f64) {
-    let (q, dp_visc) = analytic::lubrication(case);
-    let a_min = case
-        .channel
-        .segments
-        .iter()
-        .map(|s| s.section.area())
-        .fold(f64::INFINITY, f64::min);
-    // Peak over mean is 1.5 for plates and ~2.1 for a square duct.
-    let peak = if case.dim == 2 { 1.5 } else { 2.1 };
-    let mut u_ref = peak * q / a_min;
-    if let XBoundary::InletOutlet { inlet, .. } = &case.x_boundary {
-        u_ref = u_ref.max(inlet.velocity);
+    /// The neighbour lists' skin, m: a list is rebuilt once a particle has
+    /// moved half of it.
+    pub fn skin(&self) -> f64 {
+        crate::physics::kernel::SKIN * self.h()
     }
-    let rho0 = case.fluid.density;
-    let c_mach = 10.0 * u_ref;
-    let fraction = if case.is_periodic() { 0.01 } else { 0.002 };
-    let c_visc = (dp_visc / (fraction * rho0)).sqrt();
-    match case.physics.sound {
-        SoundSpeed::Fixed(c) => (
-            c,
-            format!(
-                "sound speed {} m/s as given (Mach {} at u ≈ {} m/s; viscous Δp ≈ {} Pa = {} ρ0c²)",
-                num(c),
-                sig(u_ref / c, 3),
-                num(u_ref),
-                num(dp_visc),
-                sig(dp_visc / (rho0 * c * c), 3)
-            ),
-            u_ref,
-        ),
-        SoundSpeed::Auto => {
-            let c = c_mach.max(c_visc);
-            if c <= 0.0 {
-                // Nothing drives the flow: any stiffness holds the fluid at rest.
-                return (
-                    1e-3,
-                    "sound speed 1e-3 m/s (auto): no flow is expected".into(),
-                    0.0,
-                );
-            }
-            let why = if c_visc >= c_mach {
-                format!(
-                    "viscous pressure drop ≈ {} Pa must stay below {}% of ρ0c² (Mach 0.1 would need only {} m/s)",
-                    num(dp_visc),
-                    num(fraction * 100.0),
-                    num(c_mach)
-                )
-            } else {
-                format!(
-                    "Mach 0.1 at the expected peak velocity {} m/s (the viscous pressure drop would need only {} m/s)",
-                    num(u_ref),
-                    num(c_visc)
-                )
-            };
-            (
-                c,
-                format!("sound speed {} m/s (auto): {why}", num(c)),
-                u_ref,
-            )
-        }
+    /// How far outside the fluid boxes a fluid particle counts as through a
+    /// wall, m.
+    pub fn wall_margin(&self) -> f64 {
+        super::WALL_MARGIN_SPACINGS * self.dp
     }
 }

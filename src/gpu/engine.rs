@@ -15,10 +15,9 @@
 
 use super::{grid as workgroups, scan::Scan, sort::CountingSort, Gpu, GpuError};
 use crate::case::{Integrator, ViscosityModel, WallModel};
-use crate::engine::cpu::Exchange;
 use crate::engine::grid::Grid;
 use crate::engine::{
-    first_failure, nearest_surface, Backend, Failure, Params, Rates, State, StepInfo,
+    first_failure, nearest_surface, Backend, Exchange, Params, Rates, State, StepError, StepInfo,
 };
 use crate::geometry::{Domain, Kind};
 
@@ -237,15 +236,8 @@ impl GpuBackend {
         }
         let n = state.len();
         let h = params.h();
-        let skin = crate::physics::kernel::SKIN * h;
-        let (lo, hi) = domain.bounds;
-        let grid = Grid::new(
-            params.dim,
-            lo,
-            hi,
-            crate::physics::kernel::cell_size(h),
-            domain.periodic_x,
-        );
+        let skin = params.skin();
+        let grid = Grid::for_run(&params, &domain);
         let origin = grid.origin();
         let size = grid.size();
         let quantum: [f64; 3] = std::array::from_fn(|a| size[a] / QUANTA);
@@ -296,7 +288,7 @@ impl GpuBackend {
             regions.push([r.x.1 as f32, r.y.1 as f32, r.z.1 as f32, 0.0]);
         }
         let max_id = state.id.iter().copied().max().unwrap_or(0) as usize;
-        let m0 = params.rho0() * params.dp.powi(params.dim as i32);
+        let m0 = params.particle_mass;
         let mut mass = vec![0.0; max_id + 1];
         for (&i, &m) in state.id.iter().zip(&state.mass) {
             mass[i as usize] = m;
@@ -382,8 +374,8 @@ impl GpuBackend {
             ],
             misc: [row, (regions.len() / 2) as u32, 0, 0],
             check: [
-                (0.5 * params.dp) as f32,
-                0.05,
+                params.wall_margin() as f32,
+                crate::engine::DENSITY_LIMIT as f32,
                 (params.delta * h * params.eos.c0) as f32,
                 params.background_pressure() as f32,
             ],
@@ -393,7 +385,7 @@ impl GpuBackend {
                 params.inflow.unwrap_or(0.0) as f32,
                 params.outlet_pressure as f32,
                 m0 as f32,
-                crate::physics::shifting::lattice_sum(&k, params.dp, params.dim, m0) as f32,
+                params.lattice_sum as f32,
             ],
             // Slabs: count and per cell column (0: shifting off).
             ids: [
@@ -844,14 +836,16 @@ impl Backend for GpuBackend {
         format!("GPU, {}", self.gpu.describe())
     }
 
-    fn step(&mut self) -> Result<StepInfo, Failure> {
+    fn step(&mut self) -> Result<StepInfo, StepError> {
         self.cache = None;
         if self.dirty || self.moved > 0.5 * self.skin {
             // A sort fails only for arrays the device cannot hold (the lists
             // fall back to walking the cells): a case that outgrew the
-            // device mid-run, which the Failure reasons do not cover.
+            // device mid-run: a device error, not a physical failure.
             if let Err(e) = self.sort() {
-                panic!("re-sorting the particles on the GPU: {e}");
+                return Err(StepError::Device(format!(
+                    "re-sorting the particles on the GPU: {e}"
+                )));
             }
         }
         let (enc, verlet) = match self.params.integrator {
@@ -874,7 +868,7 @@ impl Backend for GpuBackend {
                     self.copy(&mut enc, &self.b.vel0, &self.b.vel);
                 }
                 self.gpu.queue.submit([enc.finish()]);
-                return Err(f);
+                return Err(f.into());
             }
         }
         self.time += dt;

@@ -629,6 +629,9 @@ fn stopped_because(result: &RunResult) -> String {
         Outcome::BlewUp { message, step, id } => format!(
             "it blew up at step {step} (particle {id}): {message}; the last good state (t = {t} s) is kept"
         ),
+        Outcome::DeviceFailed { message, step } => format!(
+            "the device failed at step {step}: {message}; the last good state (t = {t} s) is kept"
+        ),
     }
 }
 

@@ -5,7 +5,7 @@
 pub mod probes;
 
 use crate::case::{Case, Probe};
-use crate::engine::{Backend, Failure, Params, State};
+use crate::engine::{Backend, Failure, Params, State, StepError};
 use crate::geometry::{Domain, Kind, ParticleSet};
 use crate::io::atomic::write_atomic;
 use crate::io::format::num;
@@ -39,6 +39,11 @@ pub enum Outcome {
         message: String,
         step: u64,
         id: u32,
+    },
+    /// The device failed (not the physics): the last good state is kept.
+    DeviceFailed {
+        message: String,
+        step: u64,
     },
 }
 
@@ -156,7 +161,7 @@ pub struct RunResult {
     pub frames: Vec<(f64, String)>,
     /// Inlet/outlet cases: particles created, converted and removed, and the
     /// fluid count at the end.
-    pub exchange: Option<crate::engine::cpu::Exchange>,
+    pub exchange: Option<crate::engine::Exchange>,
     pub fluid_final: usize,
     /// Inlet velocity × the inlet section as built: the flow rate every
     /// station must carry (inlet/outlet cases).
@@ -550,8 +555,15 @@ pub fn run(
         }
         match backend.step() {
             Ok(info) => last_dt = info.dt,
-            Err(f) => {
+            Err(StepError::Failure(f)) => {
                 outcome = blew_up(&f);
+                break;
+            }
+            Err(StepError::Device(message)) => {
+                outcome = Outcome::DeviceFailed {
+                    message,
+                    step: backend.steps(),
+                };
                 break;
             }
         }

@@ -5,7 +5,10 @@
 //! bit-identical for the same input whatever the number of threads.
 
 use super::grid::Grid;
-use super::{first_failure, nearest_surface, Backend, Failure, Params, Rates, State, StepInfo};
+use super::{
+    first_failure, nearest_surface, Backend, Exchange, Failure, Params, Rates, State, StepError,
+    StepInfo,
+};
 use crate::case::{Integrator, ViscosityModel, WallModel};
 use crate::geometry::{Domain, Kind};
 use crate::physics::{
@@ -27,8 +30,6 @@ pub struct CpuBackend {
     shift: Vec<[f64; 3]>,
     /// Σⱼ mⱼWᵢⱼ of the last evaluation (fluid, shifting on).
     wsum: Vec<f64>,
-    /// The same sum over a perfect lattice.
-    lattice_sum: f64,
     /// Where the shift's mean streamwise part is removed (shifting on).
     slabs: Option<shifting::Slabs>,
     /// Velocity a wall particle shows the viscous term (no-slip model).
@@ -83,19 +84,6 @@ struct Buffers {
     pressure: f64,
     next_id: u32,
     counts: Exchange,
-}
-
-/// Particles created, converted and removed by the buffers.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
-pub struct Exchange {
-    /// New inlet buffer particles.
-    pub created: u64,
-    /// Inlet buffer → fluid.
-    pub entered: u64,
-    /// Fluid → outlet buffer.
-    pub left: u64,
-    /// Outlet buffer particles past the buffer's end.
-    pub removed: u64,
 }
 
 /// The mirror image of a buffer particle across its plane.
@@ -295,12 +283,12 @@ struct Relaxation<'a> {
 }
 
 impl<'a> Relaxation<'a> {
-    fn new(p: &Params, lattice: f64, wsum: &'a [f64], dt: f64) -> Self {
+    fn new(p: &Params, wsum: &'a [f64], dt: f64) -> Self {
         Relaxation {
             on: p.shifting,
             a: shifting::rate(dt, p.eos.c0, p.h()),
             rho0: p.rho0(),
-            lattice,
+            lattice: p.lattice_sum,
             wsum,
         }
     }
@@ -352,16 +340,8 @@ impl CpuBackend {
                 format!("cannot start {threads} CPU threads ({e}); ask for fewer with --threads")
             })?;
         let threads = pool.current_num_threads();
-        let h = params.h();
-        let skin = crate::physics::kernel::SKIN * h;
-        let (lo, hi) = domain.bounds;
-        let grid = Grid::new(
-            params.dim,
-            lo,
-            hi,
-            crate::physics::kernel::cell_size(h),
-            domain.periodic_x,
-        );
+        let skin = params.skin();
+        let grid = Grid::for_run(&params, &domain);
         let slabs = params.slabs(&grid);
         let n = state.len();
         let mirror = state
@@ -391,7 +371,6 @@ impl CpuBackend {
             ddrho: vec![0.0; n],
             shift: vec![[0.0; 3]; n],
             wsum: vec![0.0; n],
-            lattice_sum: 0.0,
             slabs,
             wall_v: vec![[0.0; 3]; n],
             pos0: Vec::new(),
@@ -427,8 +406,6 @@ impl CpuBackend {
             });
         }
         b.sort();
-        let m0 = b.params.rho0() * b.params.dp.powi(b.params.dim as i32);
-        b.lattice_sum = shifting::lattice_sum(&b.params.kernel, b.params.dp, b.params.dim, m0);
         Ok(b)
     }
 
@@ -484,7 +461,7 @@ impl CpuBackend {
             self.dirty = true;
         }
         let buf = self.buffers.as_mut().unwrap();
-        let m0 = self.params.rho0() * self.params.dp.powi(self.params.dim as i32);
+        let m0 = self.params.particle_mass;
         let s = &mut self.state;
         for p in created {
             s.pos.push(p);
@@ -975,7 +952,7 @@ impl CpuBackend {
         self.moved += vmax * dt;
         self.state.time += dt;
         self.state.step += 1;
-        Relaxation::new(&self.params, self.lattice_sum, &self.wsum, dt)
+        Relaxation::new(&self.params, &self.wsum, dt)
             .apply(&self.pool, &mut self.state);
         if let Some(f) = self.check() {
             std::mem::swap(&mut self.state.pos, &mut self.pos0);
@@ -1058,7 +1035,7 @@ impl CpuBackend {
         }
         trial.time += dt;
         trial.step += 1;
-        Relaxation::new(&self.params, self.lattice_sum, &self.wsum, dt)
+        Relaxation::new(&self.params, &self.wsum, dt)
             .apply(&self.pool, &mut trial);
         let old = std::mem::replace(&mut self.state, trial);
         if let Some(f) = self.check() {
@@ -1077,7 +1054,7 @@ impl Backend for CpuBackend {
         format!("CPU, {} thread(s)", self.threads)
     }
 
-    fn step(&mut self) -> Result<StepInfo, Failure> {
+    fn step(&mut self) -> Result<StepInfo, StepError> {
         // Whatever happens (also a failed step, restored), rates() overwrote them.
         self.pressure_stale = true;
         if self.dirty || self.moved > 0.5 * self.skin {

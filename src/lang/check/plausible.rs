@@ -7,11 +7,10 @@
 //! ("Plausibility").
 //!
 //! The sound speed and the time step come from the engine's own functions
-//! ([`Params::new`], [`crate::physics::timestep::dt`]), so what is checked here is what the
+//! ([`crate::numerics::sound_speed`], [`crate::physics::timestep::dt`]), so what is checked here is what the
 //! run will use.
 
 use crate::case::{Case, SoundSpeed, Span, XBoundary};
-use crate::engine::params::Params;
 use crate::estimate::{self, StepLimit};
 use crate::io::format::num;
 use crate::lang::diagnostic::Diagnostic;
@@ -143,7 +142,7 @@ fn steps(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
     if limit == StepLimit::Viscous {
         return;
     }
-    let p = Params::new(case);
+    let p = crate::numerics::sound_speed(case);
     let dt = expected_dt(case);
     let end = case.time.end;
     let facts = format!(
@@ -161,7 +160,7 @@ fn steps(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
             let help = if passes(&auto) {
                 format!(
                     "write `sound auto` (c0 = {} m/s for this case, {} steps)",
-                    num(Params::new(&auto).eos.c0),
+                    num(crate::numerics::sound_speed(&auto).c0),
                     steps_text(expected_steps(&auto))
                 )
             } else {
@@ -222,7 +221,7 @@ fn steps(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
             let why = match limit {
                 StepLimit::Acoustic => format!(
                     "with `sound auto` the sound speed follows the flow: c0 = {} m/s for an expected peak velocity of {} m/s",
-                    num(p.eos.c0),
+                    num(p.c0),
                     num(p.u_ref)
                 ),
                 _ => format!("the force limit √(h/|g|) of the step binds (expected peak velocity {} m/s)", num(p.u_ref)),
@@ -261,7 +260,7 @@ fn mach(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
     let SoundSpeed::Fixed(c0) = case.physics.sound else {
         return;
     };
-    let p = Params::new(case);
+    let p = crate::numerics::sound_speed(case);
     let mach = p.u_ref / c0;
     // (NaN, from no expected flow, is not judged.)
     if mach.is_nan() || mach <= MAX_MACH {
@@ -269,7 +268,7 @@ fn mach(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
     }
     let mut auto = case.clone();
     auto.physics.sound = SoundSpeed::Auto;
-    let c_auto = Params::new(&auto).eos.c0;
+    let c_auto = crate::numerics::sound_speed(&auto).c0;
     out.push(
         Diagnostic::warning(
             "chan::mach",
@@ -421,7 +420,7 @@ fn outlet(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
     if p == 0.0 {
         return;
     }
-    let eos = Params::new(case).eos;
+    let eos = crate::numerics::eos(case);
     // The largest |p| that keeps the density within the warning band, on
     // either side (tension is the tighter one).
     let band = eos
