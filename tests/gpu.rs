@@ -66,7 +66,7 @@ fn prefix_sum_matches_the_cpu() {
     .enumerate()
     {
         let v = values(n, 11 + k as u64, 16);
-        assert_eq!(scan.exclusive(g, &v), cpu_exclusive(&v), "n = {n}");
+        assert_eq!(scan.exclusive(g, &v).unwrap(), cpu_exclusive(&v), "n = {n}");
     }
 }
 
@@ -75,7 +75,7 @@ proptest! {
     #[test]
     fn prefix_sum_random(v in prop::collection::vec(0u32..1000, 0..5000)) {
         if let Some(g) = gpu() {
-            prop_assert_eq!(Scan::new(g).exclusive(g, &v), cpu_exclusive(&v));
+            prop_assert_eq!(Scan::new(g).exclusive(g, &v).unwrap(), cpu_exclusive(&v));
         }
     }
 }
@@ -110,6 +110,22 @@ fn counting_sort_matches_a_stable_cpu_sort() {
     }
 }
 
+/// A read-back the device refuses (here: a buffer that cannot be mapped)
+/// is an error that says what was being read, not a panic.
+#[test]
+fn a_refused_read_back_is_an_error() {
+    let Some(g) = gpu() else { return };
+    let buf = g.upload("not mappable", &[1u32, 2, 3]);
+    let e = g
+        .read_mapped::<u32>(&buf, "reading a test buffer")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.starts_with("the GPU failed while reading a test buffer: "),
+        "{e}"
+    );
+}
+
 /// A buffer larger than the device allows is a message with the numbers.
 #[test]
 fn too_big_is_a_message() {
@@ -132,7 +148,7 @@ use chan::engine::Params;
 use chan::gpu::shaders;
 use chan::gpu::uniforms::{Counts, Uniforms};
 use chan::physics::{
-    boundary::MirrorFit, continuity, diffusion, diffusion::GradientSum, kernel, momentum, shifting,
+    boundary::MirrorFit, continuity, diffusion, diffusion::GradientSum, momentum, shifting,
     timestep, viscosity,
 };
 use wgpu::naga;
@@ -437,9 +453,10 @@ impl Terms {
             10.0 * dp
         ));
         assert!(!checked.has_errors(), "{:#?}", checked.diagnostics);
-        let params = Params::new(&checked.case.unwrap());
-        let cell = kernel::cell_size(params.h());
-        let grid = Grid::new(2, [0.0; 3], [10.0 * dp, gap, 0.0], cell, None);
+        let case = checked.case.unwrap();
+        let set = chan::geometry::build(&case).expect("builds");
+        let params = Params::new(&case, &set.domain);
+        let grid = Grid::for_run(&params, &set.domain);
         let counts = Counts {
             particles: 1,
             capacity: 1,
@@ -471,7 +488,10 @@ impl Terms {
             items,
             outputs,
         );
-        out.iter().map(|o| o.map(|x| x as f64)).collect()
+        out.expect("the probe ran")
+            .iter()
+            .map(|o| o.map(|x| x as f64))
+            .collect()
     }
 }
 

@@ -16,10 +16,9 @@
 use super::uniforms::{Counts, Uniforms};
 use super::{grid as workgroups, scan::Scan, sort::CountingSort, Gpu, GpuError};
 use crate::case::{Integrator, WallModel};
-use crate::engine::cpu::Exchange;
 use crate::engine::grid::Grid;
 use crate::engine::{
-    first_failure, nearest_surface, Backend, Failure, Params, Rates, State, StepInfo,
+    first_failure, nearest_surface, Backend, Exchange, Params, Rates, State, StepError, StepInfo,
 };
 use crate::geometry::{Domain, Kind};
 
@@ -217,16 +216,8 @@ impl GpuBackend {
             )));
         }
         let n = state.len();
-        let h = params.h();
-        let skin = crate::physics::kernel::SKIN * h;
-        let (lo, hi) = domain.bounds;
-        let grid = Grid::new(
-            params.dim,
-            lo,
-            hi,
-            crate::physics::kernel::cell_size(h),
-            domain.periodic_x,
-        );
+        let skin = params.skin();
+        let grid = Grid::for_run(&params, &domain);
         let origin = grid.origin();
         let size = grid.size();
         let quantum: [f64; 3] = std::array::from_fn(|a| size[a] / QUANTA);
@@ -277,7 +268,7 @@ impl GpuBackend {
             regions.push([r.x.1 as f32, r.y.1 as f32, r.z.1 as f32, 0.0]);
         }
         let max_id = state.id.iter().copied().max().unwrap_or(0) as usize;
-        let m0 = params.rho0() * params.dp.powi(params.dim as i32);
+        let m0 = params.particle_mass;
         let mut mass = vec![0.0; max_id + 1];
         for (&i, &m) in state.id.iter().zip(&state.mass) {
             mass[i as usize] = m;
@@ -520,8 +511,8 @@ impl GpuBackend {
         self.scan.record(gpu, &mut enc, &b.nstart, live + 1);
         self.scan.record(gpu, &mut enc, &b.mstart, live + 1);
         gpu.queue.submit([enc.finish()]);
-        let total = gpu.download_range::<u32>(&b.nstart, live as usize, 1)[0] as u64;
-        let mtotal = gpu.download_range::<u32>(&b.mstart, live as usize, 1)[0] as u64;
+        let total = gpu.download_range::<u32>(&b.nstart, live as usize, 1)?[0] as u64;
+        let mtotal = gpu.download_range::<u32>(&b.mstart, live as usize, 1)?[0] as u64;
         // Lists keep their room between sorts (inlet cases sort every few
         // steps); they grow by a quarter when they must. Lists the device
         // cannot hold in one buffer are not built: the sums then walk the
@@ -582,7 +573,7 @@ impl GpuBackend {
     /// Role changes (after the check; they do nothing after a failed step),
     /// submit, then read info[0..9]: (max |a|, max μ, max speed, flag, dt,
     /// created, left, removed, entered).
-    fn finish(&self, mut enc: wgpu::CommandEncoder) -> [u32; INFO] {
+    fn finish(&self, mut enc: wgpu::CommandEncoder) -> Result<[u32; INFO], GpuError> {
         if self.exchange.is_some() {
             self.dispatch(&mut enc, &self.pipes.cross);
             self.scan
@@ -591,19 +582,10 @@ impl GpuBackend {
         }
         enc.copy_buffer_to_buffer(&self.b.info, 0, &self.b.staging, 0, (INFO * 4) as u64);
         self.gpu.queue.submit([enc.finish()]);
-        let slice = self.b.staging.slice(..);
-        slice.map_async(wgpu::MapMode::Read, |r| r.expect("map the step info"));
-        self.gpu
-            .device
-            .poll(wgpu::PollType::wait_indefinitely())
-            .expect("GPU poll");
-        let out: [u32; INFO] = {
-            let view = slice.get_mapped_range().expect("read the step info");
-            let w: &[u32] = bytemuck::cast_slice(&view);
-            std::array::from_fn(|k| w[k])
-        };
-        self.b.staging.unmap();
-        out
+        let w: Vec<u32> = self
+            .gpu
+            .read_mapped(&self.b.staging, "reading back the step's dt and limits")?;
+        Ok(std::array::from_fn(|k| w[k]))
     }
 
     /// Whether the sums walk neighbour lists (else the cells around them).
@@ -619,16 +601,16 @@ impl GpuBackend {
     }
 
     /// The rates at the current state (for comparing backends), by particle.
-    pub fn evaluate_rates(&mut self) -> Rates {
+    pub fn evaluate_rates(&mut self) -> Result<Rates, GpuError> {
         let mut enc = self.gpu.device.create_command_encoder(&Default::default());
         enc.clear_buffer(&self.b.info, 0, None);
         self.record_rates(&mut enc);
         self.gpu.queue.submit([enc.finish()]);
         let n = self.n as usize;
-        let rate: Vec<[f32; 4]> = self.gpu.download(&self.b.rate, n);
-        let id: Vec<u32> = self.gpu.download(&self.b.id, n);
-        let shift: Vec<[f32; 4]> = self.gpu.download(&self.b.shift, n);
-        Rates {
+        let rate: Vec<[f32; 4]> = self.gpu.download(&self.b.rate, n)?;
+        let id: Vec<u32> = self.gpu.download(&self.b.id, n)?;
+        let shift: Vec<[f32; 4]> = self.gpu.download(&self.b.shift, n)?;
+        Ok(Rates {
             id,
             acc: rate
                 .iter()
@@ -639,19 +621,19 @@ impl GpuBackend {
                 .iter()
                 .map(|r| [r[0] as f64, r[1] as f64, r[2] as f64, r[3] as f64])
                 .collect(),
-        }
+        })
     }
 
-    fn download_state(&self, time: f64, step: u64) -> State {
+    fn download_state(&self, time: f64, step: u64) -> Result<State, GpuError> {
         let n = self.n_alloc as usize;
         let g = &self.gpu;
-        let pos: Vec<[i32; 4]> = g.download(&self.b.pos, n);
-        let lo: Vec<[f32; 4]> = g.download(&self.b.poslo, n);
-        let vel: Vec<[f32; 4]> = g.download(&self.b.vel, n);
-        let pv: Vec<[f32; 4]> = g.download(&self.b.pv, n);
-        let cell: Vec<u32> = g.download(&self.b.cell, n);
-        let kind: Vec<u32> = g.download(&self.b.kind, n);
-        let id: Vec<u32> = g.download(&self.b.id, n);
+        let pos: Vec<[i32; 4]> = g.download(&self.b.pos, n)?;
+        let lo: Vec<[f32; 4]> = g.download(&self.b.poslo, n)?;
+        let vel: Vec<[f32; 4]> = g.download(&self.b.vel, n)?;
+        let pv: Vec<[f32; 4]> = g.download(&self.b.pv, n)?;
+        let cell: Vec<u32> = g.download(&self.b.cell, n)?;
+        let kind: Vec<u32> = g.download(&self.b.kind, n)?;
+        let id: Vec<u32> = g.download(&self.b.id, n)?;
         let origin = self.grid.origin();
         let size = self.grid.size();
         let (ny, nz) = (self.grid.n[1], self.grid.n[2]);
@@ -697,7 +679,7 @@ impl GpuBackend {
                     pv[i][3] as f64
                 });
         }
-        s
+        Ok(s)
     }
 
     /// A step's encoder: positions saved for undoing a failed step, the
@@ -742,32 +724,27 @@ impl GpuBackend {
         self.dispatch(&mut enc, &self.pipes.check);
         (enc, true)
     }
-}
 
-impl Backend for GpuBackend {
-    fn describe(&self) -> String {
-        format!("GPU, {}", self.gpu.describe())
-    }
-
-    fn step(&mut self) -> Result<StepInfo, Failure> {
+    /// The step itself; `Backend::step` runs it inside error scopes.
+    fn try_step(&mut self) -> Result<StepInfo, StepError> {
         self.cache = None;
         if self.dirty || self.moved > 0.5 * self.skin {
             // A sort fails only for arrays the device cannot hold (the lists
             // fall back to walking the cells): a case that outgrew the
-            // device mid-run, which the Failure reasons do not cover.
-            if let Err(e) = self.sort() {
-                panic!("re-sorting the particles on the GPU: {e}");
-            }
+            // device mid-run: a device error, not a physical failure.
+            self.sort().map_err(|e| {
+                StepError::Device(format!("re-sorting the particles on the GPU: {e}"))
+            })?;
         }
         let (enc, verlet) = match self.params.integrator {
             Integrator::Symplectic => self.symplectic(),
             Integrator::Verlet { full_step_every } => self.verlet(full_step_every),
         };
-        let info = self.finish(enc);
+        let info = self.finish(enc)?;
         let dt = f32::from_bits(info[4]) as f64;
         let vmax = f32::from_bits(info[2]) as f64;
         if info[3] != 0 {
-            let trial = self.download_state(self.time + dt, self.step + 1);
+            let trial = self.download_state(self.time + dt, self.step + 1)?;
             if let Some(f) = first_failure(&trial, &self.params, &self.domain) {
                 let mut enc = self.gpu.device.create_command_encoder(&Default::default());
                 self.copy(&mut enc, &self.b.save_pos, &self.b.pos);
@@ -779,7 +756,7 @@ impl Backend for GpuBackend {
                     self.copy(&mut enc, &self.b.vel0, &self.b.vel);
                 }
                 self.gpu.queue.submit([enc.finish()]);
-                return Err(f);
+                return Err(f.into());
             }
         }
         self.time += dt;
@@ -805,10 +782,29 @@ impl Backend for GpuBackend {
         }
         Ok(StepInfo { dt })
     }
+}
+
+impl Backend for GpuBackend {
+    fn describe(&self) -> String {
+        format!("GPU, {}", self.gpu.describe())
+    }
+
+    fn step(&mut self) -> Result<StepInfo, StepError> {
+        let scopes = self.gpu.error_scopes();
+        let result = self.try_step();
+        // A device error inside the step outranks its result, which it may
+        // have spoiled.
+        scopes.pop("running a step")?;
+        result
+    }
 
     fn state(&mut self) -> &State {
         if self.cache.is_none() {
-            self.cache = Some(self.download_state(self.time, self.step));
+            // `Backend::state` has no way to report a device error.
+            let s = self
+                .download_state(self.time, self.step)
+                .unwrap_or_else(|e| panic!("downloading the particles: {e}"));
+            self.cache = Some(s);
         }
         self.cache.as_ref().unwrap()
     }

@@ -31,6 +31,38 @@ pub enum GpuError {
     TooBig { what: String, need: u64, limit: u64 },
     #[error("{0} not on the GPU yet")]
     Unsupported(String),
+    /// The device refused or lost work after it was set up: a read-back
+    /// that could not be mapped, a lost device, a command it rejected, or
+    /// memory it ran out of.
+    #[error("the GPU failed while {0}")]
+    Failed(String),
+}
+
+impl From<GpuError> for crate::engine::StepError {
+    fn from(e: GpuError) -> Self {
+        crate::engine::StepError::Device(e.to_string())
+    }
+}
+
+/// Error scopes around a stretch of GPU work: what the device reports
+/// inside them comes back as a [`GpuError`] instead of wgpu's default
+/// handler, which panics.
+pub(crate) struct ErrorScopes {
+    validation: wgpu::ErrorScopeGuard,
+    memory: wgpu::ErrorScopeGuard,
+}
+
+impl ErrorScopes {
+    /// The first error reported since the scopes were pushed, if any.
+    pub(crate) fn pop(self, doing: &str) -> Result<(), GpuError> {
+        // Innermost first.
+        let validation = pollster::block_on(self.validation.pop());
+        let memory = pollster::block_on(self.memory.pop());
+        match validation.or(memory) {
+            Some(e) => Err(GpuError::Failed(format!("{doing}: {e}"))),
+            None => Ok(()),
+        }
+    }
 }
 
 impl Gpu {
@@ -150,7 +182,11 @@ impl Gpu {
     }
 
     /// Copy the first `len` elements of a buffer back to the CPU (waits).
-    pub fn download<T: bytemuck::Pod>(&self, buf: &wgpu::Buffer, len: usize) -> Vec<T> {
+    pub fn download<T: bytemuck::Pod>(
+        &self,
+        buf: &wgpu::Buffer,
+        len: usize,
+    ) -> Result<Vec<T>, GpuError> {
         self.download_range(buf, 0, len)
     }
 
@@ -160,12 +196,13 @@ impl Gpu {
         buf: &wgpu::Buffer,
         first: usize,
         len: usize,
-    ) -> Vec<T> {
+    ) -> Result<Vec<T>, GpuError> {
         let size = std::mem::size_of::<T>();
         let bytes = (len * size) as u64;
         if bytes == 0 {
-            return Vec::new();
+            return Ok(Vec::new());
         }
+        let scopes = self.error_scopes();
         let staging = self.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("download"),
             size: bytes,
@@ -175,18 +212,50 @@ impl Gpu {
         let mut enc = self.device.create_command_encoder(&Default::default());
         enc.copy_buffer_to_buffer(buf, (first * size) as u64, &staging, 0, bytes);
         self.queue.submit([enc.finish()]);
+        let out = self.read_mapped(&staging, "downloading a buffer");
+        scopes.pop("downloading a buffer")?;
+        out
+    }
+
+    /// Pushes error scopes for device errors (validation, out of memory).
+    pub(crate) fn error_scopes(&self) -> ErrorScopes {
+        ErrorScopes {
+            memory: self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory),
+            validation: self.device.push_error_scope(wgpu::ErrorFilter::Validation),
+        }
+    }
+
+    /// Maps a whole `MAP_READ` buffer after the work submitted so far,
+    /// copies it out and unmaps it; a refused mapping or a failed wait is
+    /// an error that says what was `doing`.
+    pub fn read_mapped<T: bytemuck::Pod>(
+        &self,
+        staging: &wgpu::Buffer,
+        doing: &str,
+    ) -> Result<Vec<T>, GpuError> {
+        let fail = |e: String| GpuError::Failed(format!("{doing}: {e}"));
+        // A refused mapping is also reported to the device's error handler.
+        let scopes = self.error_scopes();
         let slice = staging.slice(..);
-        slice.map_async(wgpu::MapMode::Read, |r| r.expect("map a staging buffer"));
+        let (sent, mapped) = std::sync::mpsc::channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            // The receiver is gone only if this function already returned.
+            let _ = sent.send(r);
+        });
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
-            .expect("GPU poll");
-        let view = slice
-            .get_mapped_range()
-            .expect("read a mapped staging buffer");
-        let out = bytemuck::cast_slice(&view).to_vec();
-        drop(view);
+            .map_err(|e| fail(e.to_string()))?;
+        mapped
+            .recv()
+            .map_err(|_| fail("the mapping was never answered".into()))?
+            .map_err(|e| fail(e.to_string()))?;
+        let out = {
+            let view = slice.get_mapped_range().map_err(|e| fail(e.to_string()))?;
+            bytemuck::cast_slice(&view).to_vec()
+        };
         staging.unmap();
-        out
+        scopes.pop(doing)?;
+        Ok(out)
     }
 
     /// Runs `entry` of the WGSL `source` over `items` workgroups (one
@@ -201,7 +270,7 @@ impl Gpu {
         input: &[[f32; 4]],
         items: u32,
         outputs_per_item: usize,
-    ) -> Vec<[f32; 4]> {
+    ) -> Result<Vec<[f32; 4]>, GpuError> {
         let module = self.module(entry, source);
         let entry_of = |binding, ty| wgpu::BindGroupLayoutEntry {
             binding,

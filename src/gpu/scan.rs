@@ -2,7 +2,7 @@
 //! workgroup memory, the block totals scanned recursively, then added back.
 //! Every level is one parallel dispatch; nothing is scanned serially.
 
-use super::{grid, Gpu};
+use super::{grid, Gpu, GpuError};
 
 #[repr(C)]
 #[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
@@ -63,7 +63,7 @@ impl Scan {
     }
 
     /// Scan `values` (upload, scan, download): for tests and one-off use.
-    pub fn exclusive(&self, gpu: &Gpu, values: &[u32]) -> Vec<u32> {
+    pub fn exclusive(&self, gpu: &Gpu, values: &[u32]) -> Result<Vec<u32>, GpuError> {
         let buf = gpu.upload("scan data", values);
         let mut enc = gpu.device.create_command_encoder(&Default::default());
         self.record(gpu, &mut enc, &buf, values.len() as u32);

@@ -47,8 +47,8 @@ impl CountingSort {
         let (order, ends) = self.record(gpu, &mut enc, &keys_buf, keys.len() as u32, cells)?;
         gpu.queue.submit([enc.finish()]);
         Ok(Sorted {
-            order: gpu.download(&order, keys.len()),
-            ends: gpu.download(&ends, cells as usize),
+            order: gpu.download(&order, keys.len())?,
+            ends: gpu.download(&ends, cells as usize)?,
         })
     }
 

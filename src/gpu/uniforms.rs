@@ -130,9 +130,9 @@ uniform_block! {
         pub verlet_full_step: u32,
         /// Neighbour lists are built (1; 0: every sum walks the 27 cells around it instead, for cases whose lists exceed the device's buffers).
         pub neighbour_lists: u32,
-        /// The wall check's margin, dp/2, m.
+        /// The wall check's margin (`Params::wall_margin`), m.
         pub wall_margin: f32,
-        /// The largest |ρ − ρ0|/ρ0 of a good step.
+        /// The largest |ρ − ρ0|/ρ0 of a good step (`engine::DENSITY_LIMIT`).
         pub density_limit: f32,
         /// δ·h·c0 of the density diffusion, m²/s (0: off).
         pub diffusion_coefficient: f32,
@@ -193,14 +193,13 @@ impl Uniforms {
     pub fn new(params: &Params, grid: &Grid, counts: Counts) -> Uniforms {
         let h = params.h();
         let k = params.kernel;
-        let skin = crate::physics::kernel::SKIN * h;
+        let skin = params.skin();
         let origin = grid.origin();
         let size = grid.size();
         let verlet_every = match params.integrator {
             Integrator::Verlet { full_step_every } => Some(full_step_every),
             Integrator::Symplectic => None,
         };
-        let m0 = params.rho0() * params.dp.powi(params.dim as i32);
         let slabs = params.slabs(grid);
         let f3 = |v: [f64; 3]| v.map(|x| x as f32);
         Uniforms {
@@ -237,8 +236,8 @@ impl Uniforms {
             region_count: counts.regions,
             verlet_full_step: 0,
             neighbour_lists: 0,
-            wall_margin: (0.5 * params.dp) as f32,
-            density_limit: 0.05,
+            wall_margin: params.wall_margin() as f32,
+            density_limit: crate::engine::DENSITY_LIMIT as f32,
             diffusion_coefficient: (params.delta * h * params.eos.c0) as f32,
             background_pressure: params.background_pressure() as f32,
             inlet_cell: 0,
@@ -251,9 +250,8 @@ impl Uniforms {
             inlet_depth: 0,
             inflow_velocity: params.inflow.unwrap_or(0.0) as f32,
             outlet_pressure: params.outlet_pressure as f32,
-            new_particle_mass: m0 as f32,
-            lattice_sum: crate::physics::shifting::lattice_sum(&k, params.dp, params.dim, m0)
-                as f32,
+            new_particle_mass: params.particle_mass as f32,
+            lattice_sum: params.lattice_sum as f32,
             next_id: counts.next_id,
             slab_count: slabs.map_or(0, |s| s.n as u32),
             slabs_per_cell: slabs.map_or(0, |s| s.per_cell as u32),
