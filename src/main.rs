@@ -1,7 +1,6 @@
 //! The `chan` command line.
 
 use chan::app::batch::Job;
-use chan::lang::check;
 use chan::lang::diagnostic::{self, Severity};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::io::{IsTerminal, Write as _};
@@ -216,25 +215,6 @@ fn overrides(args: &[String]) -> Result<Vec<chan::lang::overrides::Override>, u8
     Ok(sets)
 }
 
-/// Check a file's bytes with the overrides written in. Returns the name
-/// to show, the text the diagnostics point into, and the outcome; the
-/// case records the overrides.
-fn check_with(
-    path: &Path,
-    bytes: &[u8],
-    sets: &[chan::lang::overrides::Override],
-) -> (String, String, check::Checked) {
-    let name = path.display().to_string();
-    let (text, checked) = check::check_bytes(bytes);
-    if sets.is_empty() || std::str::from_utf8(bytes).is_err() {
-        return (name, text, checked);
-    }
-    let (text, checked) = chan::lang::overrides::check(&text, sets);
-    let list: Vec<String> = sets.iter().map(|o| o.text()).collect();
-    let name = format!("{name} with --set {}", list.join(" --set "));
-    (name, text, checked)
-}
-
 /// Read, check and compile a case (and, `for_run`, check that the engine
 /// can run it); diagnostics go to stderr.
 fn load(
@@ -247,7 +227,11 @@ fn load(
         eprintln!("error: cannot read {}: {e}", path.display());
         EXIT_IO
     })?;
-    let (name, text, checked) = check_with(path, &bytes, sets);
+    let chan::app::pipeline::Source {
+        name,
+        text,
+        checked,
+    } = chan::app::pipeline::check_source(path, &bytes, sets);
     if !checked.diagnostics.is_empty() {
         eprint!(
             "{}",
@@ -257,12 +241,7 @@ fn load(
     let Some(case) = checked.case else {
         return Err(EXIT_CASE);
     };
-    let runnable = || match for_run {
-        true => chan::geometry::runnable(&case),
-        false => Ok(()),
-    };
-    let built = chan::geometry::build(&case).and_then(|set| runnable().map(|_| set));
-    match built {
+    match chan::app::pipeline::build(&case, for_run) {
         Ok(set) => Ok((case, set)),
         Err(e) => {
             let d = diagnostic::Diagnostic::error(
@@ -324,7 +303,7 @@ fn run(
         eprintln!("note: {n}");
     }
     let out = out.unwrap_or_else(|| case.output.dir.clone());
-    chan::app::signals::install();
+    chan::run::signals::install();
     let Some(sweep) = case.sweep.clone() else {
         let job = Job {
             case,
@@ -348,14 +327,13 @@ fn run(
     // A sweep: one run per value, each in its own directory, then the fit.
     let name = chan::app::sweep::param_name(sweep.param);
     let mut jobs = Vec::new();
-    for (k, &v) in sweep.values.iter().enumerate() {
-        let mut pc = chan::app::sweep::apply(&case, sweep.param, v);
-        pc.name = format!("{}_{name}{}", case.name, k + 1);
-        match chan::geometry::build(&pc).and_then(|s| chan::geometry::runnable(&pc).map(|_| s)) {
+    for point in chan::app::pipeline::sweep_points(&case, &case.name, sweep.param, &sweep.values) {
+        let v = point.value;
+        match chan::app::pipeline::build(&point.case, true) {
             Ok(s) => jobs.push(Job {
-                case: pc,
+                case: point.case,
                 set: s,
-                out: out.join(format!("{name}_{}", k + 1)),
+                out: out.join(&point.dir),
                 input: Some(path.to_path_buf()),
             }),
             Err(e) => {
@@ -426,7 +404,7 @@ impl From<BackendChoice> for chan::app::batch::Where {
 }
 
 fn validate(opts: chan::validate::Options) -> ExitCode {
-    chan::app::signals::install();
+    chan::run::signals::install();
     match chan::validate::validate(&opts) {
         Ok((_, path)) => {
             println!("wrote {}", path.display());
@@ -456,12 +434,12 @@ fn exit_for(outcome: &chan::run::Outcome) -> ExitCode {
             ExitCode::from(EXIT_IO)
         }
         chan::run::Outcome::Interrupted => {
-            let by = chan::app::signals::received().map_or("a signal", |(_, name)| name);
+            let by = chan::run::signals::received().map_or("a signal", |(_, name)| name);
             let _ = writeln!(
                 std::io::stderr(),
                 "interrupted by {by}: frames so far, the .pvd and the report are valid"
             );
-            ExitCode::from(chan::app::signals::exit_code())
+            ExitCode::from(chan::run::signals::exit_code())
         }
         chan::run::Outcome::Steady { .. } => {
             let _ = writeln!(std::io::stdout(), "stopped: steady state");
@@ -488,7 +466,11 @@ fn check_files(
                 continue;
             }
         };
-        let (name, text, checked) = check_with(path, &bytes, sets);
+        let chan::app::pipeline::Source {
+            name,
+            text,
+            checked,
+        } = chan::app::pipeline::check_source(path, &bytes, sets);
         if !checked.diagnostics.is_empty() {
             eprint!(
                 "{}",

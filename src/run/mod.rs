@@ -3,6 +3,7 @@
 //! stops cleanly on a blow-up or an interrupt.
 
 pub mod probes;
+pub mod signals;
 
 use crate::case::{Case, Probe};
 use crate::engine::{Backend, Failure, Params, State, StepError};
@@ -544,7 +545,7 @@ pub fn run(
     let stride = backend.probe_stride().max(1);
     let outcome;
     loop {
-        if crate::app::signals::stop_requested() {
+        if crate::run::signals::stop_requested() {
             outcome = Outcome::Interrupted;
             break;
         }
@@ -738,7 +739,7 @@ pub fn run(
         last_dt,
         wall_seconds: started.elapsed().as_secs_f64(),
         signal: match outcome {
-            Outcome::Interrupted => crate::app::signals::received().map(|(_, n)| n.to_string()),
+            Outcome::Interrupted => crate::run::signals::received().map(|(_, n)| n.to_string()),
             _ => None,
         },
         outcome,

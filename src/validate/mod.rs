@@ -201,13 +201,9 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
     single.sweep = None;
     single.name = entry.name.clone();
     if let Some((param, values)) = sweep {
-        let pname = crate::app::sweep::param_name(param);
         out.sweep = Some(param);
-        for (k, &v) in values.iter().enumerate() {
-            let mut pc = crate::app::sweep::apply(&single, param, v);
-            pc.name = format!("{}_{pname}{}", entry.name, k + 1);
-            out.points
-                .push((v, run(pc, dir.join(format!("{pname}_{}", k + 1)))?));
+        for p in crate::app::pipeline::sweep_points(&single, &entry.name, param, &values) {
+            out.points.push((p.value, run(p.case, dir.join(&p.dir))?));
         }
     } else {
         out.main = Some(run(single.clone(), dir.clone())?);
@@ -223,8 +219,7 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
 }
 
 fn run(case: Case, out: PathBuf) -> Result<Run, String> {
-    let set = crate::geometry::build(&case)
-        .and_then(|set| crate::geometry::runnable(&case).map(|_| set))
+    let set = crate::app::pipeline::build(&case, true)
         .map_err(|e| format!("{}: cannot be run: {e} ({})", case.name, e.help))?;
     Ok(Run {
         source: out.clone(),

@@ -952,8 +952,7 @@ impl CpuBackend {
         self.moved += vmax * dt;
         self.state.time += dt;
         self.state.step += 1;
-        Relaxation::new(&self.params, &self.wsum, dt)
-            .apply(&self.pool, &mut self.state);
+        Relaxation::new(&self.params, &self.wsum, dt).apply(&self.pool, &mut self.state);
         if let Some(f) = self.check() {
             std::mem::swap(&mut self.state.pos, &mut self.pos0);
             std::mem::swap(&mut self.state.vel, &mut self.vel0);
@@ -1035,8 +1034,7 @@ impl CpuBackend {
         }
         trial.time += dt;
         trial.step += 1;
-        Relaxation::new(&self.params, &self.wsum, dt)
-            .apply(&self.pool, &mut trial);
+        Relaxation::new(&self.params, &self.wsum, dt).apply(&self.pool, &mut trial);
         let old = std::mem::replace(&mut self.state, trial);
         if let Some(f) = self.check() {
             self.state = old;

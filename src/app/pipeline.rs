@@ -1,0 +1,77 @@
+//! The one way from a file to a runnable case: read → check (with the
+//! `--set` overrides written in) → build → runnable, and the runs a sweep
+//! expands into. `chan check`, `compile`, `run` and `validate` all go
+//! through it, so they accept and refuse the same cases.
+
+use crate::app::sweep;
+use crate::case::{Case, SweepParam};
+use crate::geometry::{self, GeometryError, ParticleSet};
+use crate::lang::check::{self, Checked};
+use crate::lang::overrides::{self, Override};
+use std::path::Path;
+
+/// A case's text as checked: the name to show (with the overrides), the text
+/// the diagnostics point into, and the checker's outcome.
+pub struct Source {
+    pub name: String,
+    pub text: String,
+    pub checked: Checked,
+}
+
+/// Check a file's bytes with the overrides written in; the case records
+/// them.
+pub fn check_source(path: &Path, bytes: &[u8], sets: &[Override]) -> Source {
+    let name = path.display().to_string();
+    let (text, checked) = check::check_bytes(bytes);
+    if sets.is_empty() || std::str::from_utf8(bytes).is_err() {
+        return Source {
+            name,
+            text,
+            checked,
+        };
+    }
+    let (text, checked) = overrides::check(&text, sets);
+    let list: Vec<String> = sets.iter().map(|o| o.text()).collect();
+    Source {
+        name: format!("{name} with --set {}", list.join(" --set ")),
+        text,
+        checked,
+    }
+}
+
+/// The particles of a checked case, built; `for_run` also asks whether the
+/// engine can run it (the neighbour grid of a periodic channel).
+pub fn build(case: &Case, for_run: bool) -> Result<ParticleSet, GeometryError> {
+    let set = geometry::build(case)?;
+    if for_run {
+        geometry::runnable(case)?;
+    }
+    Ok(set)
+}
+
+/// One run of a sweep: the value, the case at it, and the directory it is
+/// written to (relative to the sweep's).
+pub struct SweepPoint {
+    pub value: f64,
+    pub case: Case,
+    pub dir: String,
+}
+
+/// The runs a sweep of `param` over `values` expands into, named
+/// `{base}_{param}{k}` in directories `{param}_{k}` (k from 1).
+pub fn sweep_points(case: &Case, base: &str, param: SweepParam, values: &[f64]) -> Vec<SweepPoint> {
+    let pname = sweep::param_name(param);
+    values
+        .iter()
+        .enumerate()
+        .map(|(k, &value)| {
+            let mut c = sweep::apply(case, param, value);
+            c.name = format!("{base}_{pname}{}", k + 1);
+            SweepPoint {
+                value,
+                case: c,
+                dir: format!("{pname}_{}", k + 1),
+            }
+        })
+        .collect()
+}
