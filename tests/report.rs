@@ -418,7 +418,7 @@ fn report_names_buffer_particles_and_records_provenance() {
         "{md}"
     );
     assert_eq!(
-        chan::app::batch::particle_counts(6464, 4800, 1424, 240),
+        chan::io::format::particle_counts(6464, 4800, 1424, 240),
         "6464 particles (4800 fluid, 1424 wall, 240 buffer)"
     );
     assert!(

@@ -90,16 +90,6 @@ pub fn backend(
     )?))
 }
 
-/// "N particles (F fluid, W wall, B buffer)", the buffer only where there
-/// is one: the same words on the console and in report.md.
-pub fn particle_counts(total: usize, fluid: usize, wall: usize, buffer: usize) -> String {
-    if buffer > 0 {
-        format!("{total} particles ({fluid} fluid, {wall} wall, {buffer} buffer)")
-    } else {
-        format!("{total} particles ({fluid} fluid, {wall} wall)")
-    }
-}
-
 /// Run one job on `threads` CPU threads (0: every core) and write its report.
 /// The job's directory is locked for the run, and a previous run's outputs
 /// there are removed first.
@@ -128,7 +118,12 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
     eprintln!(
         "{}: {} on {}",
         case.name,
-        particle_counts(set.len(), c.fluid, c.wall, c.inlet_buffer + c.outlet_buffer),
+        crate::io::format::particle_counts(
+            set.len(),
+            c.fluid,
+            c.wall,
+            c.inlet_buffer + c.outlet_buffer
+        ),
         backend.describe()
     );
     eprintln!("{}", params.sound_reason);

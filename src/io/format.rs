@@ -64,6 +64,16 @@ fn trim(s: &str) -> String {
     }
 }
 
+/// "N particles (F fluid, W wall, B buffer)", the buffer only where there
+/// is one: the same words on the console and in report.md.
+pub fn particle_counts(total: usize, fluid: usize, wall: usize, buffer: usize) -> String {
+    if buffer > 0 {
+        format!("{total} particles ({fluid} fluid, {wall} wall, {buffer} buffer)")
+    } else {
+        format!("{total} particles ({fluid} fluid, {wall} wall)")
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -768,7 +768,7 @@ fn markdown(r: &Report) -> String {
         },
         num(c.dp),
         num(c.h),
-        crate::app::batch::particle_counts(c.particles, c.fluid, c.walls, c.buffer),
+        crate::io::format::particle_counts(c.particles, c.fluid, c.walls, c.buffer),
         match c.particles_final {
             Some(n) if n != c.particles => format!(" at the start, {n} at the end"),
             _ => String::new(),
