@@ -1,6 +1,6 @@
 //! The GPU backend: the CPU backend's step (`engine/cpu`) as WGSL compute
-//! shaders (`shaders/`, one file per stage), in f32 with positions relative to cells and
-//! densities as deviations. The particle data stays on the GPU; a step reads
+//! shaders (`shaders/`, one file per stage), in f32 with positions relative
+//! to cells and densities as deviations. The particle data stays on the GPU; a step reads
 //! back 20 bytes (dt, the largest speed, the failure flag), and the state is
 //! downloaded only when the time loop asks for it (probes, frames).
 //!
