@@ -209,24 +209,16 @@ fn find(p: Pair<'_, Rule>, key: &str) -> Option<Span> {
                         | Rule::unknown_outlet
                         | Rule::viscosity_model
                 )
-                && it
-                    .clone()
-                    .into_inner()
-                    .next()
-                    .is_some_and(|k| k.as_str() == key)
+                && syntax::keyword(it).is_some_and(|k| k.as_str() == key)
         })
-        .map(|it| (it.as_span().start(), it.as_span().end()))
+        .map(|it| syntax::span(&it))
 }
 
 /// The first block `name { ... }` of the file.
 fn find_block<'a>(file: Pair<'a, Rule>, name: &str) -> Option<Pair<'a, Rule>> {
     file.into_inner().find(|it| {
         it.as_str().starts_with(name)
-            && it
-                .clone()
-                .into_inner()
-                .next()
-                .is_some_and(|k| k.as_str() == name)
+            && syntax::keyword(it).is_some_and(|k| k.as_str() == name)
             && it.as_str().trim_end().ends_with('}')
     })
 }

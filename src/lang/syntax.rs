@@ -1,7 +1,8 @@
-//! The syntax tree: the pest grammar in `grammar/chan.pest`, and the
-//! conversion of a parse failure into a diagnostic.
+//! The syntax tree: the pest grammar in `grammar/chan.pest`, the conversion
+//! of a parse failure into a diagnostic, and the few ways its readers walk
+//! the tree (an item's keyword, its arguments, its quantities).
 
-use crate::lang::diagnostic::Diagnostic;
+use crate::lang::diagnostic::{Diagnostic, Span};
 use pest::error::{ErrorVariant, InputLocation};
 use pest::iterators::Pair;
 use pest::Parser;
@@ -20,6 +21,48 @@ pub fn parse(source: &str) -> Result<Pair<'_, Rule>, Diagnostic> {
         Ok(mut pairs) => Ok(pairs.next().expect("file rule")),
         Err(e) => Err(parse_error(source, e)),
     }
+}
+
+// ---- reading the tree ----------------------------------------------------------
+// Every item of the grammar is `k_<keyword> ~ arguments`, and every block
+// `k_<keyword> ~ name? ~ "{" ~ items ~ "}"`: its readers ask for the keyword,
+// for what follows it, or for its quantities, with these.
+
+/// The byte range a node covers.
+pub fn span(node: &Pair<'_, Rule>) -> Span {
+    let s = node.as_span();
+    (s.start(), s.end())
+}
+
+/// An item's leading keyword (its first child).
+pub fn keyword<'i>(item: &Pair<'i, Rule>) -> Option<Pair<'i, Rule>> {
+    item.clone().into_inner().next()
+}
+
+/// The span of an item's leading keyword (where "duplicate" and "missing"
+/// diagnostics point); the item's own span if it has no children.
+pub fn keyword_span(item: &Pair<'_, Rule>) -> Span {
+    keyword(item).map_or_else(|| span(item), |k| span(&k))
+}
+
+/// What follows an item's keyword: a block's name and items, an item's
+/// arguments.
+pub fn after_keyword<'i>(item: Pair<'i, Rule>) -> impl Iterator<Item = Pair<'i, Rule>> {
+    item.into_inner().skip(1)
+}
+
+/// The first argument of an item whose grammar requires one (`density_item
+/// = { k_density ~ quantity }`, `shear_item = { k_shear ~ station }`, ...).
+pub fn argument(item: Pair<'_, Rule>) -> Pair<'_, Rule> {
+    let rule = item.as_rule();
+    after_keyword(item)
+        .next()
+        .unwrap_or_else(|| panic!("the grammar gives {rule:?} an argument"))
+}
+
+/// The quantities among a node's children, in order.
+pub fn quantities<'i>(node: Pair<'i, Rule>) -> impl Iterator<Item = Pair<'i, Rule>> {
+    node.into_inner().filter(|q| q.as_rule() == Rule::quantity)
 }
 
 /// Characters that look like nothing (or like a blank) but are not the

@@ -5,141 +5,43 @@
 //! and cost of the run ([`estimate`]). A sweep is checked point by point,
 //! each as the case it is, with what only a point has pointed at its value.
 
-use super::{keyword_span, span, Cx};
+use super::spans::ItemSpans;
+use super::{plausible, Checker};
 use crate::case::{Case, Probe, Span};
 use crate::estimate::{self, StepLimit};
 use crate::geometry::{self, At, GeometryError};
 use crate::io::format::{num, sig};
 use crate::lang::diagnostic::Diagnostic;
-use crate::lang::syntax::Rule;
-use pest::iterators::Pair;
 
-/// Spans of the items the checks point at, read from the tree of a file
-/// that checked clean (so every segment and probe in it is in the case, in
-/// order).
-#[derive(Debug, Default)]
-struct Spans {
-    dimensions: Span,
-    channel: Span,
-    start: Option<Span>,
-    walls: Span,
-    spacing: Span,
-    end: Span,
-    vtk: Option<Span>,
-    /// Per segment: its keyword, its `length` value, its section item.
-    segments: Vec<Span>,
-    lengths: Vec<Span>,
-    sections: Vec<Span>,
-    /// The swept values.
-    sweep: Vec<Span>,
-}
-
-impl Spans {
-    fn read(file: Pair<'_, Rule>) -> Spans {
-        let mut s = Spans::default();
-        let value = |it: Pair<'_, Rule>| {
-            it.clone()
-                .into_inner()
-                .find(|q| q.as_rule() == Rule::quantity)
-                .map_or_else(|| span(&it), |q| span(&q))
-        };
-        let mut seen_channel = false;
-        for item in file.into_inner() {
-            match item.as_rule() {
-                Rule::dimensions_item => s.dimensions = span(&item),
-                Rule::channel_block if !seen_channel => {
-                    seen_channel = true;
-                    s.channel = keyword_span(&item);
-                    s.walls = s.channel;
-                    for it in item.into_inner() {
-                        match it.as_rule() {
-                            Rule::start_item => s.start = Some(value(it)),
-                            Rule::walls_item => s.walls = keyword_span(&it),
-                            Rule::segment_block => {
-                                let head = keyword_span(&it);
-                                s.segments.push(head);
-                                let (mut len, mut sec) = (head, head);
-                                for c in it.into_inner() {
-                                    match c.as_rule() {
-                                        Rule::length_item => len = value(c),
-                                        Rule::gap_item | Rule::square_item | Rule::rect_item => {
-                                            sec = span(&c)
-                                        }
-                                        _ => {}
-                                    }
-                                }
-                                s.lengths.push(len);
-                                s.sections.push(sec);
-                            }
-                            _ => {}
-                        }
-                    }
-                }
-                Rule::particles_block => {
-                    for it in item.into_inner() {
-                        if it.as_rule() == Rule::spacing_item {
-                            s.spacing = value(it);
-                        }
-                    }
-                }
-                Rule::time_block => {
-                    for it in item.into_inner() {
-                        if it.as_rule() == Rule::end_item {
-                            s.end = value(it);
-                        }
-                    }
-                }
-                Rule::output_block => {
-                    for it in item.into_inner() {
-                        if it.as_rule() == Rule::vtk_item {
-                            s.vtk = Some(span(&it));
-                        }
-                    }
-                }
-                Rule::sweep_item => {
-                    s.sweep = item
-                        .into_inner()
-                        .filter(|q| q.as_rule() == Rule::quantity)
-                        .map(|q| span(&q))
-                        .collect();
-                }
-                _ => {}
-            }
-        }
-        s
+/// Where a geometry error points.
+fn geometry_error_at(spans: &ItemSpans, case: &Case, e: &GeometryError) -> Span {
+    let pick = |v: &[Span], i: usize| v.get(i).copied();
+    match e.at {
+        At::Spacing => Some(spans.spacing),
+        At::Segment(i) => pick(&spans.segments, i),
+        At::Length(i) => pick(&spans.lengths, i),
+        At::Section(i) => pick(&spans.sections, i),
+        At::Probe(i) => case.output.probes.get(i).map(|p| match p {
+            Probe::Profile { span, .. }
+            | Probe::FlowRate { span, .. }
+            | Probe::WallShear { span, .. } => *span,
+        }),
+        At::Case => None,
     }
-
-    /// Where a geometry error points.
-    fn of(&self, case: &Case, e: &GeometryError) -> Span {
-        let pick = |v: &[Span], i: usize| v.get(i).copied();
-        match e.at {
-            At::Spacing => Some(self.spacing),
-            At::Segment(i) => pick(&self.segments, i),
-            At::Length(i) => pick(&self.lengths, i),
-            At::Section(i) => pick(&self.sections, i),
-            At::Probe(i) => case.output.probes.get(i).map(|p| match p {
-                Probe::Profile { span, .. }
-                | Probe::FlowRate { span, .. }
-                | Probe::WallShear { span, .. } => *span,
-            }),
-            At::Case => None,
-        }
-        .or(e.span)
-        .unwrap_or(self.channel)
-    }
+    .or(e.span)
+    .unwrap_or(spans.channel)
 }
-
 /// f64 must resolve particle positions to this fraction of dp.
 const RESOLUTION: f64 = 1e-6;
 
-impl Cx {
-    /// The checks of this module for a case that checked clean otherwise.
-    pub(super) fn feasible(&mut self, case: &Case, file: Pair<'_, Rule>) {
-        let source = file.as_str().to_string();
-        let spans = Spans::read(file);
-        let base = runs(case, &spans);
+impl Checker {
+    /// The checks of this module for a case that checked clean otherwise,
+    /// read from `source`.
+    pub(super) fn feasible(&mut self, case: &Case, source: &str) {
+        let spans = &self.spans;
+        let base = runs(case, spans);
         let Some(sweep) = &case.sweep else {
-            self.diags.extend(base);
+            self.diagnostics.extend(base);
             return;
         };
         // The sweep's points are what runs, not the case as written: a point
@@ -153,26 +55,29 @@ impl Cx {
             let pc = crate::app::sweep::apply(case, sweep.param, v);
             let at = spans.sweep.get(k).copied().unwrap_or(spans.dimensions);
             let written = source.get(at.0..at.1).unwrap_or("").to_string();
-            let mut cx = Cx::default();
-            cx.cross_checks(&pc, &spans.sections, spans.walls, spans.dimensions);
-            let mut found = cx.diags;
-            found.extend(crate::lang::check::plausible::check(&pc, &self.spans));
-            found.extend(runs(&pc, &spans));
+            let mut point = Checker {
+                spans: spans.clone(),
+                ..Checker::default()
+            };
+            point.cross_checks(&pc);
+            let mut found = point.diagnostics;
+            found.extend(plausible::check(&pc, spans));
+            found.extend(runs(&pc, spans));
             for d in found {
                 if let Some(i) = base.iter().position(|b| same(b, &d)) {
                     shared[i] = true;
-                } else if !self.diags.iter().any(|b| same(b, &d)) {
+                } else if !self.diagnostics.iter().any(|b| same(b, &d)) {
                     own.push(at_point(d, k, name, &written, at));
                 }
             }
         }
-        self.diags.extend(
+        self.diagnostics.extend(
             base.into_iter()
                 .zip(shared)
                 .filter(|(_, s)| *s)
                 .map(|(d, _)| d),
         );
-        self.diags.extend(own);
+        self.diagnostics.extend(own);
     }
 }
 
@@ -189,7 +94,7 @@ fn at_point(mut d: Diagnostic, k: usize, name: &str, written: &str, at: Span) ->
 }
 
 /// Everything a run of this case needs that the values alone do not show.
-fn runs(case: &Case, spans: &Spans) -> Vec<Diagnostic> {
+fn runs(case: &Case, spans: &ItemSpans) -> Vec<Diagnostic> {
     if let Some(d) = resolution(case, spans) {
         return vec![d];
     }
@@ -203,17 +108,21 @@ fn runs(case: &Case, spans: &Spans) -> Vec<Diagnostic> {
     cost(case, spans, &estimate::estimate(case, &plan))
 }
 
-fn geometry_error(case: &Case, spans: &Spans, e: &GeometryError, label: &str) -> Diagnostic {
-    Diagnostic::error("chan::geometry", e.message.clone(), spans.of(case, e))
-        .label(label)
-        .help(e.help.clone())
+fn geometry_error(case: &Case, spans: &ItemSpans, e: &GeometryError, label: &str) -> Diagnostic {
+    Diagnostic::error(
+        "chan::geometry",
+        e.message.clone(),
+        geometry_error_at(spans, case, e),
+    )
+    .label(label)
+    .help(e.help.clone())
 }
 
 /// Particle positions must be resolved by f64 to [`RESOLUTION`] dp: far
 /// from x = 0 neighbouring lattice columns fall on one number (at `start
 /// 1e12 m` 102 columns land on 33 positions) and the periodic length
 /// collapses to zero.
-fn resolution(case: &Case, spans: &Spans) -> Option<Diagnostic> {
+fn resolution(case: &Case, spans: &ItemSpans) -> Option<Diagnostic> {
     let dp = case.particles.spacing;
     let buffers = match &case.x_boundary {
         crate::case::XBoundary::InletOutlet { inlet, outlet } => {
@@ -257,7 +166,7 @@ fn resolution(case: &Case, spans: &Spans) -> Option<Diagnostic> {
 }
 
 /// Memory, steps and frames.
-fn cost(case: &Case, spans: &Spans, e: &estimate::Estimate) -> Vec<Diagnostic> {
+fn cost(case: &Case, spans: &ItemSpans, e: &estimate::Estimate) -> Vec<Diagnostic> {
     let mut out = Vec::new();
     let memory = estimate::machine_memory();
     let total = e.particles.total() as f64;
@@ -337,7 +246,7 @@ fn cost(case: &Case, spans: &Spans, e: &estimate::Estimate) -> Vec<Diagnostic> {
                     num(total),
                     num(case.time.end)
                 ),
-                spans.vtk.unwrap_or(spans.end),
+                spans.vtk_item.unwrap_or(spans.end),
             )
             .label(format!("{} frames", num(frames)))
             .help(format!(

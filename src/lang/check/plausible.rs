@@ -13,32 +13,13 @@
 use crate::case::{Case, SoundSpeed, Span, XBoundary};
 use crate::estimate::{self, StepLimit};
 use crate::io::format::num;
+use crate::lang::check::spans::ItemSpans;
 use crate::lang::diagnostic::Diagnostic;
-
-/// Where the items this module judges were written; None where the case
-/// left them at their default.
-#[derive(Debug, Clone, Default)]
-pub struct Spans {
-    pub force: Option<Span>,
-    pub velocity: Option<Span>,
-    pub sound: Option<Span>,
-    pub smoothing: Option<Span>,
-    pub pressure: Option<Span>,
-    pub inlet_buffer: Option<Span>,
-    pub outlet_buffer: Option<Span>,
-    /// The `steady` keyword, its tolerance and its window.
-    pub steady: Option<Span>,
-    pub steady_tol: Option<Span>,
-    pub steady_window: Option<Span>,
-    pub vtk: Option<Span>,
-    /// Fallback for what has no span of its own: the `time` block's head.
-    pub time: Span,
-}
 
 /// A run longer than this many steps is refused where the sound speed (or
 /// the force) is what makes the step short: ~1e7 steps is days of CPU time
 /// for the smallest cases. Where the viscous limit binds the same count is
-/// only warned of (`chan::many_steps`, src/check/feasible.rs).
+/// only warned of (`chan::many_steps`, src/lang/check/feasible.rs).
 pub const MAX_STEPS: f64 = estimate::MANY_STEPS;
 /// Weakly compressible SPH keeps density variations ~Mach² below 1% only at
 /// Mach ≤ 0.1 (the automatic sound speed's own rule).
@@ -65,7 +46,7 @@ pub const STEADY_TOL_WARN: f64 = 0.01;
 pub const STEADY_TOL_USUAL: f64 = 1e-4;
 
 /// Everything implausible in `case`.
-pub fn check(case: &Case, spans: &Spans) -> Vec<Diagnostic> {
+pub fn check(case: &Case, spans: &ItemSpans) -> Vec<Diagnostic> {
     let mut out = Vec::new();
     let support = 2.0 * case.smoothing_length() / case.particles.spacing;
     smoothing(case, spans, support, &mut out);
@@ -133,7 +114,7 @@ type Drive<'a> = (&'a str, &'a str, f64, Option<Span>, fn(&mut Case, f64));
 /// needs more than [`MAX_STEPS`] steps. Where the viscous limit binds, the
 /// spacing and the end time decide the count, and that is a matter of
 /// resolution, not of an absurd value.
-fn steps(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
+fn steps(case: &Case, spans: &ItemSpans, out: &mut Vec<Diagnostic>) {
     let n = expected_steps(case);
     if n.is_nan() || n <= MAX_STEPS {
         return;
@@ -256,7 +237,7 @@ fn steps(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
 }
 
 /// A given sound speed too slow for the expected flow.
-fn mach(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
+fn mach(case: &Case, spans: &ItemSpans, out: &mut Vec<Diagnostic>) {
     let SoundSpeed::Fixed(c0) = case.physics.sound else {
         return;
     };
@@ -314,7 +295,7 @@ pub fn neighbours(support: f64, dim: usize) -> f64 {
     count as f64
 }
 
-fn smoothing(case: &Case, spans: &Spans, support: f64, out: &mut Vec<Diagnostic>) {
+fn smoothing(case: &Case, spans: &ItemSpans, support: f64, out: &mut Vec<Diagnostic>) {
     let dim = case.dim;
     let coef = case.particles.smoothing;
     let at = spans.smoothing.unwrap_or(spans.time);
@@ -412,7 +393,7 @@ fn smoothing(case: &Case, spans: &Spans, support: f64, out: &mut Vec<Diagnostic>
 /// The outlet pressure is a gauge pressure against ρ0: the buffer's density
 /// is set from it through the equation of state, so it must be one the
 /// fluid can hold near ρ0.
-fn outlet(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
+fn outlet(case: &Case, spans: &ItemSpans, out: &mut Vec<Diagnostic>) {
     let XBoundary::InletOutlet { outlet, .. } = &case.x_boundary else {
         return;
     };
@@ -474,8 +455,8 @@ fn outlet(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
 }
 
 /// A frame interval shorter than a step writes a frame every step.
-fn vtk(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
-    let (Some(every), Some(at)) = (case.output.vtk_every, spans.vtk) else {
+fn vtk(case: &Case, spans: &ItemSpans, out: &mut Vec<Diagnostic>) {
+    let (Some(every), Some(at)) = (case.output.vtk_every, spans.vtk_every) else {
         return;
     };
     let dt = expected_dt(case);
@@ -502,12 +483,15 @@ fn vtk(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
     );
 }
 
-fn steady(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
+fn steady(case: &Case, spans: &ItemSpans, out: &mut Vec<Diagnostic>) {
     let Some(st) = case.time.steady else {
         return;
     };
     let end = case.time.end;
-    let tol_at = spans.steady_tol.or(spans.steady).unwrap_or(spans.time);
+    let tol_at = spans
+        .steady_tolerance
+        .or(spans.steady)
+        .unwrap_or(spans.time);
     if st.tolerance >= STEADY_TOL_ERROR || st.tolerance > STEADY_TOL_WARN {
         let d = if st.tolerance >= STEADY_TOL_ERROR {
             Diagnostic::error
@@ -572,7 +556,7 @@ fn steady(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
 }
 
 /// A buffer zone longer than the channel it feeds.
-fn buffers(case: &Case, spans: &Spans, out: &mut Vec<Diagnostic>) {
+fn buffers(case: &Case, spans: &ItemSpans, out: &mut Vec<Diagnostic>) {
     let XBoundary::InletOutlet { inlet, outlet } = &case.x_boundary else {
         return;
     };

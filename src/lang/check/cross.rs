@@ -1,0 +1,127 @@
+//! Checks across blocks, on the case the blocks made: its resolution (particles
+//! across the narrowest section), wall layers against the kernel support,
+//! and what drives the flow. They run again for each point of a sweep
+//! (feasible.rs), so they read only the case and the item spans.
+
+use super::blocks::MAX_WALL_LAYERS;
+use super::plausible::DEFAULT_SMOOTHING;
+use super::Checker;
+use crate::case::Case;
+use crate::io::format::{num, sig};
+use crate::lang::diagnostic::Diagnostic;
+
+impl Checker {
+    /// Checks across items: resolution, wall layers, what drives the flow.
+    pub(super) fn cross_checks(&mut self, case: &Case) {
+        let dp = case.particles.spacing;
+        // Narrowest section in particles.
+        let (i, seg) = case
+            .channel
+            .segments
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.section.narrowest().total_cmp(&b.1.section.narrowest()))
+            .unwrap();
+        let (section, walls, dimensions) = (
+            self.spans.sections[i],
+            self.spans.walls,
+            self.spans.dimensions,
+        );
+        let n = case.particles_across();
+        let want = |k: f64| k * dp * 1e3;
+        if n < 10 {
+            self.report(
+                Diagnostic::error(
+                    "chan::too_coarse",
+                    format!(
+                        "only {n} particles across segment `{}`; at least 10 are needed",
+                        seg.name
+                    ),
+                    section,
+                )
+                .label(format!("{n} particles across"))
+                .help(format!(
+                    "make the spacing at most {:.4e} m (10 across), better {:.4e} m (20 across); or widen this section to {:.4} mm",
+                    seg.section.narrowest() / 10.0,
+                    seg.section.narrowest() / 20.0,
+                    want(10.0)
+                )),
+            );
+        } else if n < 20 {
+            self.report(
+                Diagnostic::warning(
+                    "chan::coarse",
+                    format!(
+                        "only {n} particles across segment `{}`: expect errors of several percent",
+                        seg.name
+                    ),
+                    section,
+                )
+                .label(format!("{n} particles across"))
+                .help(format!(
+                    "a spacing of {:.4e} m gives 20 across",
+                    seg.section.narrowest() / 20.0
+                )),
+            );
+        }
+        let needed = case.wall_layers_needed();
+        if case.channel.wall_layers < needed {
+            let h = case.smoothing_length();
+            self.report(
+                Diagnostic::error(
+                    "chan::too_few_wall_layers",
+                    format!(
+                        "{} wall layers do not cover the kernel support: {needed} are needed",
+                        case.channel.wall_layers
+                    ),
+                    walls,
+                )
+                .label(format!(
+                    "layers·dp = {:.3} dp < 2h = {:.3} dp",
+                    case.channel.wall_layers as f64,
+                    2.0 * h / dp
+                ))
+                .help(if needed > MAX_WALL_LAYERS {
+                    // No `walls` line can be written: say what smoothing fits.
+                    let root = (case.dim as f64).sqrt();
+                    format!(
+                        "no wall thickness can cover it: at most {MAX_WALL_LAYERS} layers are allowed, which cover smoothing ≤ {}; with `walls {} layers`, write `smoothing {}` or less (the usual is {})",
+                        sig(MAX_WALL_LAYERS as f64 / (2.0 * root), 3),
+                        case.channel.wall_layers,
+                        sig(case.channel.wall_layers as f64 / (2.0 * root), 3),
+                        num(DEFAULT_SMOOTHING)
+                    )
+                } else {
+                    format!("write `walls {needed} layers`")
+                }),
+            );
+        }
+        if case.is_periodic() && case.body_force == 0.0 {
+            self.report(
+                Diagnostic::warning(
+                    "chan::no_driving_force",
+                    "a periodic case without a body force has nothing to drive the flow",
+                    dimensions,
+                )
+                .label("the fluid will stay at rest")
+                .help("add e.g. `force 0.001 m/s2`"),
+            );
+        }
+    }
+
+    /// An inlet/outlet case needs density diffusion (the case runs without
+    /// it, so this is a warning).
+    pub(super) fn inflow_without_diffusion(&mut self, case: &Case) {
+        if let (Some(at), None) = (self.spans.inlet, case.physics.diffusion) {
+            self.report(
+                Diagnostic::warning(
+                    "chan::no_diffusion",
+                    "an inlet/outlet case without density diffusion: odd-even pressure noise grows from the outlet",
+                    at,
+                )
+                .label("no `diffusion` in `physics`")
+                .help("add `diffusion 0.1` to `physics { ... }` (docs/physics.md, \"Density diffusion\")"),
+            );
+        }
+    }
+}
