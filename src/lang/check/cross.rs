@@ -13,8 +13,15 @@ use crate::lang::diagnostic::Diagnostic;
 impl Checker {
     /// Checks across items: resolution, wall layers, what drives the flow.
     pub(super) fn cross_checks(&mut self, case: &Case) {
+        self.resolution(case);
+        self.wall_layers(case);
+        self.driving_force(case);
+    }
+
+    /// At least 10 particles across the narrowest section (20 for errors
+    /// below a few percent).
+    fn resolution(&mut self, case: &Case) {
         let dp = case.particles.spacing;
-        // Narrowest section in particles.
         let (i, seg) = case
             .channel
             .segments
@@ -22,11 +29,7 @@ impl Checker {
             .enumerate()
             .min_by(|a, b| a.1.section.narrowest().total_cmp(&b.1.section.narrowest()))
             .unwrap();
-        let (section, walls, dimensions) = (
-            self.spans.sections[i],
-            self.spans.walls,
-            self.spans.dimensions,
-        );
+        let section = self.spans.sections[i];
         let n = case.particles_across();
         let want = |k: f64| k * dp * 1e3;
         if n < 10 {
@@ -64,6 +67,11 @@ impl Checker {
                 )),
             );
         }
+    }
+
+    /// Enough wall layers to cover the kernel support 2h.
+    fn wall_layers(&mut self, case: &Case) {
+        let dp = case.particles.spacing;
         let needed = case.wall_layers_needed();
         if case.channel.wall_layers < needed {
             let h = case.smoothing_length();
@@ -74,7 +82,7 @@ impl Checker {
                         "{} wall layers do not cover the kernel support: {needed} are needed",
                         case.channel.wall_layers
                     ),
-                    walls,
+                    self.spans.walls,
                 )
                 .label(format!(
                     "layers·dp = {:.3} dp < 2h = {:.3} dp",
@@ -96,12 +104,16 @@ impl Checker {
                 }),
             );
         }
+    }
+
+    /// A periodic case is driven by its body force alone.
+    fn driving_force(&mut self, case: &Case) {
         if case.is_periodic() && case.body_force == 0.0 {
             self.report(
                 Diagnostic::warning(
                     "chan::no_driving_force",
                     "a periodic case without a body force has nothing to drive the flow",
-                    dimensions,
+                    self.spans.dimensions,
                 )
                 .label("the fluid will stay at rest")
                 .help("add e.g. `force 0.001 m/s2`"),

@@ -3,10 +3,10 @@
 //!
 //! Every problem found is reported (the checker does not stop at the first);
 //! a case is returned only when there is no error. Its layers, each a module:
-//! the keyword tables ([`vocab`]), the readers of numbers and quantities
-//! ([`values`]), one reader per block of the language ([`blocks`]), the checks
-//! across blocks ([`cross`]), then the physics ([`plausible`]) and what
-//! compile and run would refuse ([`feasible`]). [`spans`] records where the
+//! the keyword tables (`vocab`), the readers of numbers and quantities
+//! (`values`), one reader per block of the language (`blocks`), the checks
+//! across blocks (`cross`), then the physics ([`plausible`]) and what
+//! compile and run would refuse (`feasible`). [`spans`] records where the
 //! items were written, for the layers after the blocks.
 
 mod blocks;

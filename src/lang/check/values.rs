@@ -4,7 +4,7 @@
 
 use super::Checker;
 use crate::io::format::num;
-use crate::lang::diagnostic::Diagnostic;
+use crate::lang::diagnostic::{Diagnostic, Span};
 use crate::lang::syntax::{self, Rule};
 use crate::lang::units::{self, Dimension};
 use pest::iterators::Pair;
@@ -125,75 +125,13 @@ impl Checker {
         let digits = inner.next()?;
         let unit = inner.next();
         let value = self.number(&digits)?;
-        let factor = match (unit, dim) {
-            (None, Dimension::None) => 1.0,
-            (Some(u), Dimension::None) => {
-                self.report(
-                    Diagnostic::error(
-                        "chan::unexpected_unit",
-                        format!("{what} is a plain number and takes no unit"),
-                        syntax::span(&u),
-                    )
-                    .label("remove this unit"),
-                );
+        let factor = match unit {
+            Some(u) => self.unit_factor(u, dim, what)?,
+            None if matches!(dim, Dimension::None) => 1.0,
+            None => {
+                self.missing_unit(&digits, dim, what, sp);
                 return None;
             }
-            (None, _) => {
-                if self.misspelt_unit(&digits, dim, what) {
-                    return None;
-                }
-                self.report(
-                    Diagnostic::error(
-                        "chan::missing_unit",
-                        format!("{what} needs a unit of {dim}"),
-                        sp,
-                    )
-                    .label(format!("{} without a unit", dim.with_article()))
-                    .help(format!(
-                        "write e.g. `{} {}` (units of {dim}: {})",
-                        digits.as_str(),
-                        dim.si_unit(),
-                        dim.examples()
-                    )),
-                );
-                return None;
-            }
-            (Some(u), _) => match units::lookup(u.as_str()) {
-                None => {
-                    let mut d = Diagnostic::error(
-                        "chan::unknown_unit",
-                        format!("unknown unit `{}`", u.as_str()),
-                        syntax::span(&u),
-                    )
-                    .help(format!(
-                        "{what} is {}: use {}",
-                        dim.with_article(),
-                        dim.examples()
-                    ));
-                    d = match units::suggest(u.as_str(), Some(dim)) {
-                        Some(s) => d.label(format!("did you mean `{s}`?")),
-                        None => d.label("not a unit chan knows"),
-                    };
-                    self.report(d);
-                    return None;
-                }
-                Some((found, _)) if found != dim => {
-                    self.report(
-                        Diagnostic::error(
-                            "chan::wrong_dimension",
-                            format!(
-                                "{what} needs a unit of {dim}, but `{}` is a unit of {found}",
-                                u.as_str()
-                            ),
-                            syntax::span(&u),
-                        )
-                        .label(format!("expected a unit of {dim}"))
-                        .help(format!("units of {dim}: {}", dim.examples())),
-                    );
-                    return None;
-                }
-                Some((_, f)) => f,
-            },
         };
         let si = value * factor;
         if !si.is_finite() || (value != 0.0 && si == 0.0) {
@@ -210,15 +148,85 @@ impl Checker {
         Some(si)
     }
 
+    /// The SI factor of the unit written after a number, which must be of
+    /// `dim`; None (reported) if the quantity takes no unit, the unit is
+    /// unknown or of another dimension.
+    fn unit_factor(&mut self, u: Pair<'_, Rule>, dim: Dimension, what: &str) -> Option<f64> {
+        if matches!(dim, Dimension::None) {
+            self.report(
+                Diagnostic::error(
+                    "chan::unexpected_unit",
+                    format!("{what} is a plain number and takes no unit"),
+                    syntax::span(&u),
+                )
+                .label("remove this unit"),
+            );
+            return None;
+        }
+        match units::lookup(u.as_str()) {
+            None => {
+                let mut d = Diagnostic::error(
+                    "chan::unknown_unit",
+                    format!("unknown unit `{}`", u.as_str()),
+                    syntax::span(&u),
+                )
+                .help(format!(
+                    "{what} is {}: use {}",
+                    dim.with_article(),
+                    dim.examples()
+                ));
+                d = match units::suggest(u.as_str(), Some(dim)) {
+                    Some(s) => d.label(format!("did you mean `{s}`?")),
+                    None => d.label("not a unit chan knows"),
+                };
+                self.report(d);
+                None
+            }
+            Some((found, _)) if found != dim => {
+                self.report(
+                    Diagnostic::error(
+                        "chan::wrong_dimension",
+                        format!(
+                            "{what} needs a unit of {dim}, but `{}` is a unit of {found}",
+                            u.as_str()
+                        ),
+                        syntax::span(&u),
+                    )
+                    .label(format!("expected a unit of {dim}"))
+                    .help(format!("units of {dim}: {}", dim.examples())),
+                );
+                None
+            }
+            Some((_, f)) => Some(f),
+        }
+    }
+
+    /// A number written without the unit its quantity needs (or with a
+    /// misspelt one the grammar did not take as a unit).
+    fn missing_unit(&mut self, digits: &Pair<'_, Rule>, dim: Dimension, what: &str, sp: Span) {
+        if self.misspelt_unit(digits, dim, what) {
+            return;
+        }
+        self.report(
+            Diagnostic::error(
+                "chan::missing_unit",
+                format!("{what} needs a unit of {dim}"),
+                sp,
+            )
+            .label(format!("{} without a unit", dim.with_article()))
+            .help(format!(
+                "write e.g. `{} {}` (units of {dim}: {})",
+                digits.as_str(),
+                dim.si_unit(),
+                dim.examples()
+            )),
+        );
+    }
+
     /// `1 MM`: the grammar knows no unit `MM`, so the quantity ends at the
     /// number and the word parses as an unknown item. Report it as the unit
     /// it was meant to be; true if so.
-    pub(super) fn misspelt_unit(
-        &mut self,
-        digits: &Pair<'_, Rule>,
-        dim: Dimension,
-        what: &str,
-    ) -> bool {
+    fn misspelt_unit(&mut self, digits: &Pair<'_, Rule>, dim: Dimension, what: &str) -> bool {
         let input = digits.as_span().get_input();
         let end = syntax::span(digits).1;
         let rest = &input[end..];

@@ -88,7 +88,6 @@ impl Checker {
     fn profile(&mut self, item: Pair<'_, Rule>, case: &mut Case) -> bool {
         let item_span = syntax::span(&item);
         let (x0, x1) = (case.channel.start, case.x_end());
-        let (wmax, hmax) = case.envelope();
         let mut ok = true;
         let mut x = None;
         let mut axes = Vec::new();
@@ -106,92 +105,121 @@ impl Checker {
                 _ => {}
             }
         }
-        let axis_of = |word: &str| vocab::word_value(vocab::AXES, word);
         let (along, along_span) = axes[0];
-        let mut through = None;
-        if case.dim == 2 {
-            if axis_of(along) == Axis::Z {
-                self.report(
-                    Diagnostic::error(
-                        "chan::section_dimension",
-                        "a 2D case has no z axis",
-                        along_span,
-                    )
-                    .label("z in a 2D case")
-                    .help("in 2D a profile runs across the gap: `along y`"),
-                );
-                ok = false;
-            }
-            if let Some((sp, _)) = at {
-                self.report(
-                    Diagnostic::error(
-                        "chan::section_dimension",
-                        "a 2D profile has no second coordinate",
-                        sp,
-                    )
-                    .label("not used in 2D")
-                    .help("delete the `at ... = ...` part"),
-                );
-                ok = false;
-            }
+        let through = if case.dim == 2 {
+            ok &= self.profile_in_2d(along, along_span, at);
+            None
         } else {
-            let other = if axis_of(along) == Axis::Y {
-                Axis::Z
-            } else {
-                Axis::Y
-            };
-            let other_word = vocab::axis_word(other);
-            let limit = if other == Axis::Y { wmax } else { hmax };
-            match at {
-                Some((sp, Some(v))) => {
-                    let (name, name_span) = axes[1];
-                    if axis_of(name) != other {
-                        self.report(
-                            Diagnostic::error(
-                                "chan::bad_profile",
-                                format!("a profile along {along} is taken at a fixed {other_word}"),
-                                name_span,
-                            )
-                            .label("the same axis twice")
-                            .help(format!("write `along {along} at {other_word} = ...`")),
-                        );
-                        ok = false;
-                    } else if v < 0.0 || v > limit {
-                        self.report(
-                            Diagnostic::error(
-                                "chan::probe_outside",
-                                format!(
-                                    "{name} = {} mm is outside the channel (0 to {} mm)",
-                                    num(v * 1e3),
-                                    num(limit * 1e3)
-                                ),
-                                sp,
-                            )
-                            .label("outside the fluid")
-                            .help(format!(
-                                "pick a position between 0 and {} mm",
-                                num(limit * 1e3)
-                            )),
-                        );
-                        ok = false;
-                    } else {
-                        through = Some((other, v));
-                    }
-                }
-                Some((_, None)) => ok = false,
-                None => through = Some((other, limit / 2.0)),
-            }
-        }
+            let through = self.profile_through(case, &axes, at);
+            ok &= through.is_some();
+            through
+        };
         match x {
             Some(x) => case.output.probes.push(Probe::Profile {
                 x,
-                along: axis_of(along),
+                along: vocab::word_value(vocab::AXES, along),
                 through,
                 span: item_span,
             }),
             None => ok = false,
         }
         ok
+    }
+
+    /// A 2D profile runs along y and has no second coordinate; false if
+    /// this one does not.
+    fn profile_in_2d(
+        &mut self,
+        along: &str,
+        along_span: Span,
+        at: Option<(Span, Option<f64>)>,
+    ) -> bool {
+        let mut ok = true;
+        if vocab::word_value(vocab::AXES, along) == Axis::Z {
+            self.report(
+                Diagnostic::error(
+                    "chan::section_dimension",
+                    "a 2D case has no z axis",
+                    along_span,
+                )
+                .label("z in a 2D case")
+                .help("in 2D a profile runs across the gap: `along y`"),
+            );
+            ok = false;
+        }
+        if let Some((sp, _)) = at {
+            self.report(
+                Diagnostic::error(
+                    "chan::section_dimension",
+                    "a 2D profile has no second coordinate",
+                    sp,
+                )
+                .label("not used in 2D")
+                .help("delete the `at ... = ...` part"),
+            );
+            ok = false;
+        }
+        ok
+    }
+
+    /// The fixed coordinate of a 3D profile: the other cross-stream axis, at
+    /// the position given (inside the channel) or its middle; None if wrong.
+    fn profile_through(
+        &mut self,
+        case: &Case,
+        axes: &[(&str, Span)],
+        at: Option<(Span, Option<f64>)>,
+    ) -> Option<(Axis, f64)> {
+        let axis_of = |word: &str| vocab::word_value(vocab::AXES, word);
+        let (wmax, hmax) = case.envelope();
+        let along = axes[0].0;
+        let mut through = None;
+        let other = if axis_of(along) == Axis::Y {
+            Axis::Z
+        } else {
+            Axis::Y
+        };
+        let other_word = vocab::axis_word(other);
+        let limit = if other == Axis::Y { wmax } else { hmax };
+        match at {
+            Some((sp, Some(v))) => {
+                let (name, name_span) = axes[1];
+                if axis_of(name) != other {
+                    self.report(
+                        Diagnostic::error(
+                            "chan::bad_profile",
+                            format!("a profile along {along} is taken at a fixed {other_word}"),
+                            name_span,
+                        )
+                        .label("the same axis twice")
+                        .help(format!("write `along {along} at {other_word} = ...`")),
+                    );
+                } else if v < 0.0 || v > limit {
+                    self.report(
+                        Diagnostic::error(
+                            "chan::probe_outside",
+                            format!(
+                                "{name} = {} mm is outside the channel (0 to {} mm)",
+                                num(v * 1e3),
+                                num(limit * 1e3)
+                            ),
+                            sp,
+                        )
+                        .label("outside the fluid")
+                        .help(format!(
+                            "pick a position between 0 and {} mm",
+                            num(limit * 1e3)
+                        )),
+                    );
+                } else {
+                    through = Some((other, v));
+                }
+            }
+            // The position itself is wrong, and said so.
+            Some((_, None)) => {}
+            None => through = Some((other, limit / 2.0)),
+        }
+        through
     }
 
     /// `flowrate at x = X1, X2, ...`.
