@@ -1,5 +1,5 @@
 //! Size and cost of a run, known before anything is built: the particle
-//! total (from [`geometry::plan`], the lattice rule the build uses), the
+//! total (from [`crate::geometry::plan`], the lattice rule the build uses), the
 //! memory the CPU engine will need, the expected number of time steps and
 //! of VTK frames, and the memory the machine has.
 

@@ -316,7 +316,7 @@ impl Data {
     }
     fn from_le(ty: &str, bytes: &[u8]) -> Option<Data> {
         fn le<T, const N: usize>(b: &[u8], f: impl Fn([u8; N]) -> T) -> Option<Vec<T>> {
-            (b.len() % N == 0).then(|| {
+            b.len().is_multiple_of(N).then(|| {
                 b.chunks_exact(N)
                     .map(|c| f(c.try_into().expect("chunks of N")))
                     .collect()
