@@ -1,0 +1,363 @@
+//! Sampling during the time loop: the probes' profile lines, the flow
+//! rates at the stations and the steady-state monitor, accumulated between
+//! samples and recorded as series at each output.
+
+use super::probes::{self, Profile, ProfileProbe};
+use super::result::{FlowRates, Outcome, ProfileSeries, SeriesProfile, ShearResult};
+use super::setup::ProbeLines;
+use crate::engine::State;
+use crate::geometry::{Domain, Kind};
+use crate::io::format::num;
+
+/// A profile line sampled by the run: a `profile` probe's, or the line a
+/// `shear` probe reads the wall shear from (the same line when a profile
+/// probe lies on it).
+pub(super) struct Line {
+    pub probe: ProfileProbe,
+    pub series: ProfileSeries,
+}
+
+/// The steady-state monitor: flow rates averaged over chunks (a tenth of the
+/// window, or longer with an inlet), compared with the chunk one window
+/// earlier.
+pub(super) struct Steady {
+    tolerance: f64,
+    window: f64,
+    chunk: f64,
+    acc: Vec<f64>,
+    n: usize,
+    chunk_end: f64,
+    history: Vec<(f64, Vec<f64>)>,
+    /// The largest relative change over the window at the last comparison.
+    pub(super) last_change: Option<f64>,
+}
+
+impl Steady {
+    pub(super) fn new(tolerance: f64, window: f64, chunk: f64, monitored: usize) -> Self {
+        Steady {
+            tolerance,
+            window,
+            chunk,
+            acc: vec![0.0; monitored],
+            n: 0,
+            chunk_end: chunk,
+            history: Vec::new(),
+            last_change: None,
+        }
+    }
+
+    /// Add a sample at time t; true once the flow is steady.
+    pub(super) fn sample(&mut self, t: f64, q: &[f64]) -> bool {
+        for (a, v) in self.acc.iter_mut().zip(q) {
+            *a += v;
+        }
+        self.n += 1;
+        if t < self.chunk_end {
+            return false;
+        }
+        let avg: Vec<f64> = self.acc.iter().map(|a| a / self.n as f64).collect();
+        self.acc.iter_mut().for_each(|a| *a = 0.0);
+        self.n = 0;
+        self.chunk_end = t + self.chunk;
+        self.history.push((t, avg));
+        let (t_now, now) = self.history.last().unwrap();
+        let Some((_, then)) = self
+            .history
+            .iter()
+            .rev()
+            .find(|(tt, _)| *t_now - *tt >= self.window * (1.0 - 1e-9))
+        else {
+            return false;
+        };
+        let change = now
+            .iter()
+            .zip(then)
+            .map(|(a, b)| {
+                let scale = a.abs().max(b.abs());
+                if scale > 0.0 {
+                    (a - b).abs() / scale
+                } else {
+                    f64::INFINITY
+                }
+            })
+            .fold(0.0, f64::max);
+        self.last_change = Some(change);
+        change <= self.tolerance
+    }
+
+    /// Where the test stands, for the progress bar: how much of the first
+    /// window is covered, then the last relative change of the flow rates
+    /// over the window against the tolerance.
+    pub(super) fn status(&self, t: f64) -> String {
+        match self.last_change {
+            None => format!(
+                "steady test: {} of {} s window",
+                crate::io::format::sig(t.min(self.window), 2),
+                num(self.window)
+            ),
+            Some(c) => format!(
+                "steady test: ΔQ {} over {} s, stops below {}",
+                crate::io::format::sig(c, 2),
+                num(self.window),
+                num(self.tolerance)
+            ),
+        }
+    }
+
+    /// The outcome of a run this monitor stopped.
+    fn outcome(&self) -> Outcome {
+        Outcome::Steady {
+            tolerance: self.tolerance,
+            window: self.window,
+        }
+    }
+}
+
+/// Mean x-velocity of the fluid: the monitored quantity when a case has no
+/// flow-rate station.
+fn mean_u(s: &State) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for i in 0..s.len() {
+        if s.kind[i] == Kind::Fluid {
+            sum += s.vel[i][0];
+            n += 1;
+        }
+    }
+    sum / n.max(1) as f64
+}
+
+/// The probes' sums between samples and outputs, and the series recorded.
+pub(super) struct Sampler<'a> {
+    domain: &'a Domain,
+    stations: Vec<f64>,
+    lines: ProbeLines,
+    pub flow: FlowRates,
+    /// Time integrals (Σ q dt) and their spans: of the current flow-rate
+    /// interval, and of the current sample (what the steady monitor sees).
+    q_acc: Vec<f64>,
+    q_span: f64,
+    win_acc: Vec<f64>,
+    win_w: f64,
+    /// Samples since the profiles were last recorded.
+    prof_n: usize,
+    steady: Option<Steady>,
+    /// Flow rates are averaged and recorded ten times per output interval.
+    flow_interval: f64,
+    next_flow: f64,
+    /// Probes integrate every step (weighted by dt: a fixed sampling period
+    /// would strobe the lattice columns streaming through a station; at
+    /// dp/V it read a 2D expansion's narrow station 2% low); the steady
+    /// monitor sees their means about 50 times per output interval.
+    sample_dt: f64,
+    next_sample: f64,
+    /// Simulated time since the probes' last sample.
+    span: f64,
+}
+
+impl<'a> Sampler<'a> {
+    /// A sampler of `lines` and the flow rates at `stations`, with outputs
+    /// every `interval`.
+    pub fn new(
+        domain: &'a Domain,
+        stations: Vec<f64>,
+        lines: ProbeLines,
+        steady: Option<Steady>,
+        interval: f64,
+    ) -> Self {
+        let flow = FlowRates {
+            stations: stations.clone(),
+            times: Vec::new(),
+            values: Vec::new(),
+            final_mean: None,
+            final_window: 0.0,
+        };
+        let monitored_n = stations.len().max(1);
+        let flow_interval = interval / 10.0;
+        let sample_dt = interval / 50.0;
+        Sampler {
+            domain,
+            q_acc: vec![0.0; stations.len()],
+            q_span: 0.0,
+            win_acc: vec![0.0; monitored_n],
+            win_w: 0.0,
+            prof_n: 0,
+            stations,
+            lines,
+            flow,
+            steady,
+            flow_interval,
+            next_flow: flow_interval,
+            sample_dt,
+            next_sample: sample_dt,
+            span: 0.0,
+        }
+    }
+
+    /// The steady-state monitor, if the case has a steady stop.
+    pub fn steady(&self) -> Option<&Steady> {
+        self.steady.as_ref()
+    }
+
+    /// The outcome of a run that turned steady.
+    pub fn steady_outcome(&self) -> Option<Outcome> {
+        self.steady.as_ref().map(Steady::outcome)
+    }
+
+    /// A step of dt was taken since the last sample.
+    pub fn advance(&mut self, dt: f64) {
+        self.span += dt;
+    }
+
+    /// A sample time is reached at t (the probes must be sampled then).
+    pub fn sample_due(&self, t: f64) -> bool {
+        t >= self.next_sample
+    }
+
+    /// Sample the state at time t, weighted by the time since the last
+    /// sample; true once the steady monitor finds the flow steady.
+    pub fn sample(&mut self, t: f64, s: &State) -> bool {
+        let domain = self.domain;
+        let mut is_steady = false;
+        let weight = std::mem::take(&mut self.span);
+        for l in self.lines.lines.iter_mut() {
+            l.probe.sample(domain, s, weight);
+        }
+        self.prof_n += 1;
+        // Without stations the steady monitor watches the mean velocity (and
+        // nothing else needs it).
+        let q: Vec<f64> = if self.stations.is_empty() {
+            if self.steady.is_some() {
+                vec![mean_u(s)]
+            } else {
+                Vec::new()
+            }
+        } else {
+            self.stations
+                .iter()
+                .map(|&x| probes::flow_rate(domain, s, x))
+                .collect()
+        };
+        for (a, v) in self.win_acc.iter_mut().zip(&q) {
+            *a += v * weight;
+        }
+        self.win_w += weight;
+        if t >= self.next_sample {
+            self.next_sample += self.sample_dt;
+            for l in self.lines.lines.iter_mut() {
+                l.probe.close_window(t);
+            }
+            if !self.stations.is_empty() {
+                self.add_window();
+            }
+            let mean: Vec<f64> = self.win_acc.iter().map(|a| a / self.win_w).collect();
+            self.win_acc.iter_mut().for_each(|a| *a = 0.0);
+            self.win_w = 0.0;
+            if let Some(st) = self.steady.as_mut() {
+                is_steady = st.sample(t, &mean);
+            }
+        }
+        if self.q_span > 0.0 && (t >= self.next_flow * (1.0 - 1e-12) || is_steady) {
+            self.next_flow += self.flow_interval;
+            self.flush_flow(t);
+        }
+        is_steady
+    }
+
+    /// At an output labelled `label` (reached at t): record the profiles.
+    /// Steady: the last profile is the steady window's, as the flow rates
+    /// are (the interval may reach back into the start-up).
+    pub fn output(&mut self, label: f64, t: f64, is_steady: bool) {
+        let since = match (is_steady, &self.steady) {
+            (true, Some(st)) => t - st.window * (1.0 + 1e-9),
+            _ => f64::NEG_INFINITY,
+        };
+        self.record_profiles(label, since);
+        self.prof_n = 0;
+    }
+
+    /// At the last state (time t, labelled `label`): close the partial
+    /// intervals, and average the final flow rates over `final_window`.
+    pub fn finish(&mut self, t: f64, label: f64, final_window: f64) {
+        if self.win_w > 0.0 && !self.stations.is_empty() {
+            self.add_window();
+        }
+        if self.q_span > 0.0 {
+            self.flush_flow(t);
+        }
+        if let Some((mean, window)) = self.flow.mean_over_last(final_window) {
+            self.flow.final_mean = Some(mean);
+            self.flow.final_window = window;
+        }
+        if self.prof_n > 0 {
+            self.record_profiles(label, f64::NEG_INFINITY);
+        }
+    }
+
+    /// The series of the profile probes, in order.
+    pub fn profiles(&self) -> impl Iterator<Item = &ProfileSeries> + '_ {
+        self.lines
+            .profile
+            .iter()
+            .map(|&k| &self.lines.lines[k].series)
+    }
+
+    /// Per shear probe, the wall shear rates of its line's last profile.
+    pub fn shear(&self) -> Vec<ShearResult> {
+        self.lines
+            .shear
+            .iter()
+            .map(|&k| {
+                let ser = &self.lines.lines[k].series;
+                ShearResult {
+                    x: ser.x,
+                    rate: ser.profiles.last().and_then(|p| {
+                        let prof = Profile {
+                            bins: p.bins.clone(),
+                            coord: p.coord.clone(),
+                            u: p.u.clone(),
+                            samples: vec![1; p.coord.len()],
+                        };
+                        probes::wall_shear_rate(&prof, ser.walls?)
+                    }),
+                }
+            })
+            .collect()
+    }
+
+    /// Add the current sample window's integrals to the flow-rate interval's.
+    fn add_window(&mut self) {
+        for (a, w) in self.q_acc.iter_mut().zip(&self.win_acc) {
+            *a += w;
+        }
+        self.q_span += self.win_w;
+    }
+
+    /// Close a profile averaging interval labelled t: record each line's
+    /// average over the windows closed after `since`.
+    fn record_profiles(&mut self, t: f64, since: f64) {
+        for l in self.lines.lines.iter_mut() {
+            let prof = l.probe.take_since(self.domain, since);
+            if !prof.coord.is_empty() {
+                l.series.times.push(t);
+                l.series.profiles.push(SeriesProfile {
+                    bins: prof.bins,
+                    coord: prof.coord,
+                    u: prof.u,
+                });
+            }
+        }
+    }
+
+    /// Close a flow-rate averaging interval ending at t: `q_acc` holds
+    /// Σ q dt over the interval and `q_span` its length.
+    fn flush_flow(&mut self, t: f64) {
+        if self.q_span > 0.0 && !self.flow.stations.is_empty() {
+            self.flow.times.push(t);
+            self.flow
+                .values
+                .push(self.q_acc.iter().map(|a| a / self.q_span).collect());
+        }
+        self.q_acc.iter_mut().for_each(|a| *a = 0.0);
+        self.q_span = 0.0;
+    }
+}
