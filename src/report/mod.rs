@@ -629,6 +629,9 @@ fn stopped_because(result: &RunResult) -> String {
         Outcome::BlewUp { message, step, id } => format!(
             "it blew up at step {step} (particle {id}): {message}; the last good state (t = {t} s) is kept"
         ),
+        Outcome::DeviceFailed { message, step } => format!(
+            "the device failed at step {step}: {message}; the last good state (t = {t} s) is kept"
+        ),
     }
 }
 
@@ -765,7 +768,7 @@ fn markdown(r: &Report) -> String {
         },
         num(c.dp),
         num(c.h),
-        crate::app::batch::particle_counts(c.particles, c.fluid, c.walls, c.buffer),
+        crate::io::format::particle_counts(c.particles, c.fluid, c.walls, c.buffer),
         match c.particles_final {
             Some(n) if n != c.particles => format!(" at the start, {n} at the end"),
             _ => String::new(),

@@ -4,8 +4,9 @@
 //!
 //! Its stages, one module each: `setup` (schedule, stations, probe lines,
 //! steady monitor), `sampling` (probes, flow rates, steady test), `frames`
-//! (VTK) and `series` (CSV) at each output, `progress` (the bar); [`run`]
-//! is the loop that drives them, `result` what it measured.
+//! (VTK) and `series` (CSV) at each output, `progress` (the bar),
+//! `signals` (what stops a run); [`run`] is the loop that drives them,
+//! `result` what it measured.
 
 mod frames;
 pub mod probes;
@@ -14,13 +15,14 @@ mod result;
 mod sampling;
 mod series;
 mod setup;
+pub mod signals;
 
 pub use result::{FlowRates, Outcome, ProfileSeries, RunResult, SeriesProfile, ShearResult};
 pub use series::profile_csv_name;
 pub use setup::scheduled;
 
 use crate::case::Case;
-use crate::engine::{Backend, Failure, Params};
+use crate::engine::{Backend, Failure, Params, StepError};
 use crate::geometry::{Domain, Kind, ParticleSet};
 use crate::io::vtk;
 use frames::Frames;
@@ -97,7 +99,7 @@ pub fn run(
         last_dt,
         wall_seconds: started.elapsed().as_secs_f64(),
         signal: match outcome {
-            Outcome::Interrupted => crate::app::signals::received().map(|(_, n)| n.to_string()),
+            Outcome::Interrupted => crate::run::signals::received().map(|(_, n)| n.to_string()),
             _ => None,
         },
         outcome,
@@ -164,7 +166,7 @@ impl<'a> Loop<'a> {
         let mut last_dt = 0.0;
         let stride = backend.probe_stride().max(1);
         let outcome = loop {
-            if crate::app::signals::stop_requested() {
+            if crate::run::signals::stop_requested() {
                 break Outcome::Interrupted;
             }
             if self.schedule.at_end(backend.time()) {
@@ -172,7 +174,13 @@ impl<'a> Loop<'a> {
             }
             match backend.step() {
                 Ok(info) => last_dt = info.dt,
-                Err(f) => break blew_up(&f),
+                Err(StepError::Failure(f)) => break blew_up(&f),
+                Err(StepError::Device(message)) => {
+                    break Outcome::DeviceFailed {
+                        message,
+                        step: backend.steps(),
+                    }
+                }
             }
             let t = backend.time();
             self.sampler.advance(last_dt);

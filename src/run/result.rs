@@ -20,6 +20,11 @@ pub enum Outcome {
         step: u64,
         id: u32,
     },
+    /// The device failed (not the physics): the last good state is kept.
+    DeviceFailed {
+        message: String,
+        step: u64,
+    },
 }
 
 impl Outcome {
@@ -136,7 +141,7 @@ pub struct RunResult {
     pub frames: Vec<(f64, String)>,
     /// Inlet/outlet cases: particles created, converted and removed, and the
     /// fluid count at the end.
-    pub exchange: Option<crate::engine::cpu::Exchange>,
+    pub exchange: Option<crate::engine::Exchange>,
     pub fluid_final: usize,
     /// Inlet velocity × the inlet section as built: the flow rate every
     /// station must carry (inlet/outlet cases).
