@@ -190,7 +190,7 @@ impl<'a> Loop<'a> {
             let due = self.sampler.sample_due(t)
                 || self.schedule.output_due(t)
                 || self.schedule.at_end(t);
-            if !due && backend.steps() % stride != 0 {
+            if !due && !backend.steps().is_multiple_of(stride) {
                 continue;
             }
             let is_steady = self.sampler.sample(t, backend.state());
