@@ -1,0 +1,221 @@
+//! The stages of a rate evaluation before the pair loop, named as the GPU
+//! backend's entry points: `eos`, `buffer_fits`, `wall_fits`, `gradients`.
+
+use super::buffers::{is_buffer, plane_mirror};
+use super::CpuBackend;
+use crate::case::WallModel;
+use crate::engine::grid::Grid;
+use crate::geometry::Kind;
+use crate::physics::boundary::MirrorFit;
+use crate::physics::diffusion;
+use crate::physics::kernel::Kernel;
+use rayon::prelude::*;
+
+/// What a fit at a mirror point reads: the particles' state and the kernel.
+struct FitSource<'a> {
+    grid: &'a Grid,
+    kernel: Kernel,
+    rho0: f64,
+    r2max: f64,
+    pos: &'a [[f64; 3]],
+    vel: &'a [[f64; 3]],
+    drho: &'a [f64],
+    mass: &'a [f64],
+    pressure: &'a [f64],
+    kind: &'a [Kind],
+}
+
+impl FitSource<'_> {
+    /// The kernel-weighted sums, at mirror point m, of the particles of
+    /// `list` within the kernel's support (fluid only, if `fluid_only`), in
+    /// the list's order.
+    fn fit(&self, m: [f64; 3], list: &[u32], fluid_only: bool) -> MirrorFit {
+        let mut fit = MirrorFit::default();
+        for &f in list {
+            let f = f as usize;
+            if fluid_only && self.kind[f] != Kind::Fluid {
+                continue;
+            }
+            let d = self.grid.separation(self.pos[f], m);
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            if r2 >= self.r2max {
+                continue;
+            }
+            let vol = self.mass[f] / (self.rho0 + self.drho[f]);
+            fit.add(
+                self.kernel.w(r2.sqrt()) * vol,
+                d,
+                self.pressure[f],
+                self.vel[f],
+            );
+        }
+        fit
+    }
+}
+
+impl CpuBackend {
+    /// Pressure from the EOS: fluid, and walls under DBC (a no-slip wall's
+    /// comes from `wall_fits`, a buffer's from `buffer_fits`).
+    pub(super) fn eos(&mut self) {
+        let eos = self.params.eos;
+        let noslip = self.params.wall == WallModel::NoSlip;
+        let s = &mut self.state;
+        self.pool.install(|| {
+            s.pressure
+                .par_iter_mut()
+                .zip(s.drho.par_iter())
+                .zip(s.kind.par_iter())
+                .for_each(|((p, &d), &k)| {
+                    if k == Kind::Fluid || (k == Kind::Wall && !noslip) {
+                        *p = eos.pressure(d);
+                    }
+                });
+        });
+    }
+
+    /// The mirror-point fit of the particles' state, for `buffer_fits` and
+    /// `wall_fits`.
+    fn fit_source(&self) -> FitSource<'_> {
+        let kernel = self.params.kernel;
+        let s = &self.state;
+        FitSource {
+            grid: &self.grid,
+            kernel,
+            rho0: self.params.eos.rho0,
+            r2max: kernel.support() * kernel.support(),
+            pos: &s.pos,
+            vel: &s.vel,
+            drho: &s.drho,
+            mass: &s.mass,
+            pressure: &s.pressure,
+            kind: &s.kind,
+        }
+    }
+
+    /// Buffers: the inlet imposes the velocity and continues the fluid's
+    /// pressure field linearly (fitted at its mirror point across the
+    /// plane), so the fluid next to the plane feels the full pressure
+    /// gradient (zero gradient halved it there; the density spike at the
+    /// wall corners was 0.58% of ρ0 with it, 0.54% linear); the outlet
+    /// imposes the pressure and takes the kernel-weighted mean velocity of
+    /// the fluid around its mirror point (a linear fit there overshot at the
+    /// wall corners, the outlet particles next to the wall ran backwards
+    /// into the fluid and a run blew up at t = 0.78 s).
+    pub(super) fn buffer_fits(&mut self) {
+        let Some(buf) = &self.buffers else {
+            return;
+        };
+        let dim = self.params.dim;
+        let source = self.fit_source();
+        let (grid, pos, kind) = (source.grid, source.pos, source.kind);
+        let (mstart, mlist) = (&self.mirror_start, &self.mirror_nbr);
+        let out: Vec<(usize, f64, [f64; 3])> = self.pool.install(|| {
+            (0..pos.len())
+                .into_par_iter()
+                .filter(|&b| is_buffer(kind[b]))
+                .map(|b| {
+                    let inlet = kind[b] == Kind::InletBuffer;
+                    let m = plane_mirror(pos[b], if inlet { buf.inlet_x } else { buf.outlet_x });
+                    let list = &mlist[mstart[b] as usize..mstart[b + 1] as usize];
+                    let fit = source.fit(m, list, true);
+                    // The fluid's pressure field continued linearly to the buffer particle.
+                    let off = grid.separation(pos[b], m);
+                    if inlet {
+                        (b, fit.finish(dim, off).0, [buf.velocity, 0.0, 0.0])
+                    } else {
+                        (b, buf.pressure, fit.mean_velocity())
+                    }
+                })
+                .collect()
+        });
+        let eos = self.params.eos;
+        let s = &mut self.state;
+        for (b, p, v) in out {
+            s.pressure[b] = p;
+            s.drho[b] = eos.drho(p);
+            s.vel[b] = v;
+        }
+    }
+
+    /// No-slip walls: pressure and velocity extrapolated from the fluid
+    /// (and buffers) around each active wall particle's mirror point.
+    pub(super) fn wall_fits(&mut self) {
+        if self.params.wall != WallModel::NoSlip {
+            return;
+        }
+        let dim = self.params.dim;
+        let source = self.fit_source();
+        let (grid, pos) = (source.grid, source.pos);
+        let mirror = &self.mirror;
+        let (mstart, mlist) = (&self.mirror_start, &self.mirror_nbr);
+        let active = &self.active_wall;
+        let wall: Vec<(usize, f64, [f64; 3])> = self.pool.install(|| {
+            (0..pos.len())
+                .into_par_iter()
+                .filter(|&w| active[w])
+                .map(|w| {
+                    let m = mirror[w];
+                    let list = &mlist[mstart[w] as usize..mstart[w + 1] as usize];
+                    let fit = source.fit(m, list, false);
+                    let off = grid.separation(pos[w], m);
+                    let (p, v) = fit.finish(dim, off);
+                    (w, p, v)
+                })
+                .collect()
+        });
+        let eos = self.params.eos;
+        let s = &mut self.state;
+        for (w, p, v) in wall {
+            s.pressure[w] = p;
+            s.drho[w] = eos.drho(p);
+            self.wall_v[w] = v;
+        }
+    }
+
+    /// Renormalised density gradients for the diffusion term (fluid over
+    /// fluid), by particle; empty when the diffusion term is off.
+    pub(super) fn gradients(&self) -> Vec<[f64; 3]> {
+        let prm = &self.params;
+        if prm.delta > 0.0 {
+            self.density_gradients()
+        } else {
+            Vec::new()
+        }
+    }
+
+    /// `gradients`, with the diffusion term on.
+    fn density_gradients(&self) -> Vec<[f64; 3]> {
+        let prm = &self.params;
+        let s = &self.state;
+        let (grid, kernel, dim, rho0) = (&self.grid, prm.kernel, prm.dim, prm.eos.rho0);
+        let (pos, drho, mass, kind) = (&s.pos, &s.drho, &s.mass, &s.kind);
+        let (start, list) = (&self.nbr_start, &self.nbr);
+        let r2max = kernel.support() * kernel.support();
+        self.pool.install(|| {
+            (0..pos.len())
+                .into_par_iter()
+                .map(|i| {
+                    if kind[i] != Kind::Fluid {
+                        return [0.0; 3];
+                    }
+                    let mut g = diffusion::GradientSum::default();
+                    for &j in &list[start[i] as usize..start[i + 1] as usize] {
+                        let j = j as usize;
+                        if kind[j] != Kind::Fluid {
+                            continue;
+                        }
+                        let d = grid.separation(pos[i], pos[j]);
+                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                        if r2 >= r2max {
+                            continue;
+                        }
+                        let f = kernel.grad_factor(r2.sqrt());
+                        let vol = mass[j] / (rho0 + drho[j]);
+                        g.add([f * d[0], f * d[1], f * d[2]], d, drho[j] - drho[i], vol);
+                    }
+                    g.finish(dim)
+                })
+                .collect()
+        })
+    }
+}
