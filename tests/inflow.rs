@@ -126,7 +126,7 @@ impl Sim {
         while self.b.state().time < t1 {
             let dt = self.b.step().unwrap_or_else(|f| panic!("{f}")).dt;
             let s = self.b.state();
-            if s.step % 10 == 0 {
+            if s.step.is_multiple_of(10) {
                 for i in 0..s.len() {
                     if s.kind[i] == Kind::Fluid {
                         let depth = depth_in_wall(&self.d, s.pos[i]);

@@ -65,7 +65,7 @@ pub struct SeriesProfile {
 pub struct FlowRates {
     pub stations: Vec<f64>,
     pub times: Vec<f64>,
-    /// values[k][s]: average over the interval ending at times[k], station s.
+    /// `values[k][s]`: average over the interval ending at `times[k]`, station s.
     pub values: Vec<Vec<f64>>,
     /// Per station, the mean over the last output interval: what the report
     /// compares (a single short interval carries the noise of lattice
