@@ -29,20 +29,6 @@ fn quantity_name(q: Quantity, at: Option<f64>) -> String {
     }
 }
 
-/// A legend label.
-pub fn short_name(q: Quantity) -> &'static str {
-    match q {
-        Quantity::FlowRate => "flow rate",
-        Quantity::StationFlowRate => "station flow rate",
-        Quantity::MeanVelocity => "mean velocity",
-        Quantity::StationSpread => "station spread",
-        Quantity::WallShear => "wall velocity derivative",
-        Quantity::FRe => "f·Re",
-        Quantity::Linearity => "linearity",
-        Quantity::Lubrication => "against lubrication",
-    }
-}
-
 fn value(v: f64, unit: &str) -> String {
     if unit.is_empty() {
         num(v)

@@ -627,7 +627,7 @@ pub fn convergence(rows: &[(f64, usize, Quantity, f64)], title: &str) -> Svg {
             chart
                 .draw_series(s.iter().map(|&p| Circle::new(p, 4, col.filled())))
                 .map_err(err)?
-                .label(super::doc::short_name(*q))
+                .label(q.label())
                 .legend(move |(x, y)| Circle::new((x + 10, y), 4, col.filled()));
         }
         // dp² through the finest point of the first quantity.

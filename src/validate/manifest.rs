@@ -102,6 +102,22 @@ pub enum Quantity {
     Lubrication,
 }
 
+impl Quantity {
+    /// The quantity's name in a figure's legend.
+    pub fn label(self) -> &'static str {
+        match self {
+            Quantity::FlowRate => "flow rate",
+            Quantity::StationFlowRate => "station flow rate",
+            Quantity::MeanVelocity => "mean velocity",
+            Quantity::StationSpread => "station spread",
+            Quantity::WallShear => "wall velocity derivative",
+            Quantity::FRe => "f·Re",
+            Quantity::Linearity => "linearity",
+            Quantity::Lubrication => "against lubrication",
+        }
+    }
+}
+
 impl Manifest {
     pub fn load(path: &Path) -> Result<Manifest, String> {
         let text = std::fs::read_to_string(path)
