@@ -1141,3 +1141,47 @@ fn example_counts_are_within_10_percent_of_the_papers_n_p() {
     }
     assert!(bad.is_empty(), "\n{}", bad.join("\n"));
 }
+
+// ------------------------------------------------------------ as built
+
+#[test]
+fn sections_as_built_are_the_layers_the_fill_laid() {
+    // 3D widths are always centred: 21 layers and 10 differ by an odd
+    // number, so the narrow segment is built 11 wide (a plain round() of
+    // 1 mm / 0.1 mm would say 10); the heights, 10 and 10, stay.
+    let dp = 1e-4;
+    let c = case(
+        3,
+        dp,
+        &[
+            seg(1.0 * MM, 2.1 * MM, 1.0 * MM),
+            seg(1.0 * MM, 1.0 * MM, 1.0 * MM),
+        ],
+        Align::Centre,
+        3,
+        periodic(),
+    );
+    let s = built(&c);
+    let rows: HashSet<u64> = s
+        .pos
+        .iter()
+        .zip(&s.kind)
+        .zip(&s.segment)
+        .filter(|((_, &k), &seg)| k == Kind::Fluid && seg == 1)
+        .map(|((p, _), _)| p[1].to_bits())
+        .collect();
+    assert_eq!(rows.len(), 11);
+    let narrow = chan::case::Section::Rect {
+        width: 11.0 * dp,
+        height: 10.0 * dp,
+    };
+    assert_eq!(s.domain.section(1), narrow);
+    let as_built = chan::geometry::as_built(&c).unwrap();
+    assert_eq!(as_built.channel.segments[1].section, narrow);
+    assert_eq!(as_built.channel.segments[0].section, s.domain.section(0));
+    assert!(
+        s.notes.iter().any(|n| n.contains("would not centre")),
+        "{:?}",
+        s.notes
+    );
+}

@@ -280,6 +280,55 @@ fn square_duct_exact_and_perturbed() {
     assert!((v.rel_error.unwrap() - 0.01).abs() < 1e-9, "{v:?}");
 }
 
+/// A centred 2D step whose layer difference is odd: 21 layers wide, 10
+/// narrow. fit_axis builds the narrow part 11 layers (centring needs an
+/// even difference); a plain round() of 1 mm / 0.1 mm says 10.
+const ODD_STEP: &str = "case odd_step
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel {
+    segment wide   { length 1 mm  gap 2.1 mm }
+    segment narrow { length 1 mm  gap 1 mm }
+    align centre
+    walls 4 layers
+}
+periodic
+force 0.001 m/s2
+particles { spacing 1e-4 m  smoothing 1.0 }
+physics   { viscosity laminar  boundary noslip  sound auto  diffusion off }
+time      { integrator symplectic  cfl 0.2  end 1 s }
+output \"out/odd_step\" {
+    flowrate at x = 0.5 mm, 1.5 mm
+}
+";
+
+#[test]
+fn lubrication_estimate_describes_the_section_fit_axis_built() {
+    let case = case(ODD_STEP);
+    let plan = chan::geometry::plan(&case).unwrap();
+    let dp = case.particles.spacing;
+    let rows: Vec<usize> = plan.domain.segments.iter().map(|r| r.across().0).collect();
+    assert_eq!(rows, [21, 11], "{:?}", plan.notes);
+    // The sections as the fill laid them, from the particles' rows.
+    let mut built = case.clone();
+    for (seg, n) in built.channel.segments.iter_mut().zip(&rows) {
+        seg.section = chan::case::Section::Gap(*n as f64 * dp);
+    }
+    let (q_built, _) = chan::analytic::lubrication(&built);
+    // What rounding each gap alone gives (10 layers narrow): 22% less.
+    let mut rounded = case.clone();
+    rounded.channel.segments[1].section = chan::case::Section::Gap(10.0 * dp);
+    let (q_rounded, _) = chan::analytic::lubrication(&rounded);
+    assert!(q_built / q_rounded > 1.2, "{q_built} {q_rounded}");
+
+    let r = result(&case.name, vec![5e-4, 1.5e-3], q_built, vec![], vec![]);
+    let c = comparisons(&case, &r);
+    let at = find(&c, "flow rate Q at x = 1.5 mm");
+    assert!(at.name.contains("lubrication estimate"), "{at:?}");
+    assert_eq!(at.analytic, Some(q_built), "{at:?}");
+    assert!(at.rel_error.unwrap().abs() < 1e-12, "{at:?}");
+}
+
 #[test]
 fn several_segments_get_the_lubrication_estimate() {
     let src = std::fs::read_to_string(concat!(
@@ -290,7 +339,7 @@ fn several_segments_get_the_lubrication_estimate() {
     let case = case(&src);
     // The estimate is for the sections as built: 0.4925 mm is 16.5 dp,
     // built as 17 layers, and Q goes as its cube.
-    let (q_lub, _) = chan::analytic::lubrication(&chan::report::as_built(&case));
+    let (q_lub, _) = chan::analytic::lubrication(&chan::geometry::as_built(&case).unwrap());
     let (q_nominal, _) = chan::analytic::lubrication(&case);
     assert!(q_lub / q_nominal > 1.08, "{q_lub} {q_nominal}");
     let mut r = result(&case.name, vec![-2e-3, 2e-3, 6e-3], q_lub, vec![], vec![]);

@@ -127,7 +127,8 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
                 .map(|f| &f.values)
                 .filter(|v| !v.is_empty())?;
             let mean = q.iter().sum::<f64>() / q.len() as f64;
-            let reference = crate::analytic::lubrication(&crate::report::as_built(&run.job.case)).0;
+            let reference =
+                crate::analytic::lubrication(&run.job.set.domain.as_built(&run.job.case)).0;
             Some(Measured {
                 value: mean,
                 reference: Some(reference),
@@ -245,7 +246,7 @@ pub fn station_reference(run: &Run) -> Option<(f64, String)> {
     let r = run.report.as_ref()?;
     let case = &run.job.case;
     if case.is_periodic() && case.channel.segments.len() > 1 {
-        let q = crate::analytic::lubrication(&crate::report::as_built(case)).0;
+        let q = crate::analytic::lubrication(&run.job.set.domain.as_built(case)).0;
         return Some((q, "lubrication estimate, sections as built".into()));
     }
     let c = r

@@ -1,0 +1,366 @@
+//! The comparisons of a run with its references, stage by stage: the
+//! references (exact, lubrication estimate, or inflow), the mass balance,
+//! the station flow rates, the exact flow quantities (V̄, Re, f, f·Re), the
+//! profiles against the analytic ones, and the wall shear. The references
+//! describe the sections as built, asked of geometry.
+
+use super::model::Comparison;
+use super::reference::{duct_wall_shear_z, reference, Reference};
+use crate::analytic;
+use crate::case::Case;
+use crate::geometry::Domain;
+use crate::io::format::num;
+use crate::report::plot::length;
+use crate::run::RunResult;
+
+/// What [`analyse`] finds: the comparisons and notes of the report, and the
+/// references its plots draw.
+pub(super) struct Analysis {
+    pub(super) comparisons: Vec<Comparison>,
+    pub(super) notes: Vec<String>,
+    pub(super) reference: Option<Reference>,
+    /// The "analytic" Q of the flow-rate plot and its label.
+    pub(super) q_reference: Option<(f64, String)>,
+}
+
+/// The comparisons and notes as the stages add them.
+#[derive(Default)]
+struct Findings {
+    comparisons: Vec<Comparison>,
+    notes: Vec<String>,
+}
+
+impl Findings {
+    fn compare(
+        &mut self,
+        name: impl Into<String>,
+        measured: f64,
+        analytic: Option<f64>,
+        unit: &str,
+    ) {
+        self.comparisons
+            .push(Comparison::new(name, measured, analytic, unit));
+    }
+}
+
+pub(super) fn analyse(case: &Case, result: &RunResult) -> Analysis {
+    let mut found = Findings::default();
+    // The domain as built: the case ran, so its plan succeeds; should it
+    // not, the references that need the built sections are left out.
+    let domain = match crate::geometry::plan(case) {
+        Ok(plan) => Some(plan.domain),
+        Err(e) => {
+            found
+                .notes
+                .push(format!("no reference for the sections as built: {e}"));
+            None
+        }
+    };
+    let reference = domain
+        .as_ref()
+        .and_then(|d| reference(case, d, result, &mut found.notes));
+    packing_note(case, &mut found.notes);
+    let q_reference = flow_rate_reference(
+        case,
+        domain.as_ref(),
+        result,
+        reference.as_ref(),
+        &mut found.notes,
+    );
+    mass_balance(result, &mut found);
+    let q_mean = station_flow_rates(
+        case,
+        result,
+        reference.as_ref(),
+        q_reference.as_ref(),
+        &mut found,
+    );
+    if let Some(r) = &reference {
+        if let Some(q) = q_mean {
+            exact_flow(case, r, q, result.flow_rates.stations.len(), &mut found);
+        }
+    }
+    profiles(case, result, reference.as_ref(), &mut found);
+    wall_shear(case, result, reference.as_ref(), &mut found);
+    Analysis {
+        comparisons: found.comparisons,
+        notes: found.notes,
+        reference,
+        q_reference,
+    }
+}
+
+fn flow_rate_unit(case: &Case) -> &'static str {
+    if case.dim == 2 {
+        "m²/s"
+    } else {
+        "m³/s"
+    }
+}
+
+/// With an inlet, how the particles are kept packed.
+fn packing_note(case: &Case, notes: &mut Vec<String>) {
+    // Params::new turns the shifting on exactly for these cases.
+    if !case.is_periodic() {
+        notes.push(
+            "with an inlet, particles are shifted by a transport velocity (background pressure \
+             ρ0c0², its mean along the channel removed over each cross section, so it carries no \
+             flow) and densities relax slowly toward the summation density, so the void the \
+             plug inflow opens at the walls fills (docs/physics.md, \"Packing\")"
+                .into(),
+        );
+    }
+}
+
+/// The "analytic" flow rate and its label: exact, conservation of the
+/// inflow, or the lubrication estimate of the sections as built.
+fn flow_rate_reference(
+    case: &Case,
+    domain: Option<&Domain>,
+    result: &RunResult,
+    reference: Option<&Reference>,
+    notes: &mut Vec<String>,
+) -> Option<(f64, String)> {
+    let lubrication = || domain.map(|d| analytic::lubrication(&d.as_built(case)).0);
+    if let Some(r) = reference {
+        Some((r.flow_rate(), format!("analytic ({})", r.label())))
+    } else if !case.is_periodic() {
+        notes.push(
+            "with an inlet, every station should carry the inflow u·A (mass conservation)".into(),
+        );
+        Some((result.inflow.or_else(lubrication)?, "inflow u·A".into()))
+    } else if case.body_force != 0.0 {
+        notes.push(
+            "the lubrication estimate treats each segment, in its section as built, as fully \
+             developed and ignores the losses at the junctions: an estimate, not an exact \
+             reference"
+                .into(),
+        );
+        Some((lubrication()?, "lubrication estimate".into()))
+    } else {
+        None
+    }
+}
+
+/// With an inlet: particles entered − left − change of fluid, which is 0.
+fn mass_balance(result: &RunResult, found: &mut Findings) {
+    if let Some(b) = result.mass_balance() {
+        found.compare(
+            "mass balance: entered − left − change of fluid (particles)".to_string(),
+            b as f64,
+            Some(0.0),
+            "",
+        );
+    }
+}
+
+/// The last averaged flow rate at each station against the reference, and
+/// their spread; returns their mean.
+fn station_flow_rates(
+    case: &Case,
+    result: &RunResult,
+    reference: Option<&Reference>,
+    q_reference: Option<&(f64, String)>,
+    found: &mut Findings,
+) -> Option<f64> {
+    let fr = &result.flow_rates;
+    let q_unit = flow_rate_unit(case);
+    let q_tag = match (reference, q_reference) {
+        (None, Some((_, label))) => format!(" ({label})"),
+        _ => String::new(),
+    };
+    if fr.final_mean.is_some() {
+        window_notes(case, result, &mut found.notes);
+    }
+    let last = fr.final_mean.as_ref().or(fr.values.last());
+    if let Some(row) = last {
+        for (x, q) in fr.stations.iter().zip(row) {
+            found.compare(
+                format!("flow rate Q at x = {}{q_tag}", length(*x)),
+                *q,
+                q_reference.map(|r| r.0),
+                q_unit,
+            );
+        }
+        if row.len() > 1 {
+            let mean = row.iter().sum::<f64>() / row.len() as f64;
+            let max = row.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let min = row.iter().cloned().fold(f64::INFINITY, f64::min);
+            // Steady incompressible flow carries the same Q through every section.
+            found.compare(
+                "spread of Q between stations, (max − min)/|mean|",
+                (max - min) / mean.abs(),
+                Some(0.0),
+                "",
+            );
+        }
+    } else {
+        found
+            .notes
+            .push("no flow rate was measured (no `flowrate` probe or no sample)".into());
+    }
+    let q_mean = last
+        .filter(|r| !r.is_empty())
+        .map(|r| r.iter().sum::<f64>() / r.len() as f64);
+    if let (Some(q), None, Some((qa, label))) = (q_mean, reference, q_reference) {
+        if fr.stations.len() > 1 {
+            found.compare(
+                format!("flow rate Q, mean over stations ({label})"),
+                q,
+                Some(*qa),
+                q_unit,
+            );
+        }
+    }
+    q_mean
+}
+
+/// The averaging window of the flow rates and, with an inlet, its length
+/// against the time the channel takes to fill: short windows see the
+/// packing breathe.
+fn window_notes(case: &Case, result: &RunResult, notes: &mut Vec<String>) {
+    let fr = &result.flow_rates;
+    notes.push(format!(
+        "flow rates are the mean over the last {} s of simulated time",
+        num(fr.final_window)
+    ));
+    if let Some(q) = result.inflow.filter(|q| *q > 0.0) {
+        let volume: f64 = case
+            .channel
+            .segments
+            .iter()
+            .map(|s| s.length * s.section.area())
+            .sum();
+        let through = volume / q;
+        notes.push(format!(
+            "that window is {:.2} flow-through times (fluid volume / inflow = {} s); over windows \
+             short against it the station flow rates scatter by a few percent, as the \
+             particles' packing breathes (docs/physics.md)",
+            fr.final_window / through,
+            num(through)
+        ));
+    }
+}
+
+/// Against an exact reference: the mean flow rate `q` over `stations`, and
+/// the mean velocity, Reynolds number, friction factor and f·Re from it.
+fn exact_flow(case: &Case, r: &Reference, q: f64, stations: usize, found: &mut Findings) {
+    let q_unit = flow_rate_unit(case);
+    let g = case.body_force.abs();
+    let nu = case.fluid.viscosity;
+    let dh = r.hydraulic_diameter();
+    let v_an = r.flow_rate() / r.area();
+    let v = q / r.area();
+    let f = |v: f64| 2.0 * g * dh / (v * v);
+    let re = |v: f64| v.abs() * dh / nu;
+    let avg = if stations > 1 {
+        ", mean over stations"
+    } else {
+        ""
+    };
+    found.compare(format!("flow rate Q{avg}"), q, Some(r.flow_rate()), q_unit);
+    found.compare("mean velocity V̄ = Q/A", v, Some(v_an), "m/s");
+    found.compare("Reynolds number Re = V̄·D_h/ν", re(v), Some(re(v_an)), "");
+    found.compare("friction factor f = 2·g·D_h/V̄²", f(v), Some(f(v_an)), "");
+    found.compare("f·Re", f(v) * re(v), Some(r.f_re()), "");
+}
+
+/// Each probe's last profile: its peak (or centre-line) u against the
+/// analytic one at the bin nearest the centre, and the largest deviation
+/// over the line; only the peak where the line has no reference.
+fn profiles(case: &Case, result: &RunResult, reference: Option<&Reference>, found: &mut Findings) {
+    for (k, ser) in result.profiles.iter().enumerate() {
+        let Some(p) = ser.profiles.last() else {
+            found.notes.push(format!("profile {}: no samples", k + 1));
+            continue;
+        };
+        if p.u.is_empty() {
+            continue;
+        }
+        let at = format!(
+            "profile {} (x = {}, along {})",
+            k + 1,
+            length(ser.x),
+            ser.along
+        );
+        let line = reference.and_then(|r| r.line(ser));
+        let Some(line) = line else {
+            let max = p.u.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            found.compare(format!("u_max, {at}"), max, None, "m/s");
+            continue;
+        };
+        // Compare like with like: the analytic value at the bin nearest the centre.
+        let centre = line.centre();
+        let j = (0..p.coord.len())
+            .min_by(|&a, &b| {
+                (p.coord[a] - centre)
+                    .abs()
+                    .total_cmp(&(p.coord[b] - centre).abs())
+            })
+            .unwrap_or(0);
+        let u_an_centre = line.u(p.coord[j]);
+        if case.dim == 2 {
+            let max = p.u.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            found.compare(format!("u_max, {at}"), max, Some(u_an_centre), "m/s");
+        } else {
+            found.compare(
+                format!("centre-line u, {at}"),
+                p.u[j],
+                Some(u_an_centre),
+                "m/s",
+            );
+        }
+        let scale = line.u(centre).abs();
+        let err = p
+            .coord
+            .iter()
+            .zip(&p.u)
+            .map(|(&c, &u)| (u - line.u(c)).abs())
+            .fold(0.0, f64::max);
+        found.compare(
+            format!("profile error max|u − u_an|/u_max, {at}"),
+            err / scale,
+            Some(0.0),
+            "",
+        );
+    }
+}
+
+/// The wall shear rate at each station, mean of both walls, against the
+/// exact one where there is one.
+fn wall_shear(
+    case: &Case,
+    result: &RunResult,
+    reference: Option<&Reference>,
+    found: &mut Findings,
+) {
+    for s in &result.shear {
+        let Some((lo, hi)) = s.rate else {
+            found.notes.push(format!(
+                "wall shear at x = {}: too few bins near the walls for the fit",
+                length(s.x)
+            ));
+            continue;
+        };
+        let analytic = reference.map(|r| match r {
+            Reference::Plates { p, .. } => p.wall_shear_rate().abs(),
+            // run.rs measures 3D shear along z through y = (envelope width)/2.
+            Reference::Duct { d, y0, .. } => {
+                let y = case.envelope().0 / 2.0 - (y0 + d.width / 2.0);
+                duct_wall_shear_z(d, y)
+            }
+        });
+        let name = if case.dim == 2 {
+            format!(
+                "wall shear rate |du/dy| at x = {}, mean of both walls",
+                length(s.x)
+            )
+        } else {
+            format!(
+                "wall shear rate |du/dz| at x = {}, mean of both z-walls",
+                length(s.x)
+            )
+        };
+        found.compare(name, 0.5 * (lo + hi), analytic, "1/s");
+    }
+}

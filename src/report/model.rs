@@ -1,0 +1,123 @@
+//! What a report holds: `report.json`'s types.
+
+use crate::case::Section;
+use crate::run::Outcome;
+use serde::{Deserialize, Serialize};
+
+/// One measured quantity and, where one exists, its analytic value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Comparison {
+    pub name: String,
+    pub measured: f64,
+    pub analytic: Option<f64>,
+    pub unit: String,
+    /// (measured − analytic)/|analytic|; None without an analytic value or
+    /// when it is zero.
+    pub rel_error: Option<f64>,
+}
+
+impl Comparison {
+    pub(super) fn new(
+        name: impl Into<String>,
+        measured: f64,
+        analytic: Option<f64>,
+        unit: &str,
+    ) -> Self {
+        let rel_error = analytic
+            .filter(|a| *a != 0.0 && a.is_finite())
+            .map(|a| (measured - a) / a.abs());
+        Comparison {
+            name: name.into(),
+            measured,
+            analytic,
+            unit: unit.into(),
+            rel_error,
+        }
+    }
+}
+
+/// The case facts a reader of the report needs.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CaseSummary {
+    pub name: String,
+    pub dim: usize,
+    /// Particle spacing dp, m.
+    pub dp: f64,
+    /// Smoothing length h, m.
+    pub h: f64,
+    /// Particles at the start: fluid + walls + buffer.
+    pub particles: usize,
+    pub fluid: usize,
+    pub walls: usize,
+    /// Inlet and outlet buffer particles at the start (0 in reports written
+    /// before they were recorded).
+    #[serde(default)]
+    pub buffer: usize,
+    /// Particles at the end (buffers create and remove them).
+    #[serde(default)]
+    pub particles_final: Option<usize>,
+    pub periodic: bool,
+    pub sections: Vec<Section>,
+    pub body_force: f64,
+    pub viscosity: f64,
+    pub wall_model: String,
+    /// Density diffusion δ; None when off (and in reports written before
+    /// it was recorded, which all ran without).
+    #[serde(default)]
+    pub diffusion: Option<f64>,
+}
+
+/// The last averaged flow rate at each station.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FinalFlowRates {
+    pub time: f64,
+    pub stations: Vec<f64>,
+    pub values: Vec<f64>,
+}
+
+/// The last averaged profile of a probe, with the analytic one at its bins.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct FinalProfile {
+    /// 1-based, as in the profile CSV and the SVG names.
+    pub probe: usize,
+    pub x: f64,
+    pub along: String,
+    pub through: Option<(String, f64)>,
+    pub walls: Option<(f64, f64)>,
+    pub time: f64,
+    pub coord: Vec<f64>,
+    pub u: Vec<f64>,
+    pub u_analytic: Option<Vec<f64>>,
+}
+
+/// Everything in `report.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct Report {
+    pub case: CaseSummary,
+    pub outcome: Outcome,
+    /// The outcome in words, as in `report.md`.
+    pub stopped_because: String,
+    pub simulated_time: f64,
+    pub steps: u64,
+    pub last_dt: f64,
+    pub wall_seconds: f64,
+    pub particle_steps_per_second: f64,
+    pub backend: String,
+    pub sound_speed: f64,
+    pub sound_reason: String,
+    pub comparisons: Vec<Comparison>,
+    /// What the references assume, and anything that could not be compared.
+    pub notes: Vec<String>,
+    pub final_flow_rates: Option<FinalFlowRates>,
+    pub final_profiles: Vec<FinalProfile>,
+    /// SVG files written, relative to the report's directory.
+    pub plots: Vec<String>,
+    /// The signal that stopped an interrupted run.
+    #[serde(default)]
+    pub interrupted_by: Option<String>,
+    /// How the run was made: chan's version, command line, backend, threads,
+    /// wall-clock start and end, the input (None in reports written before
+    /// it was recorded, and for reports written outside `chan run`).
+    #[serde(default)]
+    pub provenance: Option<crate::io::provenance::Provenance>,
+}
