@@ -104,13 +104,69 @@ fn the_papers_manifest_covers_its_eight_cases_and_every_run_builds() {
 fn a_periodic_module_stays_whole_at_another_spacing() {
     let case =
         chan::validate::load(&manifest_path().with_file_name("duct3d_periodic.chan")).unwrap();
-    let mut changes = Vec::new();
-    let c = chan::validate::at_spacing(&case, 4.925e-5, &mut changes);
+    let (c, stretched) = chan::geometry::at_spacing(&case, 4.925e-5);
     let total: f64 = c.channel.segments.iter().map(|s| s.length).sum();
     let n = total / 4.925e-5;
     assert!((n - n.round()).abs() < 1e-9, "{n}");
-    assert_eq!(changes.len(), 2, "{changes:?}");
+    assert!(stretched.is_some_and(|s| s.contains("spacings")));
     chan::geometry::build(&c).unwrap();
+}
+
+/// A periodic module 20 dp long at its own spacing and a whole number of
+/// neither swept spacing (13.3 and 16.7 of them).
+const MODULE: &str = "case module
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel { segment plates { length 0.4 mm  gap 0.3 mm }  walls 3 layers }
+periodic
+force 0.01 m/s2
+particles { spacing 2e-5 m }
+physics { boundary noslip }
+time { end 0.1 s }
+output \"res\" { vtk off  flowrate at x = 0.1 mm }
+sweep spacing 3e-5 m, 2.4e-5 m
+";
+
+#[test]
+fn a_spacing_sweep_gets_the_module_validation_gets() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("module.chan"), MODULE).unwrap();
+    std::fs::write(
+        d.join("m.toml"),
+        "paper = \"p\"\npaper_hardware = \"h\"\n[[case]]\nname = \"module\"\n\
+         example = \"module.chan\"\ntitle = \"t\"\nsource = \"s\"\n\
+         convergence = [3e-5, 2.4e-5]\n",
+    )
+    .unwrap();
+    let m = Manifest::load(&d.join("m.toml")).unwrap();
+    // The sweep's points (as `chan run` makes them) and the convergence
+    // runs (as validation makes them) at the same two spacings.
+    let runs = chan::validate::plan(&m.cases[0], d, &d.join("work")).unwrap();
+    assert_eq!(runs.points.len(), 2);
+    for ((v, point), (dp, conv)) in runs.points.iter().zip(&runs.convergence) {
+        assert_eq!(v, dp);
+        let (a, b) = (&point.job.case, &conv.job.case);
+        let len = |c: &chan::case::Case| c.channel.segments[0].length;
+        assert_eq!(len(a).to_bits(), len(b).to_bits(), "{} {}", len(a), len(b));
+        assert_eq!(
+            point.job.set.domain.periodic_x,
+            conv.job.set.domain.periodic_x
+        );
+        let n = len(a) / dp;
+        assert!(
+            (n - n.round()).abs() < 1e-9 && (n - 20.0 * 2e-5 / dp).abs() > 0.3,
+            "{n}"
+        );
+    }
+    // `chan run` sweeps through the same function.
+    let case = chan::validate::load(&d.join("module.chan")).unwrap();
+    let (c, note) = chan::app::sweep::apply_noted(&case, chan::case::SweepParam::Spacing, 3e-5);
+    assert_eq!(
+        c.channel.segments[0].length,
+        runs.convergence[0].1.job.case.channel.segments[0].length
+    );
+    assert!(note.is_some_and(|n| n.contains("13 spacings")), "{c:?}");
 }
 
 const PLATES: &str = "case tiny

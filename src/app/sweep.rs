@@ -9,9 +9,20 @@ use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The case with the swept parameter set to `value`.
+/// The case with the swept parameter set to `value` (see [`apply_noted`]).
 pub fn apply(case: &Case, param: SweepParam, value: f64) -> Case {
-    let mut c = case.clone();
+    apply_noted(case, param, value).0
+}
+
+/// The case with the swept parameter set to `value`, and what else had to
+/// change for it. A spacing goes through [`crate::geometry::at_spacing`],
+/// the one rule validation follows too: a periodic module is stretched to a
+/// whole number of spacings, which the note says.
+pub fn apply_noted(case: &Case, param: SweepParam, value: f64) -> (Case, Option<String>) {
+    let (mut c, note) = match param {
+        SweepParam::Spacing => crate::geometry::at_spacing(case, value),
+        _ => (case.clone(), None),
+    };
     c.sweep = None;
     match param {
         SweepParam::Force => c.body_force = value,
@@ -20,12 +31,12 @@ pub fn apply(case: &Case, param: SweepParam, value: f64) -> Case {
                 inlet.velocity = value;
             }
         }
-        SweepParam::Spacing => c.particles.spacing = value,
+        SweepParam::Spacing => {}
         SweepParam::Viscosity => c.fluid.viscosity = value,
         SweepParam::Sound => c.physics.sound = SoundSpeed::Fixed(value),
         SweepParam::Smoothing => c.particles.smoothing = value,
     }
-    c
+    (c, note)
 }
 
 pub fn param_name(p: SweepParam) -> &'static str {

@@ -18,7 +18,7 @@ pub mod measure;
 pub mod record;
 
 use crate::app::batch::{self, Job, Where};
-use crate::case::{Case, SweepParam, XBoundary};
+use crate::case::{Case, SweepParam};
 use crate::report::Report;
 use manifest::{Entry, Manifest};
 use std::path::{Path, PathBuf};
@@ -257,33 +257,17 @@ pub fn load(path: &Path) -> Result<Case, String> {
     })
 }
 
-/// The case at spacing `dp`. A periodic module must stay a whole number of
-/// spacings long, so its last segment is stretched to the nearest whole
-/// number (the change is said in `changes`).
-pub fn at_spacing(case: &Case, dp: f64, changes: &mut Vec<String>) -> Case {
-    let mut c = case.clone();
+/// The case at spacing `dp` ([`crate::geometry::at_spacing`], the rule
+/// spacing sweeps follow too), with the changes from the example said in
+/// `changes`.
+fn at_spacing(case: &Case, dp: f64, changes: &mut Vec<String>) -> Case {
     changes.push(format!(
         "spacing {} m instead of the example's {} m",
         crate::report::plot::num(dp),
         crate::report::plot::num(case.particles.spacing)
     ));
-    c.particles.spacing = dp;
-    if matches!(c.x_boundary, XBoundary::Periodic) {
-        let total: f64 = c.channel.segments.iter().map(|s| s.length).sum();
-        let n = (total / dp).round().max(1.0);
-        let stretch = n * dp - total;
-        if stretch.abs() > 1e-9 * total {
-            if let Some(last) = c.channel.segments.last_mut() {
-                last.length += stretch;
-                changes.push(format!(
-                    "segment `{}` {} long so that the periodic module is {n} spacings ({})",
-                    last.name,
-                    crate::report::plot::length(last.length),
-                    crate::report::plot::length(n * dp)
-                ));
-            }
-        }
-    }
+    let (c, stretched) = crate::geometry::at_spacing(case, dp);
+    changes.extend(stretched);
     c
 }
 
