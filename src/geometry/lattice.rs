@@ -81,41 +81,7 @@ fn fit_axis(
     let dp = case.particles.spacing;
     let segs = &case.channel.segments;
     let exact: Vec<f64> = sizes.iter().map(|s| s / dp).collect();
-    let mut layers = Vec::with_capacity(sizes.len());
-    for (s, &e) in exact.iter().enumerate() {
-        let n = e.round();
-        if n.is_nan() || n < 2.0 {
-            return Err(GeometryError::new(
-                format!(
-                    "segment `{}`: its {axis} of {} holds {} particle{} across at spacing {}; at least 2 are needed",
-                    segs[s].name,
-                    mm(sizes[s]),
-                    n.max(0.0),
-                    if n == 1.0 { "" } else { "s" },
-                    mm(dp)
-                ),
-                Some(segs[s].span),
-                format!(
-                    "use a spacing of at most {:e} m (half the {axis}), or make the {axis} at least {}",
-                    sizes[s] / 2.0,
-                    mm(2.0 * dp)
-                ),
-            )
-            .at(At::Section(s)));
-        }
-        if n > i32::MAX as f64 / 4.0 {
-            return Err(GeometryError::new(
-                format!(
-                    "segment `{}`: {} particles across is too many",
-                    segs[s].name, n
-                ),
-                Some(segs[s].span),
-                "use a coarser spacing".into(),
-            )
-            .at(At::Section(s)));
-        }
-        layers.push(n as i32);
-    }
+    let mut layers = nearest_layers(case, axis, sizes, &exact)?;
     let envelope = *layers.iter().max().expect("at least one segment");
     let mut notes = vec![None; layers.len()];
     let widest = layers.iter().position(|&n| n == envelope).unwrap_or(0);
@@ -186,6 +152,54 @@ fn fit_axis(
         offset,
         notes,
     })
+}
+
+/// Each size's nearest whole number of layers (`exact` = size / dp), or the
+/// refusal of a section under 2 layers or too many to index.
+fn nearest_layers(
+    case: &Case,
+    axis: &str,
+    sizes: &[f64],
+    exact: &[f64],
+) -> Result<Vec<i32>, GeometryError> {
+    let dp = case.particles.spacing;
+    let segs = &case.channel.segments;
+    let mut layers = Vec::with_capacity(sizes.len());
+    for (s, &e) in exact.iter().enumerate() {
+        let n = e.round();
+        if n.is_nan() || n < 2.0 {
+            return Err(GeometryError::new(
+                format!(
+                    "segment `{}`: its {axis} of {} holds {} particle{} across at spacing {}; at least 2 are needed",
+                    segs[s].name,
+                    mm(sizes[s]),
+                    n.max(0.0),
+                    if n == 1.0 { "" } else { "s" },
+                    mm(dp)
+                ),
+                Some(segs[s].span),
+                format!(
+                    "use a spacing of at most {:e} m (half the {axis}), or make the {axis} at least {}",
+                    sizes[s] / 2.0,
+                    mm(2.0 * dp)
+                ),
+            )
+            .at(At::Section(s)));
+        }
+        if n > i32::MAX as f64 / 4.0 {
+            return Err(GeometryError::new(
+                format!(
+                    "segment `{}`: {} particles across is too many",
+                    segs[s].name, n
+                ),
+                Some(segs[s].span),
+                "use a coarser spacing".into(),
+            )
+            .at(At::Section(s)));
+        }
+        layers.push(n as i32);
+    }
+    Ok(layers)
 }
 
 /// Lattice columns [J_s, J_s+1) of each segment along x.
