@@ -6,7 +6,6 @@
 //! the paper's 897,334-particle run), and for comparison the rate of one parry
 //! `contains_point` per lattice site, the cost a per-site inside test would add.
 
-#[allow(dead_code)]
 #[path = "../tests/support/mod.rs"]
 mod support;
 

@@ -240,6 +240,20 @@ pub enum SweepParam {
     Smoothing,
 }
 
+impl SweepParam {
+    /// The parameter's word in the language (and in sweep directories).
+    pub fn name(self) -> &'static str {
+        match self {
+            SweepParam::Force => "force",
+            SweepParam::Velocity => "velocity",
+            SweepParam::Spacing => "spacing",
+            SweepParam::Viscosity => "viscosity",
+            SweepParam::Sound => "sound",
+            SweepParam::Smoothing => "smoothing",
+        }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Sweep {
     pub param: SweepParam,

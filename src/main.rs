@@ -325,10 +325,16 @@ fn run(
         };
     };
     // A sweep: one run per value, each in its own directory, then the fit.
-    let name = chan::app::sweep::param_name(sweep.param);
+    let name = sweep.param.name();
     let mut jobs = Vec::new();
     for point in chan::app::pipeline::sweep_points(&case, &case.name, sweep.param, &sweep.values) {
         let v = point.value;
+        if let Some(note) = &point.note {
+            eprintln!(
+                "note: sweep point {name} = {}: {note}",
+                chan::io::format::num(v)
+            );
+        }
         match chan::app::pipeline::build(&point.case, true) {
             Ok(s) => jobs.push(Job {
                 case: point.case,

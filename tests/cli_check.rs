@@ -3,17 +3,11 @@
 //! input reaches an allocation abort or a panic, and `--set` overrides are
 //! checked like the file.
 
+mod support;
 use chan::lang::check::check_source;
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn chan(args: &[&str], dir: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_chan"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("chan runs")
-}
+use std::process::Output;
+use support::chan;
 
 fn text(o: &Output) -> String {
     format!(

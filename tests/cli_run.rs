@@ -1,15 +1,9 @@
 //! `chan compile` and `chan run` as a user calls them.
 
+mod support;
 use std::path::Path;
 use std::process::Command;
-
-fn chan(args: &[&str], dir: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_chan"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("chan runs")
-}
+use support::chan;
 
 const PLATES: &str = "case small
 dimensions 2
@@ -68,22 +62,11 @@ fn run_writes_frames_series_and_report() {
 
 /// Whether the GPU tests run here (an adapter, or CHAN_REQUIRE_GPU, which
 /// makes a missing one fail them).
-fn have_gpu() -> bool {
-    match chan::gpu::Gpu::new() {
-        Ok(_) => true,
-        Err(e) if std::env::var_os("CHAN_REQUIRE_GPU").is_some() => panic!("{e}"),
-        Err(e) => {
-            eprintln!("GPU test skipped: {e}");
-            false
-        }
-    }
-}
-
 /// `--backend gpu` runs the case and gives the CPU's answers; the report
 /// names the device.
 #[test]
 fn gpu_run_matches_the_cpu_run() {
-    if !have_gpu() {
+    if support::gpu().is_none() {
         return;
     }
     let mut q = Vec::new();
@@ -156,7 +139,7 @@ fn no_gpu_adapter() {
 /// on both backends.
 #[test]
 fn blow_up_stops_with_exit_code_3() {
-    let backends: &[&str] = if have_gpu() {
+    let backends: &[&str] = if support::gpu().is_some() {
         &["cpu", "gpu"]
     } else {
         &["cpu"]

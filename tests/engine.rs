@@ -3,6 +3,7 @@
 //! whatever adapter wgpu finds (CI: lavapipe; skipped without an adapter
 //! unless CHAN_REQUIRE_GPU is set, as `.ci/run` does).
 
+mod support;
 use chan::analytic::{Duct, Plates};
 use chan::case::{Axis, Case};
 use chan::engine::{cpu::CpuBackend, Backend, Params, State};
@@ -10,15 +11,10 @@ use chan::geometry::{self, Kind, ParticleSet};
 use chan::gpu::{engine::GpuBackend, Gpu};
 use chan::run::probes::{self, ProfileProbe};
 use chan::run::{self, Outcome, RunOptions};
+use support::checked_case as case;
 
 const GAP: f64 = 0.985e-3;
 const NU: f64 = 1e-6;
-
-fn case(src: &str) -> Case {
-    let c = chan::lang::check::check_source(src);
-    assert!(!c.has_errors(), "{:#?}", c.diagnostics);
-    c.case.unwrap()
-}
 
 /// 2D plates, `n` particles across the 0.985 mm gap, `cols` columns long.
 fn plates(n: usize, cols: usize, g: f64, extra: &str) -> Case {

@@ -2,31 +2,16 @@
 //! (CI: lavapipe; skipped without an adapter unless CHAN_REQUIRE_GPU is set,
 //! as `.ci/run` does). Against the analytic solutions: `tests/engine.rs`.
 
+mod support;
 use chan::case::Case;
 use chan::engine::{cpu::CpuBackend, Backend, Params, Rates, State};
 use chan::geometry::{self, Kind, ParticleSet};
-use chan::gpu::{engine::GpuBackend, Gpu};
+use chan::gpu::engine::GpuBackend;
 use chan::run::probes;
+use support::{checked_case as case, gpu};
 
 const GAP: f64 = 0.985e-3;
 const NU: f64 = 1e-6;
-
-fn gpu() -> Option<Gpu> {
-    match Gpu::new() {
-        Ok(g) => Some(g),
-        Err(e) if std::env::var_os("CHAN_REQUIRE_GPU").is_some() => panic!("{e}"),
-        Err(e) => {
-            eprintln!("GPU tests skipped: {e}");
-            None
-        }
-    }
-}
-
-fn case(src: &str) -> Case {
-    let c = chan::lang::check::check_source(src);
-    assert!(!c.has_errors(), "{:#?}", c.diagnostics);
-    c.case.unwrap()
-}
 
 fn plates(n: usize, cols: usize, extra: &str) -> Case {
     let dp = GAP / n as f64;

@@ -4,16 +4,12 @@
 //! Averages are taken over whole column passages (dp/V: the time the inlet
 //! takes to feed one lattice layer), the period at which the inflow arrives.
 
+mod support;
 use chan::case::Axis;
 use chan::engine::{cpu::CpuBackend, Backend, Params, State};
 use chan::geometry::{self, Domain, Kind};
 use chan::run::probes::{flow_rate, Profile, ProfileProbe};
-
-fn case(src: &str) -> chan::case::Case {
-    let c = chan::lang::check::check_source(src);
-    assert!(!c.has_errors(), "{:#?}", c.diagnostics);
-    c.case.unwrap()
-}
+use support::checked_case as case;
 
 struct Sim {
     b: CpuBackend,

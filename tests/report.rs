@@ -2,17 +2,13 @@
 //! profile and flow rate must give the analytic values, and a perturbed one
 //! must show up as the right error.
 
+mod support;
 use chan::analytic::{Duct, Plates};
 use chan::case::Case;
 use chan::report::{comparisons, write_report, Comparison};
 use chan::run::probes::{wall_shear_rate, Profile};
 use chan::run::{FlowRates, Outcome, ProfileSeries, RunResult, SeriesProfile, ShearResult};
-
-fn case(src: &str) -> Case {
-    let checked = chan::lang::check::check_source(src);
-    assert!(!checked.has_errors(), "{:#?}", checked.diagnostics);
-    checked.case.expect("a case")
-}
+use support::checked_case as case;
 
 const PLATES: &str = "case plates_test
 dimensions 2

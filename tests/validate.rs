@@ -2,17 +2,10 @@
 //! manifest runs end to end, writes the document with its figures, and is
 //! read back rather than rerun with `--reuse`.
 
+mod support;
 use chan::validate::manifest::{Manifest, Quantity};
 use std::path::Path;
-use std::process::Command;
-
-fn chan(args: &[&str], dir: &Path) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_chan"))
-        .args(args)
-        .current_dir(dir)
-        .output()
-        .expect("chan runs")
-}
+use support::chan;
 
 /// `chan validate m.toml` in `d` (work `runs`, docs `docs`, CPU), with
 /// `--reuse` or not; asserts that it succeeds and returns its stderr.
@@ -161,7 +154,7 @@ fn a_spacing_sweep_gets_the_module_validation_gets() {
     }
     // `chan run` sweeps through the same function.
     let case = chan::validate::load(&d.join("module.chan")).unwrap();
-    let (c, note) = chan::app::sweep::apply_noted(&case, chan::case::SweepParam::Spacing, 3e-5);
+    let (c, note) = chan::geometry::sweep_point(&case, chan::case::SweepParam::Spacing, 3e-5);
     assert_eq!(
         c.channel.segments[0].length,
         runs.convergence[0].1.job.case.channel.segments[0].length

@@ -88,7 +88,7 @@ fuzz_target!(|data: &[u8]| {
     build(&case, text.len());
     if let Some(sweep) = &case.sweep {
         for &v in &sweep.values {
-            build(&chan::app::sweep::apply(&case, sweep.param, v), text.len());
+            build(&chan::geometry::sweep_point(&case, sweep.param, v).0, text.len());
         }
     }
 });

@@ -3,7 +3,6 @@
 //! expands into. `chan check`, `compile`, `run` and `validate` all go
 //! through it, so they accept and refuse the same cases.
 
-use crate::app::sweep;
 use crate::case::{Case, SweepParam};
 use crate::geometry::{self, GeometryError, ParticleSet};
 use crate::lang::check::{self, Checked};
@@ -49,28 +48,30 @@ pub fn build(case: &Case, for_run: bool) -> Result<ParticleSet, GeometryError> {
     Ok(set)
 }
 
-/// One run of a sweep: the value, the case at it, and the directory it is
-/// written to (relative to the sweep's).
+/// One run of a sweep: the value, the case at it, the directory it is
+/// written to (relative to the sweep's), and what else the value changed.
 pub struct SweepPoint {
     pub value: f64,
     pub case: Case,
     pub dir: String,
+    pub note: Option<String>,
 }
 
 /// The runs a sweep of `param` over `values` expands into, named
 /// `{base}_{param}{k}` in directories `{param}_{k}` (k from 1).
 pub fn sweep_points(case: &Case, base: &str, param: SweepParam, values: &[f64]) -> Vec<SweepPoint> {
-    let pname = sweep::param_name(param);
+    let pname = param.name();
     values
         .iter()
         .enumerate()
         .map(|(k, &value)| {
-            let mut c = sweep::apply(case, param, value);
+            let (mut c, note) = geometry::sweep_point(case, param, value);
             c.name = format!("{base}_{pname}{}", k + 1);
             SweepPoint {
                 value,
                 case: c,
                 dir: format!("{pname}_{}", k + 1),
+                note,
             }
         })
         .collect()

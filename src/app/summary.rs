@@ -143,10 +143,10 @@ pub fn case_summary(case: &Case) -> String {
     match &case.sweep {
         None => size_and_cost(&mut o, case, "  "),
         Some(sw) => {
-            let name = crate::app::sweep::param_name(sw.param);
+            let name = sw.param.name();
             let _ = writeln!(o, "  sweep      {name} over {} values", sw.values.len());
             for (k, &v) in sw.values.iter().enumerate() {
-                let pc = crate::app::sweep::apply(case, sw.param, v);
+                let pc = crate::geometry::sweep_point(case, sw.param, v).0;
                 let unit = match sw.param {
                     SweepParam::Force => " m/s2",
                     SweepParam::Velocity | SweepParam::Sound => " m/s",

@@ -1,54 +1,13 @@
 //! Sweeps: the case run once per value of one parameter, and the f–Re fit
 //! over the points (the paper's Figures 3 and 15).
 
-use crate::case::{Case, SoundSpeed, SweepParam, XBoundary};
+use crate::case::{Case, SweepParam};
 use crate::geometry::Domain;
 use crate::io::atomic::write_atomic;
 use crate::report::Report;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
 use std::path::Path;
-
-/// The case with the swept parameter set to `value` (see [`apply_noted`]).
-pub fn apply(case: &Case, param: SweepParam, value: f64) -> Case {
-    apply_noted(case, param, value).0
-}
-
-/// The case with the swept parameter set to `value`, and what else had to
-/// change for it. A spacing goes through [`crate::geometry::at_spacing`],
-/// the one rule validation follows too: a periodic module is stretched to a
-/// whole number of spacings, which the note says.
-pub fn apply_noted(case: &Case, param: SweepParam, value: f64) -> (Case, Option<String>) {
-    let (mut c, note) = match param {
-        SweepParam::Spacing => crate::geometry::at_spacing(case, value),
-        _ => (case.clone(), None),
-    };
-    c.sweep = None;
-    match param {
-        SweepParam::Force => c.body_force = value,
-        SweepParam::Velocity => {
-            if let XBoundary::InletOutlet { inlet, .. } = &mut c.x_boundary {
-                inlet.velocity = value;
-            }
-        }
-        SweepParam::Spacing => {}
-        SweepParam::Viscosity => c.fluid.viscosity = value,
-        SweepParam::Sound => c.physics.sound = SoundSpeed::Fixed(value),
-        SweepParam::Smoothing => c.particles.smoothing = value,
-    }
-    (c, note)
-}
-
-pub fn param_name(p: SweepParam) -> &'static str {
-    match p {
-        SweepParam::Force => "force",
-        SweepParam::Velocity => "velocity",
-        SweepParam::Spacing => "spacing",
-        SweepParam::Viscosity => "viscosity",
-        SweepParam::Sound => "sound",
-        SweepParam::Smoothing => "smoothing",
-    }
-}
 
 /// One point of a sweep, as measured.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -131,7 +90,7 @@ pub fn write_summary(
     let fit = fit_f_re(points);
     let exact = (case.channel.segments.len() == 1 && case.is_periodic())
         .then(|| crate::analytic::f_re(&case.channel.segments[0].section));
-    let name = param_name(param);
+    let name = param.name();
     let summary = Summary {
         case: case.name.clone(),
         param: name.into(),

@@ -1,5 +1,5 @@
-//! The SPH engine: run parameters derived from the case, the particle state,
-//! and the backends that advance it (CPU with rayon now; GPU later).
+//! The SPH engine: the backend contract (state, step, failures), run parameters,
+//! and the backends that advance it (CPU with rayon in `cpu`; the GPU in `crate::gpu`).
 
 pub mod cpu;
 pub mod grid;

@@ -5,7 +5,7 @@
 
 use super::error::{At, GeometryError};
 use super::model::{Domain, Kind, Lattice, Region};
-use crate::case::{Align, Case, XBoundary};
+use crate::case::{Align, Case, SoundSpeed, SweepParam, XBoundary};
 use crate::io::format::mm;
 
 /// A length that should be a whole number of dp, in mm with as few
@@ -489,7 +489,7 @@ pub(super) fn lay_out(case: &Case, rects: &[Rect], columns: &[(i32, i32)], ends:
 /// The case at spacing `dp`: the one rule for changing the spacing, which
 /// spacing sweeps and validation follow alike. A periodic module must be a
 /// whole number of spacings long so the lattice continues across the seam
-/// ([`fit_columns`] refuses it otherwise), so its last segment is stretched
+/// (`fit_columns` refuses it otherwise), so its last segment is stretched
 /// to the nearest whole number; the note says so (None when nothing
 /// changed but the spacing).
 pub fn at_spacing(case: &Case, dp: f64) -> (Case, Option<String>) {
@@ -511,6 +511,32 @@ pub fn at_spacing(case: &Case, dp: f64) -> (Case, Option<String>) {
                 ));
             }
         }
+    }
+    (c, note)
+}
+
+/// A sweep's point: the case with the swept parameter set to `value`, and
+/// what else had to change for it (the one rule `chan check`, `chan run` and
+/// `chan validate` follow). A spacing goes through [`at_spacing`],
+/// the one rule validation follows too: a periodic module is stretched to a
+/// whole number of spacings, which the note says.
+pub fn sweep_point(case: &Case, param: SweepParam, value: f64) -> (Case, Option<String>) {
+    let (mut c, note) = match param {
+        SweepParam::Spacing => at_spacing(case, value),
+        _ => (case.clone(), None),
+    };
+    c.sweep = None;
+    match param {
+        SweepParam::Force => c.body_force = value,
+        SweepParam::Velocity => {
+            if let XBoundary::InletOutlet { inlet, .. } = &mut c.x_boundary {
+                inlet.velocity = value;
+            }
+        }
+        SweepParam::Spacing => {}
+        SweepParam::Viscosity => c.fluid.viscosity = value,
+        SweepParam::Sound => c.physics.sound = SoundSpeed::Fixed(value),
+        SweepParam::Smoothing => c.particles.smoothing = value,
     }
     (c, note)
 }

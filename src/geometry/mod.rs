@@ -9,9 +9,9 @@
 //! steps (Chebyshev distance) of the fluid that are not fluid themselves, which
 //! gives exactly N layers on every face, edge, corner and step face.
 //!
-//! The stages, one module each: [`lattice`] fits the sections and columns
+//! The stages, one module each: `lattice` fits the sections and columns
 //! to the lattice and records the regions as built in the [`Domain`]
-//! ([`model`]); [`probes`] refuses a probe outside the built fluid; [`fill`]
+//! (`model`); `probes` refuses a probe outside the built fluid; `fill`
 //! counts (for [`plan`]) and places (for [`build`]) the particles of every
 //! run of equal columns. Downstream asks the domain about the sections as
 //! built ([`Domain::section`], [`as_built`]) rather than re-deriving them.
@@ -27,7 +27,7 @@ mod model;
 mod probes;
 
 pub use error::{At, GeometryError};
-pub use lattice::at_spacing;
+pub use lattice::{at_spacing, sweep_point};
 pub use model::{parry_point, Domain, Kind, KindCounts, Lattice, ParticleSet, Region};
 
 use crate::case::Case;

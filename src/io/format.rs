@@ -39,6 +39,34 @@ pub fn sig(v: f64, digits: usize) -> String {
     }
 }
 
+/// The style of the validation page and its figures (ticks, tables): 4
+/// significant digits in plain form for 0.01 ≤ |v| < 1e5, `{:.4e}` (5 digits)
+/// outside. Kept apart from [`num`] because the recorded page is written in it.
+pub fn figure(v: f64) -> String {
+    if !v.is_finite() {
+        return format!("{v}");
+    }
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    let trim = |s: &str| -> String {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s.to_string()
+        }
+    };
+    if (1e-2..1e5).contains(&a) {
+        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
+        trim(&format!("{v:.decimals$}"))
+    } else {
+        let s = format!("{v:.4e}");
+        let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
+        format!("{}e{exp}", trim(mantissa))
+    }
+}
+
 /// A number with its unit: `1.25e-5 m`.
 pub fn qty(v: f64, unit: &str) -> String {
     format!("{} {unit}", num(v))

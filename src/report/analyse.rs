@@ -9,8 +9,8 @@ use super::reference::{duct_wall_shear_z, reference, Reference};
 use crate::analytic;
 use crate::case::Case;
 use crate::geometry::Domain;
+use crate::io::format::mm as length;
 use crate::io::format::num;
-use crate::report::plot::length;
 use crate::run::RunResult;
 
 /// What [`analyse`] finds: the comparisons and notes of the report, and the

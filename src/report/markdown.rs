@@ -2,8 +2,8 @@
 
 use super::model::Report;
 use crate::case::Section;
+use crate::io::format::mm as length;
 use crate::io::format::num;
-use crate::report::plot::length;
 use std::fmt::Write as _;
 
 pub(super) fn markdown(r: &Report) -> String {

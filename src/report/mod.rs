@@ -10,7 +10,7 @@
 //! ([`crate::geometry::Domain::section`]), since that is the channel that
 //! was simulated.
 //!
-//! [`model`] holds `report.json`'s types, [`analyse`] the comparisons stage
+//! [`model`] holds `report.json`'s types, `analyse` the comparisons stage
 //! by stage, `reference` the exact references, `markdown` and `svg` the
 //! outputs.
 
@@ -176,5 +176,3 @@ pub fn write_report(
     )?;
     Ok(report)
 }
-
-

@@ -1,36 +1,5 @@
-//! Number and length formats, and the axis helpers the SVG plots share
-//! (run reports and the validation report).
-
-/// A readable number: 4 significant digits, exponent form outside 0.01..1e5.
-pub fn num(v: f64) -> String {
-    if !v.is_finite() {
-        return format!("{v}");
-    }
-    if v == 0.0 {
-        return "0".into();
-    }
-    let a = v.abs();
-    let trim = |s: &str| -> String {
-        if s.contains('.') {
-            s.trim_end_matches('0').trim_end_matches('.').to_string()
-        } else {
-            s.to_string()
-        }
-    };
-    if (1e-2..1e5).contains(&a) {
-        let decimals = (3 - a.log10().floor() as i32).max(0) as usize;
-        trim(&format!("{v:.decimals$}"))
-    } else {
-        let s = format!("{v:.4e}");
-        let (mantissa, exp) = s.split_once('e').unwrap_or((&s, "0"));
-        format!("{}e{exp}", trim(mantissa))
-    }
-}
-
-/// A length in mm, for station and section names.
-pub fn length(m: f64) -> String {
-    crate::io::format::mm(m)
-}
+//! The axis helpers the SVG plots share (run reports and the validation
+//! report); their numbers come from `io::format`.
 
 /// A power of ten (a multiple of 3) that brings `max_abs` into 1..1000.
 pub fn exponent(max_abs: f64) -> i32 {

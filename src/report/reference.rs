@@ -5,7 +5,7 @@
 use crate::analytic::{self, Duct, Plates};
 use crate::case::{Case, Section};
 use crate::geometry::Domain;
-use crate::report::plot::length;
+use crate::io::format::mm as length;
 use crate::run::{ProfileSeries, RunResult};
 
 /// An exact reference for a single periodic segment, in the built section.

@@ -3,9 +3,10 @@
 
 use super::model::FinalProfile;
 use super::reference::Line;
+use crate::io::format::mm as length;
 use crate::io::format::num;
 use crate::report::plot::linear_mesh;
-use crate::report::plot::{axis_label, exponent, legend, length, range, PlotResult};
+use crate::report::plot::{axis_label, exponent, legend, range, PlotResult};
 use crate::run::RunResult;
 
 pub(super) fn profile_svg(fp: &FinalProfile, line: Option<&Line>, case: &str) -> PlotResult {

@@ -5,7 +5,7 @@ use super::manifest::{Entry, Manifest, Quantity, Target};
 use super::measure::{self, Measured};
 use super::{figures, EntryRuns, Options, Run};
 use crate::io::atomic::write_atomic;
-use crate::report::plot::{length, num};
+use crate::io::format::{figure as num, mm as length};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -316,7 +316,7 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
             s,
             "The run figures below are for the first of {} runs ({} = {}); a fit or linearity over the runs uses all of them.\n",
             e.points.len(),
-            e.sweep.map(crate::app::sweep::param_name).unwrap_or(""),
+            e.sweep.map(crate::case::SweepParam::name).unwrap_or(""),
             e.points
                 .iter()
                 .map(|(v, _)| num(*v))

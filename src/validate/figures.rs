@@ -8,8 +8,9 @@ use super::measure::Slab;
 use super::{EntryRuns, Run};
 use crate::analytic::Duct;
 use crate::app::sweep::Point;
+use crate::io::format::{figure as num, mm as length};
 use crate::report::plot::linear_mesh;
-use crate::report::plot::{axis_label, exponent, legend, length, num, range};
+use crate::report::plot::{axis_label, exponent, legend, range};
 use crate::report::FinalProfile;
 use plotters::prelude::*;
 
@@ -264,7 +265,7 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
             .map(|r| (String::from("chan, last window"), r))
             .collect()
     } else {
-        let pname = e.sweep.map(crate::app::sweep::param_name).unwrap_or("");
+        let pname = e.sweep.map(crate::case::SweepParam::name).unwrap_or("");
         e.points
             .iter()
             .map(|(v, r)| (format!("{pname} = {}", num(*v)), r))

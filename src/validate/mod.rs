@@ -177,8 +177,8 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
     if let Some(t) = entry.end_time {
         changes.push(format!(
             "end time {} s instead of the example's {} s",
-            crate::report::plot::num(t),
-            crate::report::plot::num(case.time.end)
+            crate::io::format::figure(t),
+            crate::io::format::figure(case.time.end)
         ));
         case.time.end = t;
     }
@@ -258,8 +258,8 @@ pub fn load(path: &Path) -> Result<Case, String> {
 fn at_spacing(case: &Case, dp: f64, changes: &mut Vec<String>) -> Case {
     changes.push(format!(
         "spacing {} m instead of the example's {} m",
-        crate::report::plot::num(dp),
-        crate::report::plot::num(case.particles.spacing)
+        crate::io::format::figure(dp),
+        crate::io::format::figure(case.particles.spacing)
     ));
     let (c, stretched) = crate::geometry::at_spacing(case, dp);
     changes.extend(stretched);

@@ -1,5 +1,9 @@
-//! Builds `Case` values directly in Rust for the geometry tests and the fill
-//! benchmark (no `.chan` text involved).
+//! What the test files share: `Case` values built directly in Rust (the
+//! geometry tests and the fill benchmark), a case from `.chan` text that must
+//! check clean, the `chan` binary run in a directory, and the GPU adapter
+//! (required where `CHAN_REQUIRE_GPU` is set, as CI does).
+// Each test file uses its own part of this.
+#![allow(dead_code)]
 
 use chan::case::*;
 use std::path::PathBuf;
@@ -120,4 +124,33 @@ pub fn expansion_contraction_3d(modules: usize) -> Case {
     let wide = seg(part, 0.985e-3, 0.985e-3);
     let segs: Vec<Seg> = (0..modules).flat_map(|_| [narrow, wide, narrow]).collect();
     case(3, dp, &segs, Align::Centre, 5, periodic())
+}
+
+/// The case a `.chan` text describes; the text must check without errors.
+pub fn checked_case(src: &str) -> Case {
+    let c = chan::lang::check::check_source(src);
+    assert!(!c.has_errors(), "{:#?}", c.diagnostics);
+    c.case.expect("a clean check gives a case")
+}
+
+/// The `chan` binary run with `args` in `dir`.
+pub fn chan(args: &[&str], dir: &std::path::Path) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_chan"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("chan runs")
+}
+
+/// The GPU adapter, or None (the test skips, saying so); with
+/// `CHAN_REQUIRE_GPU` set a missing adapter fails the test instead.
+pub fn gpu() -> Option<chan::gpu::Gpu> {
+    match chan::gpu::Gpu::new() {
+        Ok(g) => Some(g),
+        Err(e) if std::env::var_os("CHAN_REQUIRE_GPU").is_some() => panic!("{e}"),
+        Err(e) => {
+            eprintln!("GPU test skipped: {e}");
+            None
+        }
+    }
 }

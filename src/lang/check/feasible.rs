@@ -47,12 +47,12 @@ impl Checker {
         // The sweep's points are what runs, not the case as written: a point
         // that fails says so at its value; what the case as written has in
         // common with a point is said once, where the case says it.
-        let name = crate::app::sweep::param_name(sweep.param);
+        let name = sweep.param.name();
         let same = |a: &Diagnostic, b: &Diagnostic| a.code == b.code && a.message == b.message;
         let mut shared = vec![false; base.len()];
         let mut own = Vec::new();
         for (k, &v) in sweep.values.iter().enumerate() {
-            let pc = crate::app::sweep::apply(case, sweep.param, v);
+            let pc = crate::geometry::sweep_point(case, sweep.param, v).0;
             let at = spans.sweep.get(k).copied().unwrap_or(spans.dimensions);
             let written = source.get(at.0..at.1).unwrap_or("").to_string();
             let mut point = Checker {
