@@ -10,7 +10,7 @@ use chan::engine::{cpu::CpuBackend, Backend, Params, State};
 use chan::geometry::{self, Kind, ParticleSet};
 use chan::gpu::{engine::GpuBackend, Gpu};
 use chan::run::probes::{self, ProfileProbe};
-use chan::run::{self, Outcome, RunOptions};
+use chan::run::Outcome;
 use support::checked_case as case;
 
 const GAP: f64 = 0.985e-3;
@@ -308,19 +308,8 @@ fn run_stops_at_steady_state_and_writes_outputs() {
          output { vtk every 0.5 s  profile at x = 0.2 mm along y  flowrate at x = 0.1 mm, 0.3 mm  shear at x = 0.2 mm }",
     );
     let set = geometry::build(&c).unwrap();
-    let params = Params::new(&c, &set.domain);
-    let mut b = CpuBackend::new(
-        params.clone(),
-        set.domain.clone(),
-        State::from_particles(&set),
-        0,
-    );
     let dir = tempfile::tempdir().unwrap();
-    let opts = RunOptions {
-        out: dir.path().to_path_buf(),
-        progress: false,
-    };
-    let r = run::run(&c, &set, &params, &mut b, &opts).unwrap();
+    let (_, r) = support::run_on_cpu(&c, &set, dir.path());
     assert!(
         matches!(r.outcome, Outcome::Steady { .. }),
         "{:?}",

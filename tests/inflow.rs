@@ -378,7 +378,7 @@ time { end 1 s }
 /// diffusion). ~3 min on 2 cores.
 #[test]
 fn ten_times_the_time_to_steady_keeps_the_particle_count() {
-    use chan::run::{self, Outcome, RunOptions};
+    use chan::run::Outcome;
     let c = case(
         "case long
 dimensions 2
@@ -394,20 +394,10 @@ output { flowrate at x = 0.3 mm }
     );
     let set = geometry::build(&c).unwrap();
     let n0 = set.count(Kind::Fluid);
+    let dir = tempfile::tempdir().unwrap();
+    let (mut b, r) = support::run_on_cpu(&c, &set, dir.path());
     let params = Params::new(&c, &set.domain);
     let period = set.domain.dp / params.inflow.unwrap();
-    let mut b = CpuBackend::new(
-        params.clone(),
-        set.domain.clone(),
-        State::from_particles(&set),
-        0,
-    );
-    let dir = tempfile::tempdir().unwrap();
-    let opts = RunOptions {
-        out: dir.path().to_path_buf(),
-        progress: false,
-    };
-    let r = run::run(&c, &set, &params, &mut b, &opts).unwrap();
     assert!(
         matches!(r.outcome, Outcome::Steady { .. }),
         "{:?}",

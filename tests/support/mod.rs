@@ -154,3 +154,25 @@ pub fn gpu() -> Option<chan::gpu::Gpu> {
         }
     }
 }
+
+/// A whole run of a built case on the CPU (every core), its outputs written
+/// into `dir`: the backend after the run and what the run measured.
+pub fn run_on_cpu(
+    c: &Case,
+    set: &chan::geometry::ParticleSet,
+    dir: &std::path::Path,
+) -> (chan::engine::cpu::CpuBackend, chan::run::RunResult) {
+    let params = chan::engine::Params::new(c, &set.domain);
+    let mut b = chan::engine::cpu::CpuBackend::new(
+        params.clone(),
+        set.domain.clone(),
+        chan::engine::State::from_particles(set),
+        0,
+    );
+    let opts = chan::run::RunOptions {
+        out: dir.to_path_buf(),
+        progress: false,
+    };
+    let r = chan::run::run(c, set, &params, &mut b, &opts).expect("the run writes its outputs");
+    (b, r)
+}
