@@ -86,6 +86,7 @@ fn result(
                 .map(|f| vec![f * q; n])
                 .collect(),
             final_mean: None,
+            final_std: None,
             final_window: 0.0,
         },
         profiles,

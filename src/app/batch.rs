@@ -178,11 +178,11 @@ fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String
                 s,
                 "  {:<28} {:>12}{unit} (analytic {}, {:+.2}%)",
                 c.name,
-                num(c.measured),
+                c.measured_text(),
                 num(a),
                 e * 100.0
             ),
-            _ => writeln!(s, "  {:<28} {:>12}{unit}", c.name, num(c.measured)),
+            _ => writeln!(s, "  {:<28} {:>12}{unit}", c.name, c.measured_text()),
         };
     }
     if let (Some(e), Some(b)) = (result.exchange, result.mass_balance()) {

@@ -173,14 +173,18 @@ fn station_flow_rates(
         window_notes(case, result, &mut found.notes);
     }
     let last = fr.final_mean.as_ref().or(fr.values.last());
+    let spread = fr.final_mean.as_ref().and(fr.final_std.as_ref());
     if let Some(row) = last {
-        for (x, q) in fr.stations.iter().zip(row) {
+        for (k, (x, q)) in fr.stations.iter().zip(row).enumerate() {
             found.compare(
                 format!("flow rate Q at x = {}{q_tag}", length(*x)),
                 *q,
                 q_reference.map(|r| r.0),
                 q_unit,
             );
+            if let Some(c) = found.comparisons.last_mut() {
+                c.std = spread.map(|s| s[k]);
+            }
         }
         if row.len() > 1 {
             let mean = row.iter().sum::<f64>() / row.len() as f64;
@@ -221,7 +225,8 @@ fn station_flow_rates(
 fn window_notes(case: &Case, result: &RunResult, notes: &mut Vec<String>) {
     let fr = &result.flow_rates;
     notes.push(format!(
-        "flow rates are the mean over the last {} s of simulated time",
+        "flow rates are the time mean over the last {} s of simulated time, ± the standard \
+         deviation of their tenth-of-an-output-interval means over it",
         num(fr.final_window)
     ));
     if let Some(q) = result.inflow.filter(|q| *q > 0.0) {

@@ -47,7 +47,7 @@ pub(super) fn markdown(r: &Report) -> String {
                 s,
                 "| {} | {} | {} | {} | {} |",
                 cmp.name.replace('|', "\\|"),
-                num(cmp.measured),
+                cmp.measured_text(),
                 cmp.analytic.map(num).unwrap_or_else(|| "—".into()),
                 cmp.unit,
                 cmp.rel_error.map(percent).unwrap_or_else(|| "—".into()),

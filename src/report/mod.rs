@@ -40,9 +40,9 @@ fn stopped_because(result: &RunResult) -> String {
     match &result.outcome {
         Outcome::EndTime => format!("it reached the end time, t = {t} s, after {n} steps"),
         Outcome::Steady { tolerance, window } => format!(
-            "the flow was steady at t = {t} s (step {n}): every monitored flow rate changed by less than {} (relative) over the last {} s",
+            "the flow was steady at t = {t} s (step {n}): every monitored flow rate's mean over {w} s windows agreed within {} (relative) with the window before, at every check over the last {w} s",
             num(*tolerance),
-            num(*window)
+            w = num(*window)
         ),
         Outcome::Interrupted => format!(
             "it was interrupted ({}) at t = {t} s, step {n}; the outputs hold everything up to then",
@@ -105,6 +105,8 @@ pub fn write_report(
             time: fr.times.last().copied().unwrap_or(result.time),
             stations: fr.stations.clone(),
             values: v.clone(),
+            std: fr.final_mean.as_ref().and(fr.final_std.clone()),
+            window: fr.final_window,
         });
 
     // Plots first, so that the report lists only those written.

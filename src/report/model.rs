@@ -14,6 +14,10 @@ pub struct Comparison {
     /// (measured − analytic)/|analytic|; None without an analytic value or
     /// when it is zero.
     pub rel_error: Option<f64>,
+    /// The standard deviation over the window `measured` is the time mean
+    /// of, for a quantity that fluctuates (a station's flow rate).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub std: Option<f64>,
 }
 
 impl Comparison {
@@ -32,6 +36,17 @@ impl Comparison {
             analytic,
             unit: unit.into(),
             rel_error,
+            std: None,
+        }
+    }
+
+    /// The measured value as a person reads it: `mean ± std` where it is a
+    /// time mean of a fluctuating quantity.
+    pub fn measured_text(&self) -> String {
+        use crate::io::format::num;
+        match self.std {
+            Some(sd) => format!("{} ± {}", num(self.measured), crate::io::format::sig(sd, 2)),
+            None => num(self.measured),
         }
     }
 }
@@ -72,7 +87,15 @@ pub struct CaseSummary {
 pub struct FinalFlowRates {
     pub time: f64,
     pub stations: Vec<f64>,
+    /// Per station, the time mean over the final window.
     pub values: Vec<f64>,
+    /// Per station, the standard deviation of the flow rate over that
+    /// window (absent in records written before it was kept).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub std: Option<Vec<f64>>,
+    /// The final window, s (0 in records written before it was kept).
+    #[serde(default)]
+    pub window: f64,
 }
 
 /// The last averaged profile of a probe, with the analytic one at its bins.

@@ -95,7 +95,7 @@ mod tests {
         let filling = bar_message(0.1, 1.0, 1000, 60.0, Some(&st));
         assert!(filling.contains("≤ 9 min (end time)"), "{filling}");
         assert!(
-            filling.contains("steady test: 0.1 of 0.2 s window"),
+            filling.contains("steady test: 0.1 of 2 × 0.2 s windows"),
             "{filling}"
         );
         // A flow still rising 10% over the window: the change is shown.
@@ -105,7 +105,8 @@ mod tests {
             st.sample(t, &[1.0 + t / 2.0]);
         }
         let msg = bar_message(t, 1.0, 1000, 60.0, Some(&st));
-        assert!(msg.contains("ΔQ 0.09"), "{msg}");
+        // Means over (0, 0.2] and (0.2, 0.4] s: 1.055 and 1.155, 8.7% apart.
+        assert!(msg.contains("ΔQ̄ 0.087 between 0.2 s windows"), "{msg}");
         assert!(msg.contains("stops below 0.001"), "{msg}");
     }
 }

@@ -9,7 +9,8 @@ use serde::{Deserialize, Serialize};
 pub enum Outcome {
     /// Reached the end time.
     EndTime,
-    /// Every monitored flow rate changed by less than the tolerance over the window.
+    /// Every monitored flow rate's mean over a window agreed with the
+    /// window before's within the tolerance, for a whole window.
     Steady {
         tolerance: f64,
         window: f64,
@@ -71,13 +72,19 @@ pub struct FlowRates {
     /// compares (a single short interval carries the noise of lattice
     /// columns streaming through the stations in inlet/outlet cases).
     pub final_mean: Option<Vec<f64>>,
+    /// Per station, the standard deviation of the recorded rows (each a
+    /// tenth of an output interval) about `final_mean` over the same window:
+    /// how much the measured flow rate fluctuates there.
+    pub final_std: Option<Vec<f64>>,
     /// Length of simulated time `final_mean` averages over, s.
     pub final_window: f64,
 }
 
 impl FlowRates {
-    /// Mean of the recorded rows with times in (t_end − window, t_end].
-    pub(super) fn mean_over_last(&self, window: f64) -> Option<(Vec<f64>, f64)> {
+    /// Mean and standard deviation of the recorded rows with times in
+    /// (t_end − window, t_end], and the span they cover. No deviation from
+    /// fewer than three rows: it would say nothing about the fluctuation.
+    pub(super) fn mean_over_last(&self, window: f64) -> Option<(Vec<f64>, Option<Vec<f64>>, f64)> {
         let t_end = *self.times.last()?;
         let rows: Vec<(f64, &Vec<f64>)> = self
             .times
@@ -88,9 +95,17 @@ impl FlowRates {
             .collect();
         let first = rows.first()?.0;
         let n = rows.len() as f64;
-        let mean = (0..self.stations.len())
+        let mean: Vec<f64> = (0..self.stations.len())
             .map(|s| rows.iter().map(|(_, v)| v[s]).sum::<f64>() / n)
             .collect();
+        let std = (rows.len() >= 3).then(|| {
+            (0..self.stations.len())
+                .map(|s| {
+                    let ss: f64 = rows.iter().map(|(_, v)| (v[s] - mean[s]).powi(2)).sum();
+                    (ss / n).sqrt()
+                })
+                .collect()
+        });
         // The span covered: from the start of the first row's interval.
         let before = self
             .times
@@ -99,7 +114,7 @@ impl FlowRates {
             .find(|t| **t < first)
             .copied()
             .unwrap_or(0.0);
-        Some((mean, t_end - before))
+        Some((mean, std, t_end - before))
     }
 }
 

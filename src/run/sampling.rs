@@ -17,31 +17,54 @@ pub(super) struct Line {
     pub series: ProfileSeries,
 }
 
-/// The steady-state monitor: flow rates averaged over chunks (a tenth of the
-/// window, or longer with an inlet), compared with the chunk one window
-/// earlier.
+/// The steady-state monitor: the means of the monitored flow rates over two
+/// consecutive windows, compared.
+///
+/// Samples are gathered in chunks (a tenth of the window, or longer with an
+/// inlet); a window is the last `per_window` chunks. At each chunk's end the
+/// mean over the last window is compared, station by station, with the mean
+/// over the window before it; the run is steady once they have agreed to the
+/// tolerance (relative) at every chunk end for a whole window. One agreement
+/// is not enough: two windows straddling a crest of an oscillation have
+/// equal means by symmetry.
+/// Comparing means, not single samples, is what a fluctuating particle
+/// method allows: the station flow rates of an inlet/outlet case scatter by
+/// ~1% from sample to sample as the packing breathes, and a test of samples
+/// one window apart never passes 1e-4 however steady the mean flow is.
 pub(super) struct Steady {
     tolerance: f64,
     window: f64,
     chunk: f64,
+    /// Chunks in a window.
+    per_window: usize,
     acc: Vec<f64>,
     n: usize,
+    chunk_start: f64,
     chunk_end: f64,
-    history: Vec<(f64, Vec<f64>)>,
-    /// The largest relative change over the window at the last comparison.
+    /// Closed chunks: (span, per-station mean), the last two windows' worth.
+    chunks: std::collections::VecDeque<(f64, Vec<f64>)>,
+    /// Consecutive comparisons that passed.
+    passes: usize,
+    /// The largest relative change between the two windows' means at the
+    /// last comparison.
     pub(super) last_change: Option<f64>,
 }
 
 impl Steady {
     pub(super) fn new(tolerance: f64, window: f64, chunk: f64, monitored: usize) -> Self {
+        // A hair below the ratio keeps W = 10 chunks from counting 11.
+        let per_window = ((window / chunk) * (1.0 - 1e-9)).round().max(1.0) as usize;
         Steady {
             tolerance,
             window,
             chunk,
+            per_window,
             acc: vec![0.0; monitored],
             n: 0,
+            chunk_start: 0.0,
             chunk_end: chunk,
-            history: Vec::new(),
+            chunks: std::collections::VecDeque::new(),
+            passes: 0,
             last_change: None,
         }
     }
@@ -58,45 +81,42 @@ impl Steady {
         let avg: Vec<f64> = self.acc.iter().map(|a| a / self.n as f64).collect();
         self.acc.iter_mut().for_each(|a| *a = 0.0);
         self.n = 0;
-        self.chunk_end = t + self.chunk;
-        self.history.push((t, avg));
-        let (t_now, now) = self.history.last().unwrap();
-        let Some((_, then)) = self
-            .history
-            .iter()
-            .rev()
-            .find(|(tt, _)| *t_now - *tt >= self.window * (1.0 - 1e-9))
-        else {
+        self.chunks.push_back((t - self.chunk_start, avg));
+        self.chunk_start = t;
+        // On a fixed schedule, so that windows stay whole chunks long.
+        while self.chunk_end <= t {
+            self.chunk_end += self.chunk;
+        }
+        if self.chunks.len() > 2 * self.per_window {
+            self.chunks.pop_front();
+        }
+        if self.chunks.len() < 2 * self.per_window {
             return false;
-        };
-        let change = now
-            .iter()
-            .zip(then)
-            .map(|(a, b)| {
-                let scale = a.abs().max(b.abs());
-                if scale > 0.0 {
-                    (a - b).abs() / scale
-                } else {
-                    f64::INFINITY
-                }
-            })
-            .fold(0.0, f64::max);
+        }
+        let then = window_mean(&self.chunks, 0, self.per_window);
+        let now = window_mean(&self.chunks, self.per_window, self.per_window);
+        let change = relative_change(&now, &then);
         self.last_change = Some(change);
-        change <= self.tolerance
+        self.passes = if change <= self.tolerance {
+            self.passes + 1
+        } else {
+            0
+        };
+        self.passes >= self.per_window
     }
 
     /// Where the test stands, for the progress bar: how much of the first
-    /// window is covered, then the last relative change of the flow rates
-    /// over the window against the tolerance.
+    /// two windows is covered, then the last relative change between the
+    /// windows' means against the tolerance.
     pub(super) fn status(&self, t: f64) -> String {
         match self.last_change {
             None => format!(
-                "steady test: {} of {} s window",
-                crate::io::format::sig(t.min(self.window), 2),
+                "steady test: {} of 2 × {} s windows",
+                crate::io::format::sig(t.min(2.0 * self.window), 2),
                 num(self.window)
             ),
             Some(c) => format!(
-                "steady test: ΔQ {} over {} s, stops below {}",
+                "steady test: ΔQ̄ {} between {} s windows, stops below {}",
                 crate::io::format::sig(c, 2),
                 num(self.window),
                 num(self.tolerance)
@@ -111,6 +131,35 @@ impl Steady {
             window: self.window,
         }
     }
+}
+
+/// The span-weighted mean of `per_window` chunks from the `skip`-th on.
+fn window_mean(
+    chunks: &std::collections::VecDeque<(f64, Vec<f64>)>,
+    skip: usize,
+    per_window: usize,
+) -> Vec<f64> {
+    let part: Vec<&(f64, Vec<f64>)> = chunks.iter().skip(skip).take(per_window).collect();
+    let span: f64 = part.iter().map(|(s, _)| s).sum();
+    (0..part[0].1.len())
+        .map(|k| part.iter().map(|(s, v)| s * v[k]).sum::<f64>() / span)
+        .collect()
+}
+
+/// The largest relative difference between two windows' means, station by
+/// station (infinite where both are zero: no flow is not a steady flow).
+fn relative_change(now: &[f64], then: &[f64]) -> f64 {
+    now.iter()
+        .zip(then)
+        .map(|(a, b)| {
+            let scale = a.abs().max(b.abs());
+            if scale > 0.0 {
+                (a - b).abs() / scale
+            } else {
+                f64::INFINITY
+            }
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Mean x-velocity of the fluid: the monitored quantity when a case has no
@@ -169,6 +218,7 @@ impl<'a> Sampler<'a> {
             times: Vec::new(),
             values: Vec::new(),
             final_mean: None,
+            final_std: None,
             final_window: 0.0,
         };
         let monitored_n = stations.len().max(1);
@@ -284,8 +334,9 @@ impl<'a> Sampler<'a> {
         if self.q_span > 0.0 {
             self.flush_flow(t);
         }
-        if let Some((mean, window)) = self.flow.mean_over_last(final_window) {
+        if let Some((mean, std, window)) = self.flow.mean_over_last(final_window) {
             self.flow.final_mean = Some(mean);
+            self.flow.final_std = std;
             self.flow.final_window = window;
         }
         if self.prof_n > 0 {
@@ -359,5 +410,80 @@ impl<'a> Sampler<'a> {
         }
         self.q_acc.iter_mut().for_each(|a| *a = 0.0);
         self.q_span = 0.0;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Feed `q(t)` every `dt` up to `end`; the time the monitor stops, if it does.
+    fn stops(st: &mut Steady, dt: f64, end: f64, q: impl Fn(f64) -> f64) -> Option<f64> {
+        let mut k = 0u64;
+        loop {
+            k += 1;
+            let t = k as f64 * dt;
+            if t > end {
+                return None;
+            }
+            if st.sample(t, &[q(t)]) {
+                return Some(t);
+            }
+        }
+    }
+
+    #[test]
+    fn a_steady_mean_under_a_one_percent_oscillation_is_steady() {
+        // The station flow rate of an inlet/outlet case: steady in the mean,
+        // ±1% from the packing, period 1 s. Windows of 2 s (whole periods):
+        // their means agree, though single samples a window apart differ by
+        // up to 2%.
+        let q = |t: f64| 1.0 + 0.01 * (2.0 * std::f64::consts::PI * t).sin();
+        let mut st = Steady::new(1e-3, 2.0, 0.2, 1);
+        let t = stops(&mut st, 0.01, 10.0, q).expect("steady in the mean");
+        // Agreeing first at 4 s (two windows), then for a window's ten chunks.
+        assert!(
+            (t - 5.8).abs() < 0.02,
+            "stopped at {t}: two windows are 4 s, then one more of agreement"
+        );
+        // A window of a quarter period sees the oscillation, and never stops.
+        let mut short = Steady::new(1e-3, 0.25, 0.025, 1);
+        assert_eq!(stops(&mut short, 0.01, 10.0, q), None);
+        assert!(short.last_change.unwrap() > 1e-3);
+    }
+
+    #[test]
+    fn a_flow_still_developing_is_not_steady_until_its_windows_agree() {
+        // A start-up from rest, 1 − e^(−t/τ): the monitor stops at the first
+        // chunk end where the exact means over the last two windows agree.
+        let tau = 0.5;
+        let q = |t: f64| 1.0 - (-t / tau).exp();
+        let mean = |a: f64, b: f64| 1.0 - tau * ((-a / tau).exp() - (-b / tau).exp()) / (b - a);
+        let (w, chunk) = (0.2, 0.02);
+        let change = |t: f64| (mean(t - w, t) - mean(t - 2.0 * w, t - w)) / mean(t - w, t);
+        let mut st = Steady::new(1e-3, w, chunk, 1);
+        let t = stops(&mut st, 1e-4, 20.0, q).expect("steady");
+        // The change falls monotonically: the first agreement, then nine more.
+        let first = t - 9.0 * chunk;
+        assert!(change(first) <= 1.01e-3, "at {first}: {}", change(first));
+        assert!(
+            change(first - chunk) > 1e-3,
+            "at {first}: stopped a chunk late"
+        );
+        assert!(
+            t > 3.0,
+            "{t}: the flow is within 0.3% of its final value only then"
+        );
+    }
+
+    #[test]
+    fn no_flow_is_not_a_steady_flow() {
+        let mut st = Steady::new(1e-3, 0.1, 0.01, 2);
+        let mut steady = false;
+        for k in 1..=100 {
+            steady |= st.sample(k as f64 * 0.01, &[0.0, 1.0]);
+        }
+        assert!(!steady);
+        assert_eq!(st.last_change, Some(f64::INFINITY));
     }
 }
