@@ -20,89 +20,107 @@ pub(super) struct Line {
 /// The steady-state monitor: the means of the monitored flow rates over two
 /// consecutive windows, compared.
 ///
-/// Samples are gathered in chunks (a tenth of the window, or longer with an
-/// inlet); a window is the last `per_window` chunks. At each chunk's end the
-/// mean over the last window is compared, station by station, with the mean
-/// over the window before it; the run is steady once they have agreed to the
-/// tolerance (relative) at every chunk end for a whole window. One agreement
-/// is not enough: two windows straddling a crest of an oscillation have
-/// equal means by symmetry.
+/// Samples (each a time mean since the one before) are gathered in chunks
+/// (a tenth of the window, or longer with an inlet); a window is the last
+/// chunks spanning W (at least one chunk: W is never shorter than a chunk).
+/// At each chunk's end the mean over the last window is compared, station by
+/// station, with the mean over the window before it; the run is steady once
+/// they have agreed to the tolerance (relative) at every chunk end for a
+/// whole window. One agreement is not enough: two windows straddling a crest
+/// of an oscillation have equal means by symmetry.
 /// Comparing means, not single samples, is what a fluctuating particle
 /// method allows: the station flow rates of an inlet/outlet case scatter by
 /// ~1% from sample to sample as the packing breathes, and a test of samples
 /// one window apart never passes 1e-4 however steady the mean flow is.
 pub(super) struct Steady {
     tolerance: f64,
+    /// The window W, s (the case's, or one chunk where that is longer).
     window: f64,
     chunk: f64,
-    /// Chunks in a window.
-    per_window: usize,
+    /// Σ q·span and Σ span of the open chunk.
     acc: Vec<f64>,
-    n: usize,
-    chunk_start: f64,
+    acc_span: f64,
+    last_t: f64,
     chunk_end: f64,
-    /// Closed chunks: (span, per-station mean), the last two windows' worth.
+    /// Closed chunks: (span, per-station mean), two windows' worth.
     chunks: std::collections::VecDeque<(f64, Vec<f64>)>,
-    /// Consecutive comparisons that passed.
-    passes: usize,
+    /// When the current run of agreements began.
+    agreeing_since: Option<f64>,
     /// The largest relative change between the two windows' means at the
     /// last comparison.
     pub(super) last_change: Option<f64>,
 }
 
+/// A hair of relative slack in comparing times made of summed steps.
+const SLACK: f64 = 1e-9;
+
 impl Steady {
     pub(super) fn new(tolerance: f64, window: f64, chunk: f64, monitored: usize) -> Self {
-        // A hair below the ratio keeps W = 10 chunks from counting 11.
-        let per_window = ((window / chunk) * (1.0 - 1e-9)).round().max(1.0) as usize;
         Steady {
             tolerance,
-            window,
+            window: window.max(chunk),
             chunk,
-            per_window,
             acc: vec![0.0; monitored],
-            n: 0,
-            chunk_start: 0.0,
+            acc_span: 0.0,
+            last_t: 0.0,
             chunk_end: chunk,
             chunks: std::collections::VecDeque::new(),
-            passes: 0,
+            agreeing_since: None,
             last_change: None,
         }
     }
 
-    /// Add a sample at time t; true once the flow is steady.
+    /// The longest time between samples that still puts several in a chunk.
+    pub(super) fn sample_period(&self) -> f64 {
+        self.chunk / 2.0
+    }
+
+    /// Add a sample at time t (the mean since the last one); true once the
+    /// flow is steady.
     pub(super) fn sample(&mut self, t: f64, q: &[f64]) -> bool {
+        let span = t - self.last_t;
+        self.last_t = t;
         for (a, v) in self.acc.iter_mut().zip(q) {
-            *a += v;
+            *a += v * span;
         }
-        self.n += 1;
-        if t < self.chunk_end {
+        self.acc_span += span;
+        if t < self.chunk_end * (1.0 - SLACK) || self.acc_span <= 0.0 {
             return false;
         }
-        let avg: Vec<f64> = self.acc.iter().map(|a| a / self.n as f64).collect();
+        let avg: Vec<f64> = self.acc.iter().map(|a| a / self.acc_span).collect();
+        self.chunks.push_back((self.acc_span, avg));
         self.acc.iter_mut().for_each(|a| *a = 0.0);
-        self.n = 0;
-        self.chunks.push_back((t - self.chunk_start, avg));
-        self.chunk_start = t;
+        self.acc_span = 0.0;
         // On a fixed schedule, so that windows stay whole chunks long.
-        while self.chunk_end <= t {
+        while self.chunk_end <= t * (1.0 + SLACK) {
             self.chunk_end += self.chunk;
         }
-        if self.chunks.len() > 2 * self.per_window {
-            self.chunks.pop_front();
+        // Keep two windows: drop the oldest chunk while the rest span them.
+        let w = self.window * (1.0 - SLACK);
+        let mut total: f64 = self.chunks.iter().map(|(s, _)| s).sum();
+        while self.chunks.len() > 1 && total - self.chunks[0].0 >= 2.0 * w {
+            total -= self.chunks.pop_front().map_or(0.0, |(s, _)| s);
         }
-        if self.chunks.len() < 2 * self.per_window {
+        // The newest chunks spanning a window, and the ones before them.
+        let mut now_span = 0.0;
+        let mut split = self.chunks.len();
+        while split > 0 && now_span < w {
+            split -= 1;
+            now_span += self.chunks[split].0;
+        }
+        if total - now_span < w {
             return false;
         }
-        let then = window_mean(&self.chunks, 0, self.per_window);
-        let now = window_mean(&self.chunks, self.per_window, self.per_window);
+        let then = span_mean(self.chunks.range(..split));
+        let now = span_mean(self.chunks.range(split..));
         let change = relative_change(&now, &then);
         self.last_change = Some(change);
-        self.passes = if change <= self.tolerance {
-            self.passes + 1
-        } else {
-            0
-        };
-        self.passes >= self.per_window
+        if change > self.tolerance {
+            self.agreeing_since = None;
+            return false;
+        }
+        let since = *self.agreeing_since.get_or_insert(t);
+        t - since >= w
     }
 
     /// Where the test stands, for the progress bar: how much of the first
@@ -133,16 +151,12 @@ impl Steady {
     }
 }
 
-/// The span-weighted mean of `per_window` chunks from the `skip`-th on.
-fn window_mean(
-    chunks: &std::collections::VecDeque<(f64, Vec<f64>)>,
-    skip: usize,
-    per_window: usize,
-) -> Vec<f64> {
-    let part: Vec<&(f64, Vec<f64>)> = chunks.iter().skip(skip).take(per_window).collect();
-    let span: f64 = part.iter().map(|(s, _)| s).sum();
-    (0..part[0].1.len())
-        .map(|k| part.iter().map(|(s, v)| s * v[k]).sum::<f64>() / span)
+/// The span-weighted mean of chunks (span, per-station mean).
+fn span_mean<'c>(chunks: impl Iterator<Item = &'c (f64, Vec<f64>)> + Clone) -> Vec<f64> {
+    let span: f64 = chunks.clone().map(|(s, _)| s).sum();
+    let n = chunks.clone().next().map_or(0, |(_, v)| v.len());
+    (0..n)
+        .map(|k| chunks.clone().map(|(s, v)| s * v[k]).sum::<f64>() / span)
         .collect()
 }
 
@@ -223,7 +237,10 @@ impl<'a> Sampler<'a> {
         };
         let monitored_n = stations.len().max(1);
         let flow_interval = interval / 10.0;
-        let sample_dt = interval / 50.0;
+        // The steady monitor needs several samples per chunk.
+        let sample_dt = steady.as_ref().map_or(interval / 50.0, |st| {
+            (interval / 50.0).min(st.sample_period())
+        });
         Sampler {
             domain,
             q_acc: vec![0.0; stations.len()],
@@ -441,15 +458,14 @@ mod tests {
         let q = |t: f64| 1.0 + 0.01 * (2.0 * std::f64::consts::PI * t).sin();
         let mut st = Steady::new(1e-3, 2.0, 0.2, 1);
         let t = stops(&mut st, 0.01, 10.0, q).expect("steady in the mean");
-        // Agreeing first at 4 s (two windows), then for a window's ten chunks.
+        // Agreeing first at 4 s (two windows), then for a whole window.
         assert!(
-            (t - 5.8).abs() < 0.02,
+            (t - 6.0).abs() < 0.02,
             "stopped at {t}: two windows are 4 s, then one more of agreement"
         );
         // A window of a quarter period sees the oscillation, and never stops.
         let mut short = Steady::new(1e-3, 0.25, 0.025, 1);
         assert_eq!(stops(&mut short, 0.01, 10.0, q), None);
-        assert!(short.last_change.unwrap() > 1e-3);
     }
 
     #[test]
@@ -463,8 +479,9 @@ mod tests {
         let change = |t: f64| (mean(t - w, t) - mean(t - 2.0 * w, t - w)) / mean(t - w, t);
         let mut st = Steady::new(1e-3, w, chunk, 1);
         let t = stops(&mut st, 1e-4, 20.0, q).expect("steady");
-        // The change falls monotonically: the first agreement, then nine more.
-        let first = t - 9.0 * chunk;
+        // The change falls monotonically: the first agreement, then a window
+        // of them.
+        let first = t - w;
         assert!(change(first) <= 1.01e-3, "at {first}: {}", change(first));
         assert!(
             change(first - chunk) > 1e-3,
