@@ -364,8 +364,9 @@ time { end 1 s }
 /// A run of ten times the time the steady monitor needed keeps the fluid
 /// count at its initial value within 0.5%: no draining, no piling up, and
 /// the stations carry the inflow, with the examples' density diffusion.
-/// Measured: steady at 0.81 s, and to 8.1 s the count per passage stays
-/// within 0.251% of 600 (0.25% without diffusion; without the shifting of
+/// Measured: steady at 1.2 s (0.81 s under the single-sample steady test
+/// before the window means), and to 12 s the count per passage stays
+/// within 0.255% of 600 (0.25% without diffusion; without the shifting of
 /// physics/shifting.rs it drained by 3.3%: a void next to the walls just
 /// downstream of the inlet, where the plug inflow meets the no-slip wall;
 /// before that shifting, δ = 0.1 piled the fluid up there instead).
@@ -373,9 +374,9 @@ time { end 1 s }
 /// each column passage, since a whole inlet layer enters at once (a
 /// sawtooth of one layer, 20 of 600 particles here). The steady tolerance
 /// (1%) is above the flow rate's scatter over the monitor's chunks (which a
-/// tighter one would wait on by chance). The stations read +0.067/+0.007/
-/// +0.055% over the run after steady (+0.03/+0.01/+0.07% without
-/// diffusion). ~3 min on 2 cores.
+/// tighter one would wait on by chance). The stations read +0.094/+0.023/
+/// +0.050% over the run after steady (+0.03/+0.01/+0.07% without
+/// diffusion, measured to 8.1 s). ~4 min on 2 cores.
 #[test]
 fn ten_times_the_time_to_steady_keeps_the_particle_count() {
     use chan::run::Outcome;
