@@ -203,7 +203,7 @@ pub struct Output {
     pub probes: Vec<Probe>,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Axis {
     Y,
     Z,

@@ -54,10 +54,21 @@ enum Command {
     },
     /// Run a case: VTK frames, probes (CSV), report.json/report.md and plots.
     Run {
-        file: PathBuf,
+        /// The case (not with --resume, which reads it from the checkpoint).
+        #[arg(required_unless_present = "resume")]
+        file: Option<PathBuf>,
         /// Output directory (default: the case's `output` directory).
-        #[arg(long)]
+        #[arg(long, conflicts_with = "resume")]
         out: Option<PathBuf>,
+        /// Continue the interrupted, killed or timed-out run in DIR from its
+        /// checkpoint (DIR/checkpoint.bin holds the case as it was run),
+        /// as if it had not stopped.
+        #[arg(long, value_name = "DIR", conflicts_with_all = ["file", "set"])]
+        resume: Option<PathBuf>,
+        /// Wall time between checkpoints (30s, 10min, 1h; 0 or off: none,
+        /// but a stop signal still writes one).
+        #[arg(long, value_name = "DURATION", default_value = "10min")]
+        checkpoint_every: String,
         /// CPU threads (default: every core).
         #[arg(long, default_value_t = 0)]
         threads: usize,
@@ -151,14 +162,36 @@ fn main() -> ExitCode {
         Command::Run {
             file,
             out,
+            resume,
+            checkpoint_every,
             threads,
             backend,
             quiet,
             set,
-        } => match overrides(&set) {
-            Ok(sets) => run(&file, out, capped(threads), backend, quiet, color, &sets),
-            Err(code) => ExitCode::from(code),
-        },
+        } => {
+            let every = match chan::run::checkpoint::parse_every(&checkpoint_every) {
+                Ok(e) => e,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    return ExitCode::from(EXIT_IO);
+                }
+            };
+            let opts = RunArgs {
+                threads: capped(threads),
+                backend,
+                quiet,
+                color,
+                every,
+            };
+            match (resume, file) {
+                (Some(dir), _) => resume_run(&dir, &opts),
+                (None, Some(file)) => match overrides(&set) {
+                    Ok(sets) => run(&file, out, &opts, &sets),
+                    Err(code) => ExitCode::from(code),
+                },
+                (None, None) => unreachable!("clap requires a file without --resume"),
+            }
+        }
         Command::Validate {
             manifest,
             work,
@@ -227,11 +260,22 @@ fn load(
         eprintln!("error: cannot read {}: {e}", path.display());
         EXIT_IO
     })?;
+    load_bytes(path, &bytes, color, for_run, sets)
+}
+
+/// [`load`] of a case's bytes (read from `path`, or kept by a checkpoint).
+fn load_bytes(
+    path: &Path,
+    bytes: &[u8],
+    color: bool,
+    for_run: bool,
+    sets: &[chan::lang::overrides::Override],
+) -> Result<(chan::case::Case, chan::geometry::ParticleSet), u8> {
     let chan::app::pipeline::Source {
         name,
         text,
         checked,
-    } = chan::app::pipeline::check_source(path, &bytes, sets);
+    } = chan::app::pipeline::check_source(path, bytes, sets);
     if !checked.diagnostics.is_empty() {
         eprint!(
             "{}",
@@ -286,15 +330,116 @@ fn compile(path: &Path, output: Option<PathBuf>, color: bool) -> ExitCode {
     ExitCode::SUCCESS
 }
 
-fn run(
-    path: &Path,
-    out: Option<PathBuf>,
+/// What `chan run` and `chan run --resume` share.
+struct RunArgs {
     threads: usize,
     backend: BackendChoice,
     quiet: bool,
     color: bool,
+    every: Option<std::time::Duration>,
+}
+
+impl RunArgs {
+    fn checkpoints(&self, resume: chan::app::batch::Resume) -> chan::app::batch::Checkpoints {
+        chan::app::batch::Checkpoints {
+            every: self.every,
+            resume,
+        }
+    }
+}
+
+/// One run (a single case or one sweep point) and its exit code.
+fn run_job(job: &Job, a: &RunArgs) -> ExitCode {
+    match chan::app::batch::run_one(job, a.threads, a.backend.into(), a.quiet) {
+        Ok(d) => {
+            // After a SIGHUP the terminal may be gone: a failed write
+            // must not turn the exit code into a panic's.
+            let _ = write!(std::io::stdout(), "{}", d.summary);
+            exit_for(&d.result.outcome)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(EXIT_IO)
+        }
+    }
+}
+
+/// `chan run --resume DIR`: the case rebuilt from what the checkpoint kept
+/// (the input's bytes and overrides; a sweep's point found by the case's
+/// hash), then continued.
+fn resume_run(dir: &Path, a: &RunArgs) -> ExitCode {
+    use chan::run::checkpoint;
+    let ck = match checkpoint::Checkpoint::read(dir) {
+        Ok(Some(c)) => c,
+        Ok(None) => {
+            eprintln!("error: {}", chan::app::batch::no_checkpoint(dir));
+            return ExitCode::from(EXIT_IO);
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(EXIT_IO);
+        }
+    };
+    let (Some(input), Some(source)) = (&ck.origin.input, &ck.origin.source) else {
+        eprintln!(
+            "error: the checkpoint in {} is of a run `chan validate` planned (`{}`): run the same `chan validate` again, it resumes it",
+            dir.display(),
+            ck.case_name
+        );
+        return ExitCode::from(EXIT_IO);
+    };
+    let sets = match overrides(&ck.origin.overrides) {
+        Ok(s) => s,
+        Err(code) => return ExitCode::from(code),
+    };
+    let input = PathBuf::from(input);
+    let (case, set) = match load_bytes(&input, source, a.color, true, &sets) {
+        Ok(x) => x,
+        Err(code) => return ExitCode::from(code),
+    };
+    let want = ck.case_hash;
+    drop(ck);
+    let job = |case, set| Job {
+        case,
+        set,
+        out: dir.to_path_buf(),
+        input: Some(input.clone()),
+        checkpoints: a.checkpoints(chan::app::batch::Resume::Required),
+    };
+    chan::run::signals::install();
+    if checkpoint::case_hash(&case) == want {
+        return run_job(&job(case, set), a);
+    }
+    // A sweep's point: the one whose case the checkpoint is of.
+    if let Some(sweep) = &case.sweep {
+        for p in chan::app::pipeline::sweep_points(&case, &case.name, sweep.param, &sweep.values) {
+            if checkpoint::case_hash(&p.case) != want {
+                continue;
+            }
+            return match chan::app::pipeline::build(&p.case, true) {
+                Ok(s) => run_job(&job(p.case, s), a),
+                Err(e) => {
+                    eprintln!("error: {e} ({})", e.help);
+                    ExitCode::from(EXIT_CASE)
+                }
+            };
+        }
+    }
+    eprintln!(
+        "error: the checkpoint in {} is not of the case its input {} gives (this chan reads that case otherwise): run the case from the start",
+        dir.display(),
+        input.display()
+    );
+    ExitCode::from(EXIT_IO)
+}
+
+fn run(
+    path: &Path,
+    out: Option<PathBuf>,
+    a: &RunArgs,
     sets: &[chan::lang::overrides::Override],
 ) -> ExitCode {
+    let (threads, backend, quiet, color) = (a.threads, a.backend, a.quiet, a.color);
     let (case, set) = match load(path, color, true, sets) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
@@ -310,19 +455,9 @@ fn run(
             set,
             out,
             input: Some(path.to_path_buf()),
+            checkpoints: a.checkpoints(chan::app::batch::Resume::Never),
         };
-        return match chan::app::batch::run_one(&job, threads, backend.into(), quiet) {
-            Ok(d) => {
-                // After a SIGHUP the terminal may be gone: a failed write
-                // must not turn the exit code into a panic's.
-                let _ = write!(std::io::stdout(), "{}", d.summary);
-                exit_for(&d.result.outcome)
-            }
-            Err(e) => {
-                eprintln!("error: {e}");
-                ExitCode::from(EXIT_IO)
-            }
-        };
+        return run_job(&job, a);
     };
     // A sweep: one run per value, each in its own directory, then the fit.
     let name = sweep.param.name();
@@ -341,6 +476,7 @@ fn run(
                 set: s,
                 out: out.join(&point.dir),
                 input: Some(path.to_path_buf()),
+                checkpoints: a.checkpoints(chan::app::batch::Resume::Never),
             }),
             Err(e) => {
                 eprintln!(

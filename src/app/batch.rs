@@ -14,6 +14,7 @@ use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
+use std::time::Duration;
 
 /// Where to run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -45,6 +46,42 @@ pub struct Job {
     /// in the report; None where the case was derived in code (validation
     /// runs at another spacing).
     pub input: Option<PathBuf>,
+    pub checkpoints: Checkpoints,
+}
+
+/// How a job writes checkpoints (`run::checkpoint`) and whether it
+/// continues the one in its directory.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Checkpoints {
+    /// Wall time between checkpoints; None: only when a stop signal ends
+    /// the run.
+    pub every: Option<Duration>,
+    pub resume: Resume,
+}
+
+/// Whether a job continues the checkpoint in its directory.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Resume {
+    /// Start from the beginning (a checkpoint there is removed).
+    Never,
+    /// Continue the checkpoint there when it is of this case (`chan validate`).
+    IfFound,
+    /// Continue it; an error when there is none or it is of another case
+    /// (`chan run --resume`).
+    Required,
+}
+
+/// Checkpoints every 10 minutes of wall time.
+pub const CHECKPOINT_EVERY: Duration = Duration::from_secs(600);
+
+impl Checkpoints {
+    /// Every [`CHECKPOINT_EVERY`], starting from the beginning.
+    pub fn fresh() -> Self {
+        Checkpoints {
+            every: Some(CHECKPOINT_EVERY),
+            resume: Resume::Never,
+        }
+    }
 }
 
 /// A finished run: the result, its report, and the comparisons as text (one
@@ -96,16 +133,47 @@ pub fn backend(
 pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<Done, String> {
     let (case, set) = (&job.case, &job.set);
     let params = Params::new(case, &set.domain);
+    let resume = found_checkpoint(job)?;
+    // Only the CPU backend writes checkpoints: one continues there.
+    let choice = match (&resume, choice) {
+        (None, c) => c,
+        (Some(_), Where::Gpu) => {
+            return Err(format!(
+                "{}: the checkpoint continues on the CPU backend (the GPU backend keeps its state on the device and writes none): drop `--backend gpu`",
+                job.out.display()
+            ))
+        }
+        (Some(_), _) => Where::Cpu,
+    };
     let mut backend = backend(choice, &params, set, threads)?;
     let _lock = crate::io::outdir::lock(&job.out)?;
-    let (frames, files) = crate::io::outdir::clear(&job.out, &case.name)?;
-    if frames + files > 0 {
+    if let Some(c) = &resume {
+        let s = &c.engine.state;
         eprintln!(
-            "note: removed a previous run's outputs from {} ({frames} frame(s), {files} other file(s))",
-            job.out.display()
+            "{}: resuming the checkpoint of {} at t = {} s, step {}",
+            case.name,
+            c.written_utc,
+            num(s.time),
+            s.step
         );
+    } else {
+        let (frames, files) = crate::io::outdir::clear(&job.out, &case.name)?;
+        if frames + files > 0 {
+            eprintln!(
+                "note: removed a previous run's outputs from {} ({frames} frame(s), {files} other file(s))",
+                job.out.display()
+            );
+        }
     }
-    if let Some(input) = &job.input {
+    let origin = match &resume {
+        Some(c) => c.origin.clone(),
+        None => crate::run::Origin {
+            input: job.input.as_ref().map(|p| p.display().to_string()),
+            source: job.input.as_ref().and_then(|p| std::fs::read(p).ok()),
+            overrides: case.overrides.clone(),
+        },
+    };
+    if let (Some(input), None) = (&job.input, &resume) {
         crate::io::provenance::copy_input(input, &job.out).map_err(|e| {
             format!(
                 "cannot copy {} into {}: {e}",
@@ -137,8 +205,17 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
         out: job.out.clone(),
         progress: !quiet && std::io::stderr().is_terminal(),
     };
-    let result =
-        crate::run::run(case, set, &params, backend.as_mut(), &opts).map_err(|e| e.to_string())?;
+    let mut ck = backend
+        .checkpoints()
+        .then(|| crate::run::Checkpointing::new(job.checkpoints.every, origin, resume));
+    if ck.is_none() && job.checkpoints.every.is_some() {
+        eprintln!(
+            "note: {} writes no checkpoints (its state lives on the device): a stopped run starts again",
+            backend.describe()
+        );
+    }
+    let result = crate::run::run_with(case, set, &params, backend.as_mut(), &opts, ck.as_mut())
+        .map_err(|e| e.to_string())?;
     let (chan_version, git_describe) = crate::io::provenance::version();
     let provenance = crate::io::provenance::Provenance {
         chan_version,
@@ -163,6 +240,45 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
         report,
         summary,
     })
+}
+
+/// The checkpoint in the job's directory that it continues, as its
+/// `checkpoints.resume` asks.
+fn found_checkpoint(job: &Job) -> Result<Option<crate::run::Checkpoint>, String> {
+    use crate::run::Checkpoint;
+    let dir = &job.out;
+    match job.checkpoints.resume {
+        Resume::Never => Ok(None),
+        Resume::IfFound => match Checkpoint::read(dir) {
+            Ok(Some(c)) => match c.check(&job.case, &job.set) {
+                Ok(()) => Ok(Some(c)),
+                Err(e) => {
+                    eprintln!("note: {}: not resumed: {e}", dir.display());
+                    Ok(None)
+                }
+            },
+            Ok(None) => Ok(None),
+            Err(e) => {
+                eprintln!("note: not resumed: {e}");
+                Ok(None)
+            }
+        },
+        Resume::Required => {
+            let c = Checkpoint::read(dir)?.ok_or_else(|| no_checkpoint(dir))?;
+            c.check(&job.case, &job.set)
+                .map_err(|e| format!("{}: {e}", dir.display()))?;
+            Ok(Some(c))
+        }
+    }
+}
+
+/// Why there is nothing to resume in `dir`.
+pub fn no_checkpoint(dir: &std::path::Path) -> String {
+    format!(
+        "no checkpoint in {} (a run writes {} every --checkpoint-every and when a signal stops it; a finished run removes it)",
+        dir.display(),
+        crate::run::checkpoint::FILE
+    )
 }
 
 fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String {

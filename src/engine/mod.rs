@@ -13,7 +13,7 @@ use std::fmt;
 /// Particle state in structure-of-arrays form. Densities are carried as the
 /// deviation ρ − ρ0 (see `physics::eos`); positions in f64 so that a 1e-9 m
 /// step in a 1e-3 m domain is not lost.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct State {
     pub pos: Vec<[f64; 3]>,
     pub vel: Vec<[f64; 3]>,
@@ -51,7 +51,7 @@ impl State {
 }
 
 /// Particles created, converted and removed by the buffers.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct Exchange {
     /// New inlet buffer particles.
     pub created: u64,
@@ -61,6 +61,34 @@ pub struct Exchange {
     pub left: u64,
     /// Outlet buffer particles past the buffer's end.
     pub removed: u64,
+}
+
+/// Everything a backend's next step depends on, for a checkpoint: a
+/// backend restored from it takes the steps it would have taken (bit for
+/// bit on the CPU). Besides the particles, the integrator's memory and the
+/// neighbour lists' reference positions: the sums run in list order, and
+/// lists rebuilt from other positions would hold (and sum) other pairs.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EngineCheckpoint {
+    /// The particles in the backend's (cell-sorted) order.
+    pub state: State,
+    /// Verlet: velocity and density deviation of the previous step, and
+    /// the steps since the last full (non-leapfrog) step.
+    pub vel_prev: Vec<[f64; 3]>,
+    pub drho_prev: Vec<f64>,
+    pub verlet_count: u64,
+    /// The positions the neighbour lists were built from (same order);
+    /// None when a re-sort is due before the next step.
+    pub list_pos: Option<Vec<[f64; 3]>>,
+    /// The bound on the distance moved since the lists were built, m.
+    pub moved: f64,
+    /// No-slip walls: the velocity each wall particle last showed the
+    /// viscous term, and its mirror point across the wall surface.
+    pub wall_v: Vec<[f64; 3]>,
+    pub mirror: Vec<[f64; 3]>,
+    /// Inlet/outlet: the id of the next particle created and the counts.
+    pub next_id: Option<u32>,
+    pub exchange: Option<Exchange>,
 }
 
 /// A fluid particle's density may leave ρ0 by this fraction before the run is
@@ -180,6 +208,24 @@ pub trait Backend {
     /// What the inlet/outlet buffers created, converted and removed.
     fn exchange(&self) -> Option<Exchange> {
         None
+    }
+    /// Whether [`Backend::checkpoint`] and [`Backend::restore`] work.
+    fn checkpoints(&self) -> bool {
+        false
+    }
+    /// Everything the next step depends on, or why this backend cannot
+    /// write a checkpoint.
+    fn checkpoint(&mut self) -> Result<EngineCheckpoint, String> {
+        Err(format!("{} cannot write checkpoints", self.describe()))
+    }
+    /// Continue from a checkpoint of this case (its particles' count and
+    /// kinds are the caller's to have checked), or why not.
+    fn restore(&mut self, c: EngineCheckpoint) -> Result<(), String> {
+        let _ = c;
+        Err(format!(
+            "{} cannot resume from a checkpoint",
+            self.describe()
+        ))
     }
 }
 

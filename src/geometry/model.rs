@@ -11,7 +11,9 @@ use std::fmt::Write as _;
 
 /// What a particle is. The numeric values are the `kind` array written to VTK.
 #[repr(u8)]
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, serde::Deserialize,
+)]
 pub enum Kind {
     Fluid = 0,
     Wall = 1,

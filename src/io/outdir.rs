@@ -120,6 +120,10 @@ pub fn lock(dir: &Path) -> Result<Lock, String> {
     ))
 }
 
+/// A run's checkpoint (`run::checkpoint`): a fresh run removes a previous
+/// run's, which it must not continue.
+pub const CHECKPOINT: &str = "checkpoint.bin";
+
 /// Whether `name` is a file a run writes (besides the frames): the report,
 /// the flow-rate CSV and plot, profile plots and CSVs.
 fn run_output(name: &str) -> bool {
@@ -129,7 +133,7 @@ fn run_output(name: &str) -> bool {
         .is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()));
     matches!(
         name,
-        "report.json" | "report.md" | "flowrate.csv" | "flowrate.svg"
+        "report.json" | "report.md" | "flowrate.csv" | "flowrate.svg" | CHECKPOINT
     ) || profile_svg
         || (name.contains("_profile") && name.contains("_x=") && name.ends_with("m.csv"))
 }

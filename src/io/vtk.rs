@@ -646,6 +646,14 @@ impl Collection {
             .push((time, rel.to_string_lossy().into_owned()));
         write_pvd(&self.path, &self.entries)
     }
+    /// A collection that already lists `entries` (a resumed run's frames),
+    /// rewritten at the next push.
+    pub fn with_entries(path: impl Into<PathBuf>, entries: Vec<(f64, String)>) -> Self {
+        Collection {
+            path: path.into(),
+            entries,
+        }
+    }
     pub fn entries(&self) -> &[(f64, String)] {
         &self.entries
     }

@@ -31,6 +31,14 @@ impl Frames {
         }
     }
 
+    /// Continue after the frames `written` (the last at step `last_step`),
+    /// as a checkpoint recorded them.
+    pub fn restore(&mut self, written: Vec<(f64, String)>, last_step: Option<u64>) {
+        self.pvd = Collection::with_entries(self.pvd.path().to_path_buf(), written.clone());
+        self.written = written;
+        self.last_step = last_step;
+    }
+
     /// Write the state as the next frame, labelled `time` in the `.pvd`.
     pub fn emit(&mut self, s: &State, time: f64, domain: &Domain) -> Result<(), RunError> {
         let file = format!("{}_{:05}.vtp", self.name, self.written.len());

@@ -5,9 +5,10 @@
 //! Its stages, one module each: `setup` (schedule, stations, probe lines,
 //! steady monitor), `sampling` (probes, flow rates, steady test), `frames`
 //! (VTK) and `series` (CSV) at each output, `progress` (the bar),
-//! `signals` (what stops a run); [`run`] is the loop that drives them,
-//! `result` what it measured.
+//! `signals` (what stops a run), `checkpoint` (the state to resume from);
+//! [`run`] is the loop that drives them, `result` what it measured.
 
+pub mod checkpoint;
 mod frames;
 pub mod probes;
 mod progress;
@@ -17,6 +18,7 @@ mod series;
 mod setup;
 pub mod signals;
 
+pub use checkpoint::{Checkpoint, Checkpointing, Origin};
 pub use result::{FlowRates, Outcome, ProfileSeries, RunResult, SeriesProfile, ShearResult};
 pub use series::profile_csv_name;
 pub use setup::scheduled;
@@ -49,6 +51,8 @@ pub enum RunError {
     },
     #[error(transparent)]
     Vtk(#[from] vtk::VtkError),
+    #[error("{0}")]
+    Checkpoint(String),
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
@@ -58,7 +62,8 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
     }
 }
 
-/// Run a case on a backend to the end; outputs go to `opts.out`.
+/// Run a case on a backend to the end; outputs go to `opts.out`. No
+/// checkpoints.
 pub fn run(
     case: &Case,
     set: &ParticleSet,
@@ -66,16 +71,51 @@ pub fn run(
     backend: &mut dyn Backend,
     opts: &RunOptions,
 ) -> Result<RunResult, RunError> {
+    run_with(case, set, params, backend, opts, None)
+}
+
+/// [`run`], writing checkpoints into `opts.out` as `ck` says (periodically,
+/// and when a stop signal ends the run; removed when the run finishes) and
+/// continuing from its checkpoint, if any (refused when it is of another
+/// case).
+pub fn run_with(
+    case: &Case,
+    set: &ParticleSet,
+    params: &Params,
+    backend: &mut dyn Backend,
+    opts: &RunOptions,
+    mut ck: Option<&mut Checkpointing>,
+) -> Result<RunResult, RunError> {
     let out = &opts.out;
+    let resume = ck.as_mut().and_then(|c| c.resume.take());
+    if let Some(r) = &resume {
+        r.check(case, set).map_err(RunError::Checkpoint)?;
+    }
     std::fs::create_dir_all(out).map_err(io(out))?;
-    let started_utc = crate::io::provenance::now_utc();
-    let mut run = Loop::set_up(case, &set.domain, params, backend, opts)?;
-    let (outcome, last_dt) = run.advance(backend)?;
+    let mut run = Loop::set_up(case, set, params, backend, opts, resume.is_none())?;
+    let mut last_dt = 0.0;
+    if let Some(r) = resume {
+        last_dt = run.restore(backend, r)?;
+    }
+    let (outcome, last_dt) = run.advance(backend, &mut ck, last_dt)?;
+    if let Some(c) = ck.as_deref() {
+        match outcome {
+            // The state to continue from: before `finish` closes the
+            // probes' partial intervals.
+            Outcome::Interrupted => run.save(backend, c, last_dt)?,
+            // A device error is no state to continue from; a finished or
+            // blown-up run has nothing left to resume.
+            Outcome::DeviceFailed { .. } => {}
+            _ => checkpoint::remove(out).map_err(RunError::Checkpoint)?,
+        }
+    }
     run.finish(backend, &outcome)?;
     let Loop {
         sampler,
         frames,
         started,
+        started_utc,
+        wall_before,
         ..
     } = run;
     let shear = sampler.shear();
@@ -97,7 +137,7 @@ pub fn run(
         steps: s.step,
         time: s.time,
         last_dt,
-        wall_seconds: started.elapsed().as_secs_f64(),
+        wall_seconds: wall_before + started.elapsed().as_secs_f64(),
         signal: match outcome {
             Outcome::Interrupted => crate::run::signals::received().map(|(_, n)| n.to_string()),
             _ => None,
@@ -119,6 +159,8 @@ pub fn run(
 
 /// The time loop and what it writes to.
 struct Loop<'a> {
+    case: &'a Case,
+    set: &'a ParticleSet,
     domain: &'a Domain,
     out: &'a Path,
     name: &'a str,
@@ -127,28 +169,36 @@ struct Loop<'a> {
     frames: Frames,
     progress: Progress,
     started: Instant,
+    started_utc: String,
+    /// Wall time of the run before it was resumed, s.
+    wall_before: f64,
+    last_checkpoint: Instant,
 }
 
 impl<'a> Loop<'a> {
     /// Set-up: the schedule, the probes (their rows from the initial
-    /// state), the steady monitor, and the first frame.
+    /// state), the steady monitor, and the first frame (`first_frame`).
     fn set_up(
         case: &'a Case,
-        domain: &'a Domain,
+        set: &'a ParticleSet,
         params: &Params,
         backend: &mut dyn Backend,
         opts: &'a RunOptions,
+        first_frame: bool,
     ) -> Result<Self, RunError> {
+        let domain = &set.domain;
         let schedule = Schedule::new(case);
         let stations = setup::stations(case);
         let lines = setup::probe_lines(case, domain, backend.state());
         let steady = setup::steady_monitor(case, params, domain, stations.len().max(1));
         let sampler = Sampler::new(domain, stations, lines, steady, schedule.interval);
         let mut frames = Frames::new(&opts.out, &case.name);
-        if schedule.want_vtk {
+        if schedule.want_vtk && first_frame {
             frames.emit(backend.state(), 0.0, domain)?;
         }
         Ok(Loop {
+            case,
+            set,
             domain,
             out: &opts.out,
             name: &case.name,
@@ -157,17 +207,84 @@ impl<'a> Loop<'a> {
             frames,
             progress: Progress::new(opts.progress),
             started: Instant::now(),
+            started_utc: crate::io::provenance::now_utc(),
+            wall_before: 0.0,
+            last_checkpoint: Instant::now(),
         })
+    }
+
+    /// Continue from checkpoint `c` (of this case: checked): the backend's
+    /// state and the loop's. Returns the last step's dt.
+    fn restore(&mut self, backend: &mut dyn Backend, c: Checkpoint) -> Result<f64, RunError> {
+        let Checkpoint { engine, run, .. } = c;
+        backend.restore(engine).map_err(RunError::Checkpoint)?;
+        self.sampler
+            .restore(run.sampler)
+            .map_err(RunError::Checkpoint)?;
+        self.schedule = run.schedule;
+        self.frames.restore(run.frames, run.last_frame_step);
+        self.started_utc = run.started_utc;
+        self.wall_before = run.wall_seconds;
+        Ok(run.last_dt)
+    }
+
+    /// Write the checkpoint of the run as it stands (between two steps).
+    fn save(
+        &mut self,
+        backend: &mut dyn Backend,
+        ck: &Checkpointing,
+        last_dt: f64,
+    ) -> Result<(), RunError> {
+        let engine = backend.checkpoint().map_err(RunError::Checkpoint)?;
+        let (version, describe) = crate::io::provenance::version();
+        let c = Checkpoint {
+            origin: ck.origin.clone(),
+            case_name: self.case.name.clone(),
+            case_hash: checkpoint::case_hash(self.case),
+            particles_hash: checkpoint::particles_hash(self.set),
+            chan_version: match describe {
+                Some(d) => format!("{version} ({d})"),
+                None => version,
+            },
+            written_utc: crate::io::provenance::now_utc(),
+            engine,
+            run: checkpoint::LoopState {
+                schedule: self.schedule.clone(),
+                sampler: self.sampler.save(),
+                frames: self.frames.written.clone(),
+                last_frame_step: self.frames.last_step,
+                last_dt,
+                started_utc: self.started_utc.clone(),
+                wall_seconds: self.wall_before + self.started.elapsed().as_secs_f64(),
+            },
+        };
+        c.write(self.out).map_err(RunError::Checkpoint)?;
+        self.last_checkpoint = Instant::now();
+        Ok(())
     }
 
     /// Step until the end time, a steady state, a blow-up or an interrupt;
     /// how it ended and the last time step.
-    fn advance(&mut self, backend: &mut dyn Backend) -> Result<(Outcome, f64), RunError> {
-        let mut last_dt = 0.0;
+    fn advance(
+        &mut self,
+        backend: &mut dyn Backend,
+        ck: &mut Option<&mut Checkpointing>,
+        mut last_dt: f64,
+    ) -> Result<(Outcome, f64), RunError> {
         let stride = backend.probe_stride().max(1);
         let outcome = loop {
             if crate::run::signals::stop_requested() {
                 break Outcome::Interrupted;
+            }
+            if let Some(c) = ck.as_deref() {
+                if c.stop_at_step.is_some_and(|n| backend.steps() >= n) {
+                    break Outcome::Interrupted;
+                }
+                if c.every
+                    .is_some_and(|every| self.last_checkpoint.elapsed() >= every)
+                {
+                    self.save(backend, c, last_dt)?;
+                }
             }
             if self.schedule.at_end(backend.time()) {
                 break Outcome::EndTime;

@@ -44,7 +44,7 @@ fn dx(domain: &Domain, x: f64, station: f64) -> f64 {
 
 /// A velocity profile line: station x, along an axis, through a fixed
 /// position of the other axis in 3D.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct ProfileProbe {
     pub x: f64,
     pub along: Axis,

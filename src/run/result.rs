@@ -34,7 +34,7 @@ impl Outcome {
     }
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct ProfileSeries {
     pub x: f64,
     /// "y" or "z".
@@ -53,7 +53,7 @@ pub struct ProfileSeries {
     pub profiles: Vec<SeriesProfile>,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SeriesProfile {
     /// The bin of each point (see [`ProfileSeries::rows`]).
     pub bins: Vec<usize>,
@@ -61,7 +61,7 @@ pub struct SeriesProfile {
     pub u: Vec<f64>,
 }
 
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct FlowRates {
     pub stations: Vec<f64>,
     pub times: Vec<f64>,

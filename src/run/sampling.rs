@@ -8,10 +8,12 @@ use super::setup::ProbeLines;
 use crate::engine::State;
 use crate::geometry::{Domain, Kind};
 use crate::io::format::num;
+use serde::{Deserialize, Serialize};
 
 /// A profile line sampled by the run: a `profile` probe's, or the line a
 /// `shear` probe reads the wall shear from (the same line when a profile
 /// probe lies on it).
+#[derive(Clone, Serialize, Deserialize)]
 pub(super) struct Line {
     pub probe: ProfileProbe,
     pub series: ProfileSeries,
@@ -20,6 +22,7 @@ pub(super) struct Line {
 /// The steady-state monitor: flow rates averaged over chunks (a tenth of the
 /// window, or longer with an inlet), compared with the chunk one window
 /// earlier.
+#[derive(Clone, Serialize, Deserialize)]
 pub(super) struct Steady {
     tolerance: f64,
     window: f64,
@@ -359,5 +362,63 @@ impl<'a> Sampler<'a> {
         }
         self.q_acc.iter_mut().for_each(|a| *a = 0.0);
         self.q_span = 0.0;
+    }
+}
+
+/// What a checkpoint keeps of a [`Sampler`]: its sums and series (the
+/// domain and the stations are the case's).
+#[derive(Serialize, Deserialize)]
+pub(super) struct SamplerState {
+    lines: Vec<Line>,
+    flow: FlowRates,
+    q_acc: Vec<f64>,
+    q_span: f64,
+    win_acc: Vec<f64>,
+    win_w: f64,
+    prof_n: usize,
+    steady: Option<Steady>,
+    next_flow: f64,
+    next_sample: f64,
+    span: f64,
+}
+
+impl Sampler<'_> {
+    /// The sampler's state, for a checkpoint.
+    pub fn save(&self) -> SamplerState {
+        SamplerState {
+            lines: self.lines.lines.clone(),
+            flow: self.flow.clone(),
+            q_acc: self.q_acc.clone(),
+            q_span: self.q_span,
+            win_acc: self.win_acc.clone(),
+            win_w: self.win_w,
+            prof_n: self.prof_n,
+            steady: self.steady.clone(),
+            next_flow: self.next_flow,
+            next_sample: self.next_sample,
+            span: self.span,
+        }
+    }
+
+    /// Continue from a checkpoint's state of this case's sampler.
+    pub fn restore(&mut self, s: SamplerState) -> Result<(), String> {
+        if s.lines.len() != self.lines.lines.len()
+            || s.flow.stations != self.stations
+            || s.steady.is_some() != self.steady.is_some()
+        {
+            return Err("the checkpoint's probes are not this case's".into());
+        }
+        self.lines.lines = s.lines;
+        self.flow = s.flow;
+        self.q_acc = s.q_acc;
+        self.q_span = s.q_span;
+        self.win_acc = s.win_acc;
+        self.win_w = s.win_w;
+        self.prof_n = s.prof_n;
+        self.steady = s.steady;
+        self.next_flow = s.next_flow;
+        self.next_sample = s.next_sample;
+        self.span = s.span;
+        Ok(())
     }
 }

@@ -25,6 +25,7 @@ pub(super) fn clean(t: f64) -> f64 {
 }
 
 /// When the run ends and when its outputs fall due.
+#[derive(Clone, serde::Serialize, serde::Deserialize)]
 pub(super) struct Schedule {
     pub end: f64,
     /// The output interval: the case's VTK period, else a twentieth of the

@@ -135,6 +135,11 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
                     set: r.job.set.clone(),
                     out: r.job.out.clone(),
                     input: None,
+                    // An interrupted or killed validation run continues.
+                    checkpoints: batch::Checkpoints {
+                        resume: batch::Resume::IfFound,
+                        ..batch::Checkpoints::fresh()
+                    },
                 };
                 (r, job)
             })
@@ -228,6 +233,7 @@ fn run(case: Case, out: PathBuf) -> Result<Run, String> {
             set,
             out,
             input: None,
+            checkpoints: crate::app::batch::Checkpoints::fresh(),
         },
         report: None,
     })

@@ -25,7 +25,24 @@ impl CpuBackend {
         if !identity {
             self.permute(&order);
         }
+        self.list_pos.clone_from(&self.state.pos);
         self.lists();
+    }
+
+    /// The lists of the last sort again, from its positions `at` (in the
+    /// current order, which that sort left): for a restored checkpoint.
+    /// Refused when `at` is not in cell order.
+    pub(super) fn relist(&mut self, at: Vec<[f64; 3]>) -> Result<(), String> {
+        let order = self.grid.sort(&at);
+        if !order.iter().enumerate().all(|(k, &i)| k == i as usize) {
+            return Err(
+                "the checkpoint's particles are not in the order its lists were built in".into(),
+            );
+        }
+        let now = std::mem::replace(&mut self.state.pos, at);
+        self.lists();
+        self.list_pos = std::mem::replace(&mut self.state.pos, now);
+        Ok(())
     }
 
     /// Neighbour lists from the (freshly sorted) cell grid.

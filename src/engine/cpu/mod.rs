@@ -12,13 +12,16 @@
 //! and outlet planes.
 
 mod buffers;
+mod checkpoint;
 mod integrate;
 mod interaction;
 mod lists;
 mod stages;
 
 use super::grid::Grid;
-use super::{nearest_surface, Backend, Exchange, Params, Rates, State, StepError, StepInfo};
+use super::{
+    nearest_surface, Backend, EngineCheckpoint, Exchange, Params, Rates, State, StepError, StepInfo,
+};
 use crate::case::Integrator;
 use crate::geometry::{Domain, Kind};
 use crate::physics::shifting;
@@ -56,6 +59,9 @@ pub struct CpuBackend {
     /// rebuilt, once they may have moved skin/2 since the last sort.
     skin: f64,
     moved: f64,
+    /// The positions at the last sort, which the lists were built from (a
+    /// checkpoint rebuilds the same lists from them).
+    list_pos: Vec<[f64; 3]>,
     /// Neighbours within 2h + skin of each particle (CSR: `nbr_start[i]..
     /// nbr_start[i+1]` in `nbr`), in sorted order, self excluded. The motion
     /// in these flows is ~1e-9 m a step, so a list lasts thousands of steps.
@@ -146,6 +152,7 @@ impl CpuBackend {
             verlet_count: 0,
             skin,
             moved: 0.0,
+            list_pos: Vec::new(),
             nbr_start: Vec::new(),
             nbr: Vec::new(),
             active_wall: Vec::new(),
@@ -243,5 +250,17 @@ impl Backend for CpuBackend {
             self.eos();
         }
         &self.state
+    }
+
+    fn checkpoints(&self) -> bool {
+        true
+    }
+
+    fn checkpoint(&mut self) -> Result<EngineCheckpoint, String> {
+        Ok(CpuBackend::checkpoint(self))
+    }
+
+    fn restore(&mut self, c: EngineCheckpoint) -> Result<(), String> {
+        CpuBackend::restore(self, c)
     }
 }
