@@ -339,6 +339,14 @@ fn a_killed_run_resumes_from_its_checkpoint() {
         .state
         .step;
     assert!(at > 0);
+    // The GPU backend keeps no checkpoint it could continue.
+    let out = support::chan(
+        &["run", "--resume", "killed", "--backend", "gpu"],
+        dir.path(),
+    );
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("continues on the CPU backend"), "{err}");
     let out = support::chan(&["run", "--resume", "killed", "--quiet"], dir.path());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
@@ -371,4 +379,71 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     let out = support::chan(&["run", "--resume", "killed"], dir.path());
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no checkpoint"));
+}
+
+/// What `chan validate` runs do (`Resume::IfFound`): a run whose directory
+/// holds a checkpoint of its case continues it; one of another case is
+/// left alone and the run starts from the beginning.
+#[test]
+fn runs_that_find_their_checkpoint_continue_it() {
+    use chan::app::batch::{run_one, Checkpoints, Job, Resume, Where};
+    let src = periodic("symplectic");
+    let job = |src: &str, dir: &Path, resume| {
+        let case = checked_case(src);
+        let set = chan::geometry::build(&case).unwrap();
+        Job {
+            case,
+            set,
+            out: dir.to_path_buf(),
+            input: None,
+            checkpoints: Checkpoints {
+                every: None,
+                resume,
+            },
+        }
+    };
+    let (da, db) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let a = run_one(&job(&src, da.path(), Resume::Never), 0, Where::Cpu, true).unwrap();
+    // Stopped half-way, as a killed validation leaves it.
+    let (case, set, params, mut b) = start(&src);
+    let mut ck = Checkpointing::new(None, Origin::default(), None);
+    ck.stop_at_step = Some(a.result.steps / 2);
+    chan::run::run_with(
+        &case,
+        &set,
+        &params,
+        &mut b,
+        &opts(db.path()),
+        Some(&mut ck),
+    )
+    .unwrap();
+    let b = run_one(&job(&src, db.path(), Resume::IfFound), 0, Where::Cpu, true).unwrap();
+    assert_eq!(a.result.steps, b.result.steps);
+    assert!(same_outputs(da.path(), db.path()) >= 5);
+    // A checkpoint of another case: not resumed, the run starts afresh.
+    let mut ck = Checkpointing::new(None, Origin::default(), None);
+    ck.stop_at_step = Some(10);
+    let (case, set, params, mut b) = start(&src);
+    chan::run::run_with(
+        &case,
+        &set,
+        &params,
+        &mut b,
+        &opts(db.path()),
+        Some(&mut ck),
+    )
+    .unwrap();
+    let other = src.replace("force 0.5 m/s2", "force 0.25 m/s2");
+    let c = run_one(
+        &job(&other, db.path(), Resume::IfFound),
+        0,
+        Where::Cpu,
+        true,
+    )
+    .unwrap();
+    assert_ne!(
+        c.result.flow_rates.values, a.result.flow_rates.values,
+        "the other case's own run"
+    );
+    assert!(!chan::run::checkpoint::path(db.path()).exists());
 }
