@@ -216,6 +216,7 @@ mod tests {
         assert!(!run_output("profile_a.svg"));
         assert!(!run_output("notes.md"));
         assert!(!run_output("input.chan"));
+        assert!(run_output("checkpoint.bin"));
         assert!(!stale_temp(&format!(".a.vtp.{}.0.tmp", std::process::id())));
         assert!(!stale_temp("a.tmp"));
     }

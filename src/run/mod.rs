@@ -283,7 +283,12 @@ impl<'a> Loop<'a> {
                 if c.every
                     .is_some_and(|every| self.last_checkpoint.elapsed() >= every)
                 {
-                    self.save(backend, c, last_dt)?;
+                    // A checkpoint that cannot be written (a full disk) must
+                    // not end the run it is there to save.
+                    if let Err(e) = self.save(backend, c, last_dt) {
+                        eprintln!("warning: {e}; the run goes on");
+                        self.last_checkpoint = Instant::now();
+                    }
                 }
             }
             if self.schedule.at_end(backend.time()) {
