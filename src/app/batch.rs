@@ -133,6 +133,13 @@ pub fn backend(
 pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<Done, String> {
     let (case, set) = (&job.case, &job.set);
     let params = Params::new(case, &set.domain);
+    // Locked before a checkpoint is read, so that no other run writes one
+    // there meanwhile; a fresh run locks once its backend is up (a backend
+    // that fails leaves no directory).
+    let early = match job.checkpoints.resume {
+        Resume::Never => None,
+        _ => Some(crate::io::outdir::lock(&job.out)?),
+    };
     let resume = found_checkpoint(job)?;
     // Only the CPU backend writes checkpoints: one continues there.
     let choice = match (&resume, choice) {
@@ -146,7 +153,10 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
         (Some(_), _) => Where::Cpu,
     };
     let mut backend = backend(choice, &params, set, threads)?;
-    let _lock = crate::io::outdir::lock(&job.out)?;
+    let _lock = match early {
+        Some(l) => l,
+        None => crate::io::outdir::lock(&job.out)?,
+    };
     if let Some(c) = &resume {
         let s = &c.engine.state;
         eprintln!(

@@ -99,14 +99,23 @@ pub fn run_with(
     }
     let (outcome, last_dt) = run.advance(backend, &mut ck, last_dt)?;
     if let Some(c) = ck.as_deref() {
+        // Neither failure costs the run its report.
         match outcome {
             // The state to continue from: before `finish` closes the
             // probes' partial intervals.
-            Outcome::Interrupted => run.save(backend, c, last_dt)?,
+            Outcome::Interrupted => {
+                if let Err(e) = run.save(backend, c, last_dt) {
+                    eprintln!("warning: {e}; this run cannot be resumed");
+                }
+            }
             // A device error is no state to continue from; a finished or
             // blown-up run has nothing left to resume.
             Outcome::DeviceFailed { .. } => {}
-            _ => checkpoint::remove(out).map_err(RunError::Checkpoint)?,
+            _ => {
+                if let Err(e) = checkpoint::remove(out) {
+                    eprintln!("warning: {e}");
+                }
+            }
         }
     }
     run.finish(backend, &outcome)?;
