@@ -426,7 +426,7 @@ fn resume_run(dir: &Path, a: &RunArgs) -> ExitCode {
         }
     }
     eprintln!(
-        "error: the checkpoint in {} is not of the case its input {} gives (this chan reads that case otherwise): run the case from the start",
+        "error: the checkpoint in {} is of none of the cases its input {} gives now (another build of chan reads it otherwise): run the case from the start",
         dir.display(),
         input.display()
     );
