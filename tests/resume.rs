@@ -2,8 +2,8 @@
 //! checkpoint ends bit for bit where the same run uninterrupted ends —
 //! every particle array, the flow-rate series, the profiles, the frames —
 //! for a periodic and an inlet/outlet case, symplectic and Verlet; a
-//! checkpoint of another case is refused; and `chan run --resume` after a
-//! SIGKILL.
+//! checkpoint of another case is refused; `chan run --resume` after a
+//! SIGKILL and after a SIGTERM; and validation's runs continuing theirs.
 
 mod support;
 
@@ -267,8 +267,9 @@ fn a_checkpoint_of_another_case_is_refused() {
     assert!(e.contains("not a chan checkpoint"), "{e}");
 }
 
-/// `chan run` killed with SIGKILL after it wrote a checkpoint, then `chan
-/// run --resume`: the outputs are those of the run uninterrupted.
+/// `chan run` killed with SIGKILL after it wrote a periodic checkpoint, and
+/// one stopped by SIGTERM (which writes one), each then `chan run
+/// --resume`d: the outputs are those of the run uninterrupted.
 #[cfg(unix)]
 #[test]
 fn a_killed_run_resumes_from_its_checkpoint() {
@@ -379,6 +380,43 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     let out = support::chan(&["run", "--resume", "killed"], dir.path());
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("no checkpoint"));
+
+    // SIGTERM (a batch system's time limit): the run stops, writes its
+    // checkpoint (none periodic), and resumes to the same end.
+    let stopped = dir.path().join("stopped");
+    let mut child = Command::new(chan)
+        .args([
+            "run",
+            "c.chan",
+            "--quiet",
+            "--threads",
+            "1",
+            "--out",
+            "stopped",
+        ])
+        .args(["--checkpoint-every", "off"])
+        .current_dir(dir.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Past the first frame after the start.
+    let t0 = Instant::now();
+    while !stopped.join("periodic_00001.vtp").exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
+        assert!(t0.elapsed() < Duration::from_secs(60), "no frame written");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    assert_eq!(child.wait().unwrap().code(), Some(143));
+    assert!(chan::run::checkpoint::path(&stopped).exists());
+    let out = support::chan(&["run", "--resume", "stopped", "--quiet"], dir.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    same_outputs(&dir.path().join("straight"), &stopped);
 }
 
 /// What `chan validate` runs do (`Resume::IfFound`): a run whose directory
