@@ -124,6 +124,36 @@ pub fn f_re(section: &Section) -> f64 {
     }
 }
 
+/// The pressure gradient −dp/dx a fully developed flow needs per unit flow
+/// rate through `section` (Pa·s/m⁴ in 3D): ρ ν fRe / (2 D_h² A), the
+/// per-length term of [`lubrication`]'s resistance.
+pub fn resistance(section: &Section, rho: f64, nu: f64) -> f64 {
+    let dh = section.hydraulic_diameter();
+    rho * nu * f_re(section) / (2.0 * dh * dh * section.area())
+}
+
+/// The fully developed velocity through `section` at flow rate `q` (per
+/// unit depth in 2D), at (y, z) from the section's lower corner: plane
+/// Poiseuille ([`Plates`]) in 2D, eq. (15a) ([`Duct`]) in 3D.
+pub fn developed_u(section: &Section, q: f64, nu: f64, y: f64, z: f64) -> f64 {
+    match *section {
+        Section::Gap(gap) => {
+            // The body force that drives q: Q = g h³/(12ν).
+            let g = 12.0 * nu * q / gap.powi(3);
+            Plates { gap, g, nu }.u(y)
+        }
+        Section::Rect { width, height } => {
+            let unit = Duct {
+                width,
+                height,
+                g: 1.0,
+                nu,
+            };
+            unit.u(y - width / 2.0, z - height / 2.0) * q / unit.flow_rate()
+        }
+    }
+}
+
 /// Lubrication estimate: the channel as a series of fully developed
 /// segments. Returns the flow rate (m²/s in 2D, m³/s in 3D) and the viscous
 /// pressure drop over the whole channel (Pa). A periodic case is driven by its

@@ -24,9 +24,47 @@ pub struct Case {
     pub time: Time,
     pub output: Output,
     pub sweep: Option<Sweep>,
+    /// The state the run starts from (`initial`; rest when not written).
+    pub initial: Initial,
     /// The `--set KEY=VALUE` overrides the case was checked with, as given
     /// (normalised to `key=value`), for the report; empty for the file alone.
     pub overrides: Vec<String>,
+}
+
+/// The run's initial state (`initial rest | developed | from "DIR" [scale K]`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum Initial {
+    /// At rest at ρ0: the paper's start, and the default.
+    Rest,
+    /// The lubrication estimate of the channel: each segment's fully
+    /// developed profile at the estimate's flow rate, its pressure in the
+    /// densities (`crate::initial`).
+    Developed,
+    /// Another run's last frame, velocities and ρ − ρ0 times `scale`.
+    From {
+        /// The run's output directory (relative to the working directory,
+        /// as `output` is).
+        dir: PathBuf,
+        scale: f64,
+    },
+}
+
+impl Initial {
+    /// The start in words, for `chan check`, the log and the report.
+    pub fn describe(&self) -> String {
+        match self {
+            Initial::Rest => "rest".into(),
+            Initial::Developed => "developed (the lubrication estimate)".into(),
+            Initial::From { dir, scale } if *scale == 1.0 => {
+                format!("from the last frame of {}", dir.display())
+            }
+            Initial::From { dir, scale } => format!(
+                "from the last frame of {}, velocities and ρ − ρ0 × {}",
+                dir.display(),
+                crate::io::format::num(*scale)
+            ),
+        }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize)]

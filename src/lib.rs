@@ -1,6 +1,6 @@
 //! chan: compile micro-channel flow cases to particle sets and run them with
 //! weakly-compressible SPH. Data flows one way:
-//! text → [`lang`] (syntax, check) → [`case::Case`] → [`geometry`] → [`engine`]
+//! text → [`lang`] (syntax, check) → [`case::Case`] → [`geometry`] → [`initial`] → [`engine`]
 //! (CPU, [`gpu`]) → [`run`] → outputs ([`io`], [`report`]); [`app`] drives it.
 
 // Vector components are indexed by axis (0..dim) throughout the numerics.
@@ -15,6 +15,7 @@ pub mod engine;
 pub mod estimate;
 pub mod geometry;
 pub mod gpu;
+pub mod initial;
 pub mod io;
 pub mod lang;
 pub mod numerics;

@@ -75,6 +75,21 @@ enum Command {
         /// pressure, vtk. E.g. `--set end=0.2s --set spacing=4e-5m`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Start from the last frame of the run in DIR (its output
+        /// directory), instead of the file's `initial` item: the same
+        /// geometry and spacing, refused otherwise.
+        #[arg(long, value_name = "DIR")]
+        from: Option<PathBuf>,
+        /// With --from: velocities and density deviations ρ − ρ0 times K
+        /// (the ratio of forces or inflows).
+        #[arg(
+            long,
+            value_name = "K",
+            requires = "from",
+            default_value_t = 1.0,
+            allow_negative_numbers = true
+        )]
+        scale: f64,
     },
     /// Reproduce the paper: run the cases a manifest lists and write
     /// validation.md with its figures from their reports.
@@ -155,8 +170,22 @@ fn main() -> ExitCode {
             backend,
             quiet,
             set,
+            from,
+            scale,
         } => match overrides(&set) {
-            Ok(sets) => run(&file, out, capped(threads), backend, quiet, color, &sets),
+            Ok(sets) => {
+                let start = from.map(|dir| chan::case::Initial::From { dir, scale });
+                run(
+                    &file,
+                    out,
+                    capped(threads),
+                    backend,
+                    quiet,
+                    color,
+                    &sets,
+                    start,
+                )
+            }
             Err(code) => ExitCode::from(code),
         },
         Command::Validate {
@@ -222,6 +251,7 @@ fn load(
     color: bool,
     for_run: bool,
     sets: &[chan::lang::overrides::Override],
+    start: Option<chan::case::Initial>,
 ) -> Result<(chan::case::Case, chan::geometry::ParticleSet), u8> {
     let bytes = std::fs::read(path).map_err(|e| {
         eprintln!("error: cannot read {}: {e}", path.display());
@@ -238,9 +268,12 @@ fn load(
             diagnostic::render(&checked.diagnostics, &name, &text, color)
         );
     }
-    let Some(case) = checked.case else {
+    let Some(mut case) = checked.case else {
         return Err(EXIT_CASE);
     };
+    if let Some(start) = start {
+        case.initial = start;
+    }
     match chan::app::pipeline::build(&case, for_run) {
         Ok(set) => Ok((case, set)),
         Err(e) => {
@@ -258,7 +291,7 @@ fn load(
 }
 
 fn compile(path: &Path, output: Option<PathBuf>, color: bool) -> ExitCode {
-    let (case, set) = match load(path, color, false, &[]) {
+    let (case, set) = match load(path, color, false, &[], None) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };
@@ -286,6 +319,8 @@ fn compile(path: &Path, output: Option<PathBuf>, color: bool) -> ExitCode {
     ExitCode::SUCCESS
 }
 
+// The run's settings as the CLI parsed them, one argument each.
+#[allow(clippy::too_many_arguments)]
 fn run(
     path: &Path,
     out: Option<PathBuf>,
@@ -294,8 +329,9 @@ fn run(
     quiet: bool,
     color: bool,
     sets: &[chan::lang::overrides::Override],
+    start: Option<chan::case::Initial>,
 ) -> ExitCode {
-    let (case, set) = match load(path, color, true, sets) {
+    let (case, set) = match load(path, color, true, sets, start) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };

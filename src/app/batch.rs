@@ -127,6 +127,9 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
         backend.describe()
     );
     eprintln!("{}", params.sound_reason);
+    if case.initial != crate::case::Initial::Rest {
+        eprintln!("start: {}", case.initial.describe());
+    }
     if params.shifting {
         eprintln!(
             "packing: transport-velocity shifting (p_b = {} Pa, no net shift through a cross section) and relaxation toward the summation density",

@@ -3,8 +3,9 @@
 //! expands into. `chan check`, `compile`, `run` and `validate` all go
 //! through it, so they accept and refuse the same cases.
 
-use crate::case::{Case, SweepParam};
+use crate::case::{Case, Span, SweepParam};
 use crate::geometry::{self, GeometryError, ParticleSet};
+use crate::initial::InitialError;
 use crate::lang::check::{self, Checked};
 use crate::lang::overrides::{self, Override};
 use std::path::Path;
@@ -38,13 +39,47 @@ pub fn check_source(path: &Path, bytes: &[u8], sets: &[Override]) -> Source {
     }
 }
 
-/// The particles of a checked case, built; `for_run` also asks whether the
-/// engine can run it (the neighbour grid of a periodic channel).
-pub fn build(case: &Case, for_run: bool) -> Result<ParticleSet, GeometryError> {
-    let set = geometry::build(case)?;
+/// Why a checked case has no particles to run: its geometry, or the start
+/// it asks for.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{message}")]
+pub struct BuildError {
+    pub message: String,
+    /// The part of the case at fault, where one is.
+    pub span: Option<Span>,
+    /// How to fix it.
+    pub help: String,
+}
+
+impl From<GeometryError> for BuildError {
+    fn from(e: GeometryError) -> Self {
+        BuildError {
+            message: e.message,
+            span: e.span,
+            help: e.help,
+        }
+    }
+}
+
+impl From<InitialError> for BuildError {
+    fn from(e: InitialError) -> Self {
+        BuildError {
+            message: e.message,
+            span: e.span,
+            help: e.help,
+        }
+    }
+}
+
+/// The particles of a checked case, built and in their initial state
+/// (`initial`); `for_run` also asks whether the engine can run it (the
+/// neighbour grid of a periodic channel).
+pub fn build(case: &Case, for_run: bool) -> Result<ParticleSet, BuildError> {
+    let mut set = geometry::build(case)?;
     if for_run {
         geometry::runnable(case)?;
     }
+    crate::initial::apply(case, &mut set, &crate::numerics::eos(case))?;
     Ok(set)
 }
 

@@ -130,6 +130,7 @@ pub fn case_summary(case: &Case) -> String {
             None => String::new(),
         }
     );
+    let _ = writeln!(o, "  start      {}", start(case));
     let _ = writeln!(
         o,
         "  output     {} ({} probes{})",
@@ -160,6 +161,29 @@ pub fn case_summary(case: &Case) -> String {
         }
     }
     o
+}
+
+/// The initial state in words; a developed start with the estimate's flow
+/// rate and pressure drop (sections as built).
+fn start(case: &Case) -> String {
+    let what = case.initial.describe();
+    if case.initial != Initial::Developed {
+        return what;
+    }
+    let Ok(plan) = crate::geometry::plan(case) else {
+        return what;
+    };
+    let e = crate::initial::estimate(case, &plan.domain);
+    let unit = if case.dim == 2 { "m2/s" } else { "m3/s" };
+    let n = e.ranges.len();
+    let drop =
+        e.p0[0] - (e.p0[n - 1] + e.gradient[n - 1] * (e.ranges[n - 1].1 - e.ranges[n - 1].0));
+    format!(
+        "{what}: Q = {} {unit}, pressure {} Pa at the upstream end, {} Pa drop over the channel",
+        trim(e.q),
+        trim(e.p0[0]),
+        trim(drop)
+    )
 }
 
 /// The particle total, the memory a CPU run needs, the expected steps and

@@ -36,6 +36,7 @@ pub(super) fn markdown(r: &Report) -> String {
         num(c.body_force),
         num(c.viscosity),
     );
+    let _ = writeln!(s, "**Started from** {}.\n", c.initial);
     let _ = writeln!(s, "**Stopped because** {}.\n", r.stopped_because);
     s.push_str("## Measured vs analytic\n\n");
     if r.comparisons.is_empty() {

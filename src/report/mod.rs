@@ -149,6 +149,7 @@ pub fn write_report(
             viscosity: case.fluid.viscosity,
             wall_model: format!("{:?}", case.physics.wall).to_lowercase(),
             diffusion: case.physics.diffusion,
+            initial: case.initial.describe(),
         },
         outcome: result.outcome.clone(),
         stopped_because: stopped_because(result),

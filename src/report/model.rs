@@ -65,6 +65,14 @@ pub struct CaseSummary {
     /// it was recorded, which all ran without).
     #[serde(default)]
     pub diffusion: Option<f64>,
+    /// The state the run started from, in words (`initial`; reports
+    /// written before it was recorded all started at rest).
+    #[serde(default = "rest")]
+    pub initial: String,
+}
+
+fn rest() -> String {
+    "rest".into()
 }
 
 /// The last averaged flow rate at each station.

@@ -108,6 +108,7 @@ pub fn case(
             probes: Vec::new(),
         },
         sweep: None,
+        initial: Initial::Rest,
         overrides: Vec::new(),
     }
 }

@@ -258,8 +258,9 @@ impl Checker {
         let force = self.force(items.take("force"));
         let physics = self.physics(items.take("physics"));
         let time = self.time(items.take("time"), file_end);
+        let initial = self.initial(items.take("initial"));
         // Everything after needs all of these; stop if any is broken.
-        let (name, dim, fluid, particles, channel, x_boundary, force, physics, time) = (
+        let (name, dim, fluid, particles, channel, x_boundary, force, physics, time, initial) = (
             name?,
             dim?,
             fluid?,
@@ -269,6 +270,7 @@ impl Checker {
             force?,
             physics?,
             time?,
+            initial?,
         );
         Some(Case {
             output: Output {
@@ -286,6 +288,7 @@ impl Checker {
             physics,
             time,
             sweep: None,
+            initial,
             overrides: Vec::new(),
         })
     }

@@ -4,7 +4,7 @@
 //! A test holds these tables against grammar/chan.pest.
 
 use super::Checker;
-use crate::case::{Align, Axis, SweepParam, WallModel};
+use crate::case::{Align, Axis, Initial, SweepParam, WallModel};
 use crate::lang::diagnostic::Diagnostic;
 use crate::lang::syntax::{self, Rule};
 use crate::lang::units::{self, Dimension};
@@ -38,6 +38,7 @@ pub(super) const TOP: Block = Block {
         "time",
         "output",
         "sweep",
+        "initial",
     ],
 };
 pub(super) const FLUID: Block = Block {
@@ -148,6 +149,11 @@ pub(super) const ALIGNMENTS: &[(&str, Align)] = &[
     ("bottom", Align::Bottom),
 ];
 
+/// `initial <word>` (the words without arguments; `from "DIR"` is read by
+/// its rule).
+pub(super) const STARTS: &[(&str, Initial)] =
+    &[("rest", Initial::Rest), ("developed", Initial::Developed)];
+
 /// `boundary <word>`.
 pub(super) const WALL_MODELS: &[(&str, WallModel)] =
     &[("noslip", WallModel::NoSlip), ("dbc", WallModel::Dbc)];
@@ -175,6 +181,8 @@ const MARKERS: &[&str] = &[
     "along",
     "at",
     "x",
+    "from",
+    "scale",
 ];
 
 /// The value an argument word stands for in `table`; the grammar admits
@@ -493,6 +501,15 @@ mod tests {
         let mut boundary = g.words(g.body("boundary_item"));
         assert!(boundary.remove("boundary"));
         assert_eq!(table_words(WALL_MODELS), boundary);
+        let mut starts = g.words(g.body("initial_item"));
+        for marker in ["initial", "from", "scale"] {
+            assert!(starts.remove(marker), "`initial` without `{marker}`");
+        }
+        // `initial_word` is any word but a top-level keyword.
+        for top in TOP.items {
+            starts.remove(*top);
+        }
+        assert_eq!(table_words(STARTS), starts);
     }
 
     #[test]
@@ -507,6 +524,7 @@ mod tests {
         known.extend(table_words(ALIGNMENTS));
         known.extend(table_words(WALL_MODELS));
         known.extend(table_words(AXES));
+        known.extend(table_words(STARTS));
         known.extend(set(MARKERS.iter().copied()));
         assert_eq!(
             grammar.difference(&known).collect::<Vec<_>>(),

@@ -7,6 +7,7 @@ mod boundaries;
 mod case;
 mod channel;
 mod fluid;
+mod initial;
 mod output;
 mod particles;
 mod physics;
@@ -99,6 +100,7 @@ impl Checker {
                 Rule::time_block => "time",
                 Rule::output_block => "output",
                 Rule::sweep_item => "sweep",
+                Rule::initial_item => "initial",
                 _ => continue,
             };
             if seen.first(self, key, TOP.label, syntax::keyword_span(&item)) {

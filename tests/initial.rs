@@ -1,0 +1,252 @@
+//! The run's initial state (`initial rest | developed | from "DIR"`): the
+//! checker's word for it, the developed start against the lubrication
+//! estimate, a short run from it, and the warm start from another run's
+//! last frame.
+
+mod support;
+use chan::analytic::Plates;
+use chan::app::pipeline;
+use chan::case::{Case, Initial};
+use chan::engine::State;
+use chan::geometry::{Kind, ParticleSet};
+use chan::physics::eos::Eos;
+use support::{checked_case, run_on_cpu};
+
+const NU: f64 = 1e-6;
+
+/// Periodic plates, `n` across a 0.4 mm gap, 40 columns long.
+fn plates(n: usize, extra: &str) -> String {
+    let dp = 0.4e-3 / n as f64;
+    format!(
+        "case plates\ndimensions 2\nfluid {{ density 1000 kg/m3 viscosity {NU} m2/s }}\n\
+         channel {{ segment {{ length {} m gap 0.4 mm }} walls 4 layers }}\nperiodic\nforce 0.001 m/s2\n\
+         particles {{ spacing {dp} m  smoothing 1.0 }}\n\
+         time {{ integrator symplectic cfl 0.2 end 1 s }}\n{extra}\n",
+        dp * 40.0
+    )
+}
+
+/// A small 2D sudden expansion 1:2 with an inlet and an outlet
+/// (examples/expansion2d.chan at about a third of its lengths, 10 across the narrow gap).
+fn expansion(extra: &str) -> String {
+    format!(
+        "case expansion\ndimensions 2\nfluid {{ density 1000 kg/m3 viscosity {NU} m2/s }}\n\
+         channel {{ segment narrow {{ length 1.2 mm gap 0.3 mm }} segment wide {{ length 1.8 mm gap 0.6 mm }}\n\
+         align centre walls 4 layers }}\n\
+         inlet {{ velocity 3.125e-5 m/s buffer 4 layers }}\noutlet {{ pressure 0.01 Pa buffer 4 layers }}\n\
+         particles {{ spacing 3e-5 m smoothing 1.0 }}\n\
+         physics {{ diffusion 0.1 }}\ntime {{ integrator symplectic cfl 0.2 end 1 s }}\n{extra}\n"
+    )
+}
+
+fn eos(c: &Case) -> Eos {
+    chan::numerics::eos(c)
+}
+
+fn built(c: &Case) -> ParticleSet {
+    pipeline::build(c, true).unwrap_or_else(|e| panic!("{e} ({})", e.help))
+}
+
+fn pressure(e: &Eos, rho: f64) -> f64 {
+    e.pressure(rho - e.rho0)
+}
+
+#[test]
+fn the_checker_reads_the_start_and_names_the_nearest_for_a_typo() {
+    assert_eq!(checked_case(&plates(20, "")).initial, Initial::Rest);
+    assert_eq!(
+        checked_case(&plates(20, "initial rest")).initial,
+        Initial::Rest
+    );
+    assert_eq!(
+        checked_case(&plates(20, "initial developed")).initial,
+        Initial::Developed
+    );
+    assert_eq!(
+        checked_case(&plates(20, "initial from \"out/a b\" scale -0.5")).initial,
+        Initial::From {
+            dir: "out/a b".into(),
+            scale: -0.5
+        }
+    );
+    assert_eq!(
+        checked_case(&plates(20, "initial from \"out/a\"")).initial,
+        Initial::From {
+            dir: "out/a".into(),
+            scale: 1.0
+        }
+    );
+    let refused = |extra: &str| {
+        let c = chan::lang::check::check_source(&plates(20, extra));
+        assert!(c.case.is_none(), "`{extra}` was accepted");
+        c.diagnostics
+    };
+    let d = refused("initial developd");
+    assert!(
+        d.iter()
+            .any(|d| d.code == "chan::unknown_start"
+                && d.label.contains("did you mean `developed`?")),
+        "{d:#?}"
+    );
+    let d = refused("initial from \"\"");
+    assert!(d.iter().any(|d| d.code == "chan::empty_path"), "{d:#?}");
+    let d = refused("initial developed initial rest");
+    assert!(d.iter().any(|d| d.code == "chan::duplicate_item"), "{d:#?}");
+    // A misspelt `initial` itself is named as the top-level item.
+    let d = refused("inital developed");
+    assert!(
+        d.iter()
+            .any(|d| d.label.contains("did you mean `initial`?")),
+        "{d:#?}"
+    );
+}
+
+#[test]
+fn rest_is_the_set_geometry_builds_bit_for_bit() {
+    for text in [plates(20, ""), expansion("initial rest")] {
+        let c = checked_case(&text);
+        assert_eq!(built(&c), chan::geometry::build(&c).unwrap());
+    }
+}
+
+#[test]
+fn developed_periodic_plates_are_plane_poiseuille_at_rho0() {
+    let c = checked_case(&plates(20, "initial developed"));
+    let set = built(&c);
+    let r = &set.domain.segments[0];
+    let exact = Plates {
+        gap: r.y.1 - r.y.0,
+        g: c.body_force,
+        nu: NU,
+    };
+    let mut fluid = 0;
+    for i in 0..set.len() {
+        // A uniform periodic channel has no pressure gradient: ρ0 everywhere.
+        assert_eq!(set.density[i], set.domain.rho0, "particle {i}");
+        let v = set.vel[i];
+        match set.kind[i] {
+            Kind::Fluid => {
+                fluid += 1;
+                let u = exact.u(set.pos[i][1] - r.y.0);
+                assert!((v[0] - u).abs() <= 1e-12 * exact.u_max(), "{} vs {u}", v[0]);
+                assert_eq!((v[1], v[2]), (0.0, 0.0));
+            }
+            _ => assert_eq!(v, [0.0; 3], "walls start at rest"),
+        }
+    }
+    assert_eq!(fluid, 20 * 40);
+}
+
+/// Least-squares line p = a + b x through the points.
+fn line(points: &[(f64, f64)]) -> (f64, f64, f64) {
+    let n = points.len() as f64;
+    let (sx, sp) = points
+        .iter()
+        .fold((0.0, 0.0), |(a, b), &(x, p)| (a + x, b + p));
+    let (mx, mp) = (sx / n, sp / n);
+    let sxx: f64 = points.iter().map(|&(x, _)| (x - mx).powi(2)).sum();
+    let sxp: f64 = points.iter().map(|&(x, p)| (x - mx) * (p - mp)).sum();
+    let b = sxp / sxx;
+    let a = mp - b * mx;
+    let worst = points
+        .iter()
+        .map(|&(x, p)| (p - a - b * x).abs())
+        .fold(0.0, f64::max);
+    (a, b, worst)
+}
+
+#[test]
+fn developed_expansion_pressure_is_linear_per_segment_and_carries_the_inflow() {
+    let c = checked_case(&expansion("initial developed"));
+    let set = built(&c);
+    let e = eos(&c);
+    let d = &set.domain;
+    let p_out = 0.01;
+    // Pressure of the fluid particles of each segment, against x.
+    let fits: Vec<(f64, f64, f64)> = (0..d.segments.len())
+        .map(|s| {
+            let pts: Vec<(f64, f64)> = (0..set.len())
+                .filter(|&i| set.kind[i] == Kind::Fluid && set.segment[i] as usize == s)
+                .map(|i| (set.pos[i][0], pressure(&e, set.density[i])))
+                .collect();
+            line(&pts)
+        })
+        .collect();
+    let drop = fits[0].0 + fits[0].1 * d.segments[0].x.0 - p_out;
+    assert!(drop > 0.0, "the pressure falls toward the outlet");
+    for (s, &(_, slope, worst)) in fits.iter().enumerate() {
+        assert!(slope < 0.0, "segment {s}: slope {slope}");
+        assert!(
+            worst < 1e-9 * drop,
+            "segment {s} is not linear: {worst} Pa off"
+        );
+    }
+    // The narrow gap needs 8× the wide one's gradient (gap cubed, same Q).
+    assert!((fits[0].1 / fits[1].1 / 8.0 - 1.0).abs() < 1e-9);
+    // Continuous at the step, the outlet's pressure at the outlet plane.
+    let at = |s: usize, x: f64| fits[s].0 + fits[s].1 * x;
+    let step = d.segments[0].x.1;
+    assert!((at(0, step) - at(1, step)).abs() < 1e-9 * drop);
+    let outlet = d.outlet_x.unwrap();
+    assert!((at(1, outlet) - p_out).abs() < 1e-9 * drop);
+    // The outlet buffer holds the outlet's pressure; the inlet buffer the
+    // line continued upstream, at the inflow velocity.
+    for i in 0..set.len() {
+        let p = pressure(&e, set.density[i]);
+        match set.kind[i] {
+            Kind::OutletBuffer => assert!((p - p_out).abs() < 1e-9 * drop),
+            Kind::InletBuffer => {
+                assert!((p - at(0, set.pos[i][0])).abs() < 1e-9 * drop);
+                assert_eq!(set.vel[i], [3.125e-5, 0.0, 0.0]);
+            }
+            _ => {}
+        }
+    }
+    // The flow rate through every station, as the run measures it, is the
+    // inflow's u·A.
+    let inflow = 3.125e-5 * (d.segments[0].y.1 - d.segments[0].y.0);
+    let state = State::from_particles(&set);
+    for x in [0.3e-3, 0.9e-3, 1.5e-3, 2.4e-3, 2.97e-3] {
+        let q = chan::run::probes::flow_rate(d, &state, x);
+        assert!(
+            (q / inflow - 1.0).abs() < 1e-3,
+            "x = {x}: Q = {q}, inflow {inflow}"
+        );
+    }
+}
+
+/// The station flow rates of the first sample of a short run (0.03 s, a few
+/// hundred steps), relative to plane Poiseuille's.
+fn first_flow_rates(initial: &str) -> Vec<f64> {
+    let extra = format!("{initial}\noutput \"out\" {{ vtk off flowrate at x = 0.2 mm, 0.4 mm }}\n");
+    let c = checked_case(&plates(20, &extra).replace("end 1 s", "end 0.03 s"));
+    let set = built(&c);
+    let dir = tempfile::tempdir().unwrap();
+    let (_, r) = run_on_cpu(&c, &set, dir.path());
+    assert!(r.outcome.finished(), "{:?}", r.outcome);
+    assert!(r.steps > 200, "{} steps", r.steps);
+    let gap = set.domain.segments[0].y.1 - set.domain.segments[0].y.0;
+    let exact = Plates {
+        gap,
+        g: c.body_force,
+        nu: NU,
+    }
+    .flow_rate();
+    let first: Vec<f64> = r.flow_rates.values[0].iter().map(|q| q / exact).collect();
+    eprintln!(
+        "start `{initial}`: first sample (t = {} s, {} steps in all) Q/Q_exact = {first:?}",
+        r.flow_rates.times[0], r.steps
+    );
+    first
+}
+
+#[test]
+fn a_run_from_the_developed_start_stays_developed() {
+    for q in first_flow_rates("initial developed") {
+        assert!((q - 1.0).abs() < 0.01, "developed: first Q {q} of analytic");
+    }
+    // From rest the first interval's mean is far below it.
+    for q in first_flow_rates("") {
+        assert!(q < 0.5, "rest: first Q {q} of analytic");
+    }
+}
