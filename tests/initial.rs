@@ -16,13 +16,18 @@ const NU: f64 = 1e-6;
 
 /// Periodic plates, `n` across a 0.4 mm gap, 40 columns long.
 fn plates(n: usize, extra: &str) -> String {
+    plates_of(n, 40, extra)
+}
+
+/// Periodic plates, `n` across a 0.4 mm gap, `columns` long.
+fn plates_of(n: usize, columns: usize, extra: &str) -> String {
     let dp = 0.4e-3 / n as f64;
     format!(
         "case plates\ndimensions 2\nfluid {{ density 1000 kg/m3 viscosity {NU} m2/s }}\n\
          channel {{ segment {{ length {} m gap 0.4 mm }} walls 4 layers }}\nperiodic\nforce 0.001 m/s2\n\
          particles {{ spacing {dp} m  smoothing 1.0 }}\n\
          time {{ integrator symplectic cfl 0.2 end 1 s }}\n{extra}\n",
-        dp * 40.0
+        dp * columns as f64
     )
 }
 
@@ -249,4 +254,166 @@ fn a_run_from_the_developed_start_stays_developed() {
     for q in first_flow_rates("") {
         assert!(q < 0.5, "rest: first Q {q} of analytic");
     }
+}
+
+/// A finished run of `text` (its report and frames) in `dir`.
+fn finished_run(text: &str, dir: &std::path::Path) -> chan::app::batch::Done {
+    let c = checked_case(text);
+    let job = chan::app::batch::Job {
+        set: built(&c),
+        case: c,
+        out: dir.to_path_buf(),
+        input: None,
+    };
+    let done = chan::app::batch::run_one(&job, 0, chan::app::batch::Where::Cpu, true)
+        .expect("the run writes its outputs");
+    assert!(done.result.outcome.finished(), "{:?}", done.result.outcome);
+    done
+}
+
+fn frames_every(end: &str) -> String {
+    format!("output \"out\" {{ vtk every {end} flowrate at x = 0.2 mm }}")
+}
+
+#[test]
+fn a_warm_start_is_the_last_frame_scaled() {
+    let base = tempfile::tempdir().unwrap();
+    let a = base.path().join("a");
+    let text = plates(
+        20,
+        &format!("initial developed\n{}", frames_every("0.005 s")),
+    )
+    .replace("end 1 s", "end 0.01 s");
+    let done = finished_run(&text, &a);
+    assert_eq!(done.report.case.initial, Initial::Developed.describe());
+    let last = chan::initial::last_frame(&a).unwrap();
+    assert_eq!(
+        last.file_name().unwrap(),
+        done.result.frames.last().unwrap().1.as_str()
+    );
+    let frame = chan::io::vtk::read_particles(&last).unwrap();
+    let from = |scale: f64| {
+        format!(
+            "initial from \"{}\" scale {scale}\n{}",
+            a.display(),
+            frames_every("0.005 s")
+        )
+    };
+    let c = checked_case(&plates(20, &from(2.0)));
+    let set = built(&c);
+    let rho0 = set.domain.rho0;
+    assert_eq!(set.len(), frame.pos.len());
+    // The built order: walls first, then by id.
+    let walls = set.count(Kind::Wall);
+    assert!(set.kind[..walls].iter().all(|&k| k == Kind::Wall));
+    assert!(set.id[walls..].windows(2).all(|w| w[0] < w[1]));
+    let mut moving = 0;
+    for k in 0..frame.pos.len() {
+        let i = set.id.iter().position(|&id| id == frame.id[k]).unwrap();
+        assert_eq!(set.pos[i], frame.pos[k]);
+        assert_eq!(set.kind[i], frame.kind[k]);
+        assert_eq!(set.vel[i], frame.vel[k].map(|v| 2.0 * v));
+        let dev = set.density[i] - rho0;
+        assert!((dev - 2.0 * (frame.density[k] - rho0)).abs() <= 1e-12 * rho0);
+        moving += (frame.vel[k][0] != 0.0) as usize;
+    }
+    assert!(moving > 700, "the frame is of a flow: {moving} moving");
+    // The report says where the run started.
+    let warm = finished_run(
+        &plates(20, &from(1.0)).replace("end 1 s", "end 0.002 s"),
+        &base.path().join("b"),
+    );
+    assert!(warm.report.case.initial.contains("from the last frame of"));
+    assert!(warm.report.case.initial.contains(&a.display().to_string()));
+}
+
+#[test]
+fn a_warm_start_refuses_another_geometry_or_spacing() {
+    let base = tempfile::tempdir().unwrap();
+    let a = base.path().join("a");
+    let text = plates(20, &frames_every("0.002 s")).replace("end 1 s", "end 0.002 s");
+    finished_run(&text, &a);
+    let refusal = |text: String| {
+        let c = checked_case(&text);
+        match pipeline::build(&c, true) {
+            Ok(_) => panic!("accepted: {text}"),
+            Err(e) => e.to_string(),
+        }
+    };
+    let start = format!("initial from \"{}\"", a.display());
+    // Another spacing: the report names it.
+    let e = refusal(plates(21, &start));
+    assert!(e.contains("spacing"), "{e}");
+    // Without the report: the particle mass says it.
+    std::fs::remove_file(a.join("report.json")).unwrap();
+    let e = refusal(plates(21, &start));
+    assert!(e.contains("mass"), "{e}");
+    // Another gap, same spacing: the walls are elsewhere.
+    let e = refusal(plates(20, &start).replace("gap 0.4 mm", "gap 0.42 mm"));
+    assert!(e.contains("wall"), "{e}");
+    // Another length: other fluid ids.
+    let e = refusal(plates_of(20, 41, &start));
+    assert!(e.contains("not this case's"), "{e}");
+    // No run there.
+    let e = refusal(plates(
+        20,
+        &format!("initial from \"{}\"", base.path().join("none").display()),
+    ));
+    assert!(e.contains("no such directory"), "{e}");
+    // A run without frames.
+    let b = base.path().join("b");
+    finished_run(
+        &plates(20, "output \"out\" { vtk off }").replace("end 1 s", "end 0.002 s"),
+        &b,
+    );
+    let e = refusal(plates(20, &format!("initial from \"{}\"", b.display())));
+    assert!(e.contains("no frames"), "{e}");
+}
+
+#[test]
+fn an_inlet_outlet_run_starts_warm_and_the_cli_flag_overrides_the_file() {
+    let base = tempfile::tempdir().unwrap();
+    let a = base.path().join("a");
+    let text = expansion(&format!(
+        "initial developed\noutput \"out\" {{ vtk every 0.005 s flowrate at x = 0.6 mm, 2 mm }}"
+    ))
+    .replace("end 1 s", "end 0.01 s");
+    finished_run(&text, &a);
+    // `chan run --from a` on a file that says `initial rest`.
+    let file = base.path().join("b.chan");
+    std::fs::write(
+        &file,
+        text.replace("initial developed", "initial rest")
+            .replace("end 0.01 s", "end 0.002 s")
+            .replace("output \"out\"", "output \"b\""),
+    )
+    .unwrap();
+    let out = support::chan(
+        &[
+            "run",
+            "b.chan",
+            "--backend",
+            "cpu",
+            "-q",
+            "--from",
+            "a",
+            "--scale",
+            "0.5",
+        ],
+        base.path(),
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("start: from the last frame of a"),
+        "{stderr}"
+    );
+    let report = std::fs::read_to_string(base.path().join("b/report.md")).unwrap();
+    assert!(
+        report.contains("**Started from** from the last frame of a, velocities and ρ − ρ0 × 0.5."),
+        "{report}"
+    );
+    // --scale without --from is a usage error.
+    let out = support::chan(&["run", "b.chan", "--scale", "2"], base.path());
+    assert_eq!(out.status.code(), Some(2));
 }
