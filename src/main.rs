@@ -362,32 +362,35 @@ fn run(
     };
     // A sweep: one run per value, each in its own directory, then the fit.
     let name = sweep.param.name();
-    let mut jobs = Vec::new();
-    for point in chan::app::pipeline::sweep_points(&case, &case.name, sweep.param, &sweep.values) {
-        let v = point.value;
+    let mut sweep_points =
+        chan::app::pipeline::sweep_points(&case, &case.name, sweep.param, &sweep.values);
+    for point in &sweep_points {
         if let Some(note) = &point.note {
             eprintln!(
                 "note: sweep point {name} = {}: {note}",
-                chan::io::format::num(v)
+                chan::io::format::num(point.value)
             );
         }
-        match chan::app::pipeline::build(&point.case, true) {
-            Ok(s) => jobs.push(Job {
-                case: point.case,
-                set: s,
-                out: out.join(&point.dir),
-                input: Some(path.to_path_buf()),
-            }),
-            Err(e) => {
-                eprintln!(
-                    "error: sweep point {name} = {}: {e} ({})",
-                    chan::io::format::num(v),
-                    e.help
-                );
-                return ExitCode::from(EXIT_CASE);
-            }
-        }
     }
+    let job = |point: &chan::app::pipeline::SweepPoint| match chan::app::pipeline::build(
+        &point.case,
+        true,
+    ) {
+        Ok(s) => Ok(Job {
+            case: point.case.clone(),
+            set: s,
+            out: out.join(&point.dir),
+            input: Some(path.to_path_buf()),
+        }),
+        Err(e) => {
+            eprintln!(
+                "error: sweep point {name} = {}: {e} ({})",
+                chan::io::format::num(point.value),
+                e.help
+            );
+            Err(ExitCode::from(EXIT_CASE))
+        }
+    };
     // The sweep's own directory (sweep.md and the points' directories) is
     // held for the whole sweep; each point's run locks its own.
     let _lock = match chan::io::outdir::lock(&out) {
@@ -397,10 +400,50 @@ fn run(
             return ExitCode::from(EXIT_IO);
         }
     };
-    eprintln!("sweep of {name}: {} points", jobs.len());
-    let results = chan::app::batch::run_all(&jobs, threads, backend.into(), quiet);
+    let chained = chan::app::pipeline::sweep_chains(&case, sweep.param);
+    let mut runs = Vec::new();
+    if chained {
+        eprintln!(
+            "sweep of {name}: {} points, one after another, each from the last state of the one before",
+            sweep_points.len()
+        );
+        for k in 0..sweep_points.len() {
+            if k > 0 {
+                let (before, rest) = sweep_points.split_at_mut(k);
+                let prev = &before[k - 1];
+                chan::app::pipeline::chain(&mut rest[0], prev, &out.join(&prev.dir));
+            }
+            let job = match job(&sweep_points[k]) {
+                Ok(j) => j,
+                Err(code) => return code,
+            };
+            let r = chan::app::batch::run_one(&job, threads, backend.into(), quiet);
+            let stop = match &r {
+                Ok(d) => {
+                    print!("{}", d.summary);
+                    !d.result.outcome.finished()
+                }
+                Err(_) => true,
+            };
+            runs.push((job, r));
+            if stop {
+                break;
+            }
+        }
+    } else {
+        let mut jobs = Vec::new();
+        for point in &sweep_points {
+            match job(point) {
+                Ok(j) => jobs.push(j),
+                Err(code) => return code,
+            }
+        }
+        eprintln!("sweep of {name}: {} points", jobs.len());
+        let results = chan::app::batch::run_all(&jobs, threads, backend.into(), quiet);
+        runs = jobs.into_iter().zip(results).collect();
+    }
     let mut points = Vec::new();
-    for ((job, &v), r) in jobs.iter().zip(&sweep.values).zip(results) {
+    for ((job, r), &v) in runs.iter().zip(&sweep.values) {
         let d = match r {
             Ok(d) => d,
             Err(e) => {

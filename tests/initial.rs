@@ -374,9 +374,9 @@ fn a_warm_start_refuses_another_geometry_or_spacing() {
 fn an_inlet_outlet_run_starts_warm_and_the_cli_flag_overrides_the_file() {
     let base = tempfile::tempdir().unwrap();
     let a = base.path().join("a");
-    let text = expansion(&format!(
-        "initial developed\noutput \"out\" {{ vtk every 0.005 s flowrate at x = 0.6 mm, 2 mm }}"
-    ))
+    let text = expansion(
+        "initial developed\noutput \"out\" { vtk every 0.005 s flowrate at x = 0.6 mm, 2 mm }",
+    )
     .replace("end 1 s", "end 0.01 s");
     finished_run(&text, &a);
     // `chan run --from a` on a file that says `initial rest`.
@@ -416,4 +416,53 @@ fn an_inlet_outlet_run_starts_warm_and_the_cli_flag_overrides_the_file() {
     // --scale without --from is a usage error.
     let out = support::chan(&["run", "b.chan", "--scale", "2"], base.path());
     assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn a_force_sweep_from_a_developed_start_chains_its_points() {
+    let base = tempfile::tempdir().unwrap();
+    let text = plates(
+        20,
+        "initial developed\noutput \"sw\" { vtk every 0.001 s flowrate at x = 0.2 mm }\n\
+         sweep force 1e-3 m/s2, 2e-3 m/s2, 3e-3 m/s2",
+    )
+    .replace("end 1 s", "end 0.002 s");
+    std::fs::write(base.path().join("sw.chan"), &text).unwrap();
+    let out = support::chan(&["run", "sw.chan", "--backend", "cpu", "-q"], base.path());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(stderr.contains("one after another"), "{stderr}");
+    let md = std::fs::read_to_string(base.path().join("sw/sweep.md")).unwrap();
+    let rows: Vec<&str> = md
+        .lines()
+        .filter(|l| l.starts_with("| 1e-3") || l.starts_with("| 2e-3") || l.starts_with("| 3e-3"))
+        .collect();
+    assert_eq!(rows.len(), 3, "{md}");
+    assert!(
+        rows[0].ends_with("| developed (the lubrication estimate) |"),
+        "{md}"
+    );
+    assert!(
+        rows[1].contains("from the last frame of sw/force_1, velocities and ρ − ρ0 × 2 |"),
+        "{md}"
+    );
+    assert!(
+        rows[2].contains("from the last frame of sw/force_2, velocities and ρ − ρ0 × 1.5 |"),
+        "{md}"
+    );
+    // The same sweep from rest runs its points each from rest.
+    std::fs::write(
+        base.path().join("rest.chan"),
+        text.replace("initial developed", "")
+            .replace("\"sw\"", "\"rest\""),
+    )
+    .unwrap();
+    let out = support::chan(&["run", "rest.chan", "--backend", "cpu", "-q"], base.path());
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let md = std::fs::read_to_string(base.path().join("rest/sweep.md")).unwrap();
+    assert_eq!(md.matches("| rest |").count(), 3, "{md}");
 }

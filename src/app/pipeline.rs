@@ -3,7 +3,7 @@
 //! expands into. `chan check`, `compile`, `run` and `validate` all go
 //! through it, so they accept and refuse the same cases.
 
-use crate::case::{Case, Span, SweepParam};
+use crate::case::{Case, Initial, Span, SweepParam};
 use crate::geometry::{self, GeometryError, ParticleSet};
 use crate::initial::InitialError;
 use crate::lang::check::{self, Checked};
@@ -110,4 +110,28 @@ pub fn sweep_points(case: &Case, base: &str, param: SweepParam, values: &[f64]) 
             }
         })
         .collect()
+}
+
+/// Whether a sweep runs its points one after another, each from the last
+/// frame of the one before scaled by the ratio of their values: a force or
+/// inflow sweep (Stokes flow is linear in its drive) whose case does not
+/// start at rest and writes frames. A sweep from rest runs its points side
+/// by side, each from rest, as it always has.
+pub fn sweep_chains(case: &Case, param: SweepParam) -> bool {
+    matches!(param, SweepParam::Force | SweepParam::Velocity)
+        && case.initial != Initial::Rest
+        && case.output.vtk_every.is_some()
+}
+
+/// The start of `next` in a chain: the last frame of `prev`, whose run went
+/// to `prev_dir`, scaled by the ratio of their values; `next` keeps its own
+/// start where that ratio is not finite (a previous value of 0).
+pub fn chain(next: &mut SweepPoint, prev: &SweepPoint, prev_dir: &Path) {
+    let scale = next.value / prev.value;
+    if scale.is_finite() {
+        next.case.initial = Initial::From {
+            dir: prev_dir.to_path_buf(),
+            scale,
+        };
+    }
 }

@@ -22,6 +22,14 @@ pub struct Point {
     pub time: f64,
     pub steps: u64,
     pub wall_seconds: f64,
+    /// The state the point's run started from (its report's words; rest in
+    /// sweeps written before it was recorded).
+    #[serde(default = "rest")]
+    pub start: String,
+}
+
+fn rest() -> String {
+    "rest".into()
 }
 
 /// Measure a point from its report: V̄ over the built section of a
@@ -55,6 +63,7 @@ pub fn point(value: f64, case: &Case, domain: &Domain, r: &Report) -> Point {
         time: r.simulated_time,
         steps: r.steps,
         wall_seconds: r.wall_seconds,
+        start: r.case.initial.clone(),
     }
 }
 
@@ -117,7 +126,7 @@ pub fn write_summary(
         );
     }
     write_atomic(&dir.join("sweep.csv"), csv.as_bytes())?;
-    let mut md = format!("# Sweep of `{name}`: {}\n\n| {name} | Q | V̄ | Re | f | f·Re |\n|---:|---:|---:|---:|---:|---:|\n", case.name);
+    let mut md = format!("# Sweep of `{name}`: {}\n\n| {name} | Q | V̄ | Re | f | f·Re | t (s) | started from |\n|---:|---:|---:|---:|---:|---:|---:|---|\n", case.name);
     for p in points {
         let fre = match (p.f, p.re) {
             (Some(f), Some(re)) => format!("{:.3}", f * re),
@@ -125,12 +134,14 @@ pub fn write_summary(
         };
         let _ = writeln!(
             md,
-            "| {:e} | {} | {} | {} | {} | {fre} |",
+            "| {:e} | {} | {} | {} | {} | {fre} | {} | {} |",
             p.value,
             opt(p.flow_rate),
             opt(p.mean_velocity),
             opt(p.re),
-            opt(p.f)
+            opt(p.f),
+            crate::io::format::num(p.time),
+            p.start.replace('|', "\\|")
         );
     }
     match (fit, exact) {
@@ -164,6 +175,7 @@ mod tests {
             time: 0.0,
             steps: 0,
             wall_seconds: 0.0,
+            start: "rest".into(),
         }
     }
 
