@@ -71,8 +71,8 @@ enum Command {
         quiet: bool,
         /// Override an item of the case for this run, checked like the
         /// file (repeatable): end, cfl, steady, spacing, smoothing, force,
-        /// density, viscosity, sound, diffusion, walls, start, velocity,
-        /// pressure, vtk. E.g. `--set end=0.2s --set spacing=4e-5m`.
+        /// initial, density, viscosity, sound, diffusion, walls, start,
+        /// velocity, pressure, vtk. E.g. `--set end=0.2s --set spacing=4e-5m`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
         /// Start from the last frame of the run in DIR (its output

@@ -142,6 +142,17 @@ fn geometry_asks_no_later_stage() {
 }
 
 #[test]
+fn the_initial_state_asks_no_later_stage() {
+    // It reads frames (io) and the analytic estimate; the engine gets what it writes.
+    never_names(
+        "src/initial",
+        &[
+            "app", "engine", "gpu", "lang", "numerics", "report", "run", "validate",
+        ],
+    );
+}
+
+#[test]
 fn the_run_and_the_outputs_never_reach_back_to_the_text_or_the_drivers() {
     never_names("src/run", &["app", "lang", "report", "validate"]);
     never_names("src/report", &["app", "lang", "validate"]);

@@ -81,6 +81,10 @@ fn the_checker_reads_the_start_and_names_the_nearest_for_a_typo() {
             scale: 1.0
         }
     );
+    // `--set initial=developed` writes the item.
+    let set = chan::lang::overrides::parse("initial=developed").unwrap();
+    let (_, checked) = chan::lang::overrides::check(&plates(20, "initial rest"), &[set]);
+    assert_eq!(checked.case.unwrap().initial, Initial::Developed);
     let refused = |extra: &str| {
         let c = chan::lang::check::check_source(&plates(20, extra));
         assert!(c.case.is_none(), "`{extra}` was accepted");

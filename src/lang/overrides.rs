@@ -32,6 +32,11 @@ pub const KEYS: &[(&str, Option<&str>, &str)] = &[
     ),
     ("force", None, "body force, e.g. force=0.002m/s2"),
     (
+        "initial",
+        None,
+        "initial state, e.g. initial=developed (`chan run --from DIR` starts from a run)",
+    ),
+    (
         "density",
         Some("fluid"),
         "fluid density, e.g. density=998kg/m3",
