@@ -470,3 +470,46 @@ fn a_force_sweep_from_a_developed_start_chains_its_points() {
     let md = std::fs::read_to_string(base.path().join("rest/sweep.md")).unwrap();
     assert_eq!(md.matches("| rest |").count(), 3, "{md}");
 }
+
+#[test]
+fn developed_periodic_duct_is_the_series_of_eq_15a() {
+    // A 3D rectangular duct, 10 × 14 across, periodic: eq. (15a) at every
+    // fluid particle, ρ0 everywhere.
+    let dp = 3e-5;
+    let c = checked_case(&format!(
+        "case duct\ndimensions 3\nfluid {{ density 1000 kg/m3 viscosity {NU} m2/s }}\n\
+         channel {{ segment {{ length {} m rect {} m by {} m }} walls 4 layers }}\nperiodic\nforce 0.001 m/s2\n\
+         particles {{ spacing {dp} m smoothing 1.0 }}\ntime {{ end 1 s }}\ninitial developed\n",
+        12.0 * dp,
+        14.0 * dp,
+        10.0 * dp
+    ));
+    let set = built(&c);
+    let r = &set.domain.segments[0];
+    let exact = chan::analytic::Duct {
+        width: r.y.1 - r.y.0,
+        height: r.z.1 - r.z.0,
+        g: c.body_force,
+        nu: NU,
+    };
+    let (yc, zc) = ((r.y.0 + r.y.1) / 2.0, (r.z.0 + r.z.1) / 2.0);
+    let u_max = exact.u(0.0, 0.0);
+    let mut fluid = 0;
+    for i in 0..set.len() {
+        assert_eq!(set.density[i], set.domain.rho0);
+        if set.kind[i] == Kind::Fluid {
+            fluid += 1;
+            let p = set.pos[i];
+            let u = exact.u(p[1] - yc, p[2] - zc);
+            assert!(
+                (set.vel[i][0] - u).abs() <= 1e-9 * u_max,
+                "{:?}: {} vs {u}",
+                p,
+                set.vel[i][0]
+            );
+        } else {
+            assert_eq!(set.vel[i], [0.0; 3]);
+        }
+    }
+    assert_eq!(fluid, 12 * 14 * 10);
+}
