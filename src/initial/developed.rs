@@ -8,6 +8,19 @@
 //! through the inverse EOS. The flows near the steps are left to the run:
 //! they are local and die out in a few viscous times.
 //!
+//! With an inlet and an outlet the start does less than the pressure
+//! diffusion time τ ≈ 12μL²/(ρc²H²) suggests: such a run relaxes the
+//! densities toward the kernel summation over the packing
+//! (`physics::shifting`), which on the built lattice is ρ0, so the start's
+//! pressure relaxes away within ~1000 steps and the flow has to rebuild it.
+//! Measured on examples/expansion2d.chan at 10 across (spacing 4.9e-5 m),
+//! the largest station deviation from the t = 2 s flow rates: from rest 100%
+//! to t = 0.1 s, 72% at 0.2 s, 3% at 0.8 s; developed 13% at 0.01–0.05 s,
+//! 56% at 0.3 s, 1% at 0.8 s. Compressing the packing along x to carry the
+//! pressure (dx·ρ0/ρ, velocities × ρ0/ρ) was tried and did no better (9%,
+//! then 57% at 0.2 s, 2% at 0.8 s). A periodic run does not relax its
+//! densities and keeps the start.
+//!
 //! The flow rate with an inlet is the inflow's, and the profiles are scaled
 //! so that each segment's lattice sum Σ u dp^(dim−1) is exactly that flow
 //! rate: the mass the inlet buffer brings in leaves every station from the
