@@ -513,3 +513,59 @@ fn developed_periodic_duct_is_the_series_of_eq_15a() {
     }
     assert_eq!(fluid, 12 * 14 * 10);
 }
+
+#[test]
+fn developed_periodic_expansion_has_zero_mean_pressure_continuous_around_the_module() {
+    // Narrow, wide, narrow (10, 20, 10 across), periodic: the body force
+    // less each segment's resistance; the mean over the fluid is zero.
+    let c = checked_case(&format!(
+        "case ec\ndimensions 2\nfluid {{ density 1000 kg/m3 viscosity {NU} m2/s }}\n\
+         channel {{ segment a {{ length 1.2 mm gap 0.3 mm }} segment b {{ length 0.6 mm gap 0.6 mm }}\n\
+         segment c {{ length 1.2 mm gap 0.3 mm }} align centre walls 4 layers }}\nperiodic\nforce 0.001 m/s2\n\
+         particles {{ spacing 3e-5 m smoothing 1.0 }}\nphysics {{ diffusion 0.1 }}\ntime {{ end 1 s }}\ninitial developed\n"
+    ));
+    let set = built(&c);
+    let e = eos(&c);
+    let d = &set.domain;
+    let est = chan::initial::estimate(&c, d);
+    let fluid: Vec<usize> = (0..set.len())
+        .filter(|&i| set.kind[i] == Kind::Fluid)
+        .collect();
+    let p: Vec<f64> = fluid
+        .iter()
+        .map(|&i| pressure(&e, set.density[i]))
+        .collect();
+    let scale = p.iter().fold(0.0f64, |a, &b| a.max(b.abs()));
+    assert!(scale > 0.0);
+    // Zero mean over the fluid (equal volumes), to the EOS round trip.
+    let mean = p.iter().sum::<f64>() / p.len() as f64;
+    assert!(mean.abs() < 1e-9 * scale, "mean {mean} of {scale}");
+    // The wide segment's resistance is an eighth: the body force drives it,
+    // and the narrow ones need more than the force gives.
+    assert!(est.gradient[1] > 0.0 && est.gradient[0] < 0.0 && est.gradient[2] < 0.0);
+    // Continuous at both steps and around the seam.
+    let at = |s: usize, x: f64| est.p0[s] + est.gradient[s] * (x - est.ranges[s].0);
+    for s in 0..2 {
+        let x = est.ranges[s].1;
+        assert!((at(s, x) - at(s + 1, x)).abs() < 1e-9 * scale);
+    }
+    assert!((at(2, est.ranges[2].1) - est.p0[0]).abs() < 1e-9 * scale);
+    // Every particle at the estimate's pressure, the fluid at its segment's
+    // profile for the estimate's flow rate.
+    for (k, &i) in fluid.iter().enumerate() {
+        assert!((p[k] - est.pressure(set.pos[i][0])).abs() < 1e-9 * scale);
+    }
+    let q = chan::analytic::lubrication(&d.as_built(&c)).0;
+    assert!((est.q / q - 1.0).abs() < 1e-3, "{} vs {q}", est.q);
+    let state = State::from_particles(&set);
+    for x in [0.6e-3, 1.5e-3, 2.4e-3] {
+        let measured = chan::run::probes::flow_rate(d, &state, x);
+        // The analytic profile on n lattice rows carries 1 + 1/(2n²) of it.
+        let n = (d.segments[d.segments.iter().position(|r| x < r.x.1).unwrap()].across()).0 as f64;
+        let expect = est.q * (1.0 + 0.5 / (n * n));
+        assert!(
+            (measured / expect - 1.0).abs() < 1e-9,
+            "x = {x}: {measured} vs {expect}"
+        );
+    }
+}
