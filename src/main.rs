@@ -82,10 +82,25 @@ enum Command {
         quiet: bool,
         /// Override an item of the case for this run, checked like the
         /// file (repeatable): end, cfl, steady, spacing, smoothing, force,
-        /// density, viscosity, sound, diffusion, walls, start, velocity,
-        /// pressure, vtk. E.g. `--set end=0.2s --set spacing=4e-5m`.
+        /// initial, density, viscosity, sound, diffusion, walls, start,
+        /// velocity, pressure, vtk. E.g. `--set end=0.2s --set spacing=4e-5m`.
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Start from the last frame of the run in DIR (its output
+        /// directory), instead of the file's `initial` item: the same
+        /// geometry and spacing, refused otherwise.
+        #[arg(long, value_name = "DIR", conflicts_with = "resume")]
+        from: Option<PathBuf>,
+        /// With --from: velocities and density deviations ρ − ρ0 times K
+        /// (the ratio of forces or inflows).
+        #[arg(
+            long,
+            value_name = "K",
+            requires = "from",
+            default_value_t = 1.0,
+            allow_negative_numbers = true
+        )]
+        scale: f64,
     },
     /// Reproduce the paper: run the cases a manifest lists and write
     /// validation.md with its figures from their reports.
@@ -168,6 +183,8 @@ fn main() -> ExitCode {
             backend,
             quiet,
             set,
+            from,
+            scale,
         } => {
             let every = match chan::run::checkpoint::parse_every(&checkpoint_every) {
                 Ok(e) => e,
@@ -183,10 +200,11 @@ fn main() -> ExitCode {
                 color,
                 every,
             };
+            let start = from.map(|dir| chan::case::Initial::From { dir, scale });
             match (resume, file) {
                 (Some(dir), _) => resume_run(&dir, &opts),
                 (None, Some(file)) => match overrides(&set) {
-                    Ok(sets) => run(&file, out, &opts, &sets),
+                    Ok(sets) => run(&file, out, &opts, &sets, start),
                     Err(code) => ExitCode::from(code),
                 },
                 (None, None) => unreachable!("clap requires a file without --resume"),
@@ -255,12 +273,13 @@ fn load(
     color: bool,
     for_run: bool,
     sets: &[chan::lang::overrides::Override],
+    start: Option<chan::case::Initial>,
 ) -> Result<(chan::case::Case, chan::geometry::ParticleSet), u8> {
     let bytes = std::fs::read(path).map_err(|e| {
         eprintln!("error: cannot read {}: {e}", path.display());
         EXIT_IO
     })?;
-    load_bytes(path, &bytes, color, for_run, sets)
+    load_bytes(path, &bytes, color, for_run, sets, start)
 }
 
 /// [`load`] of a case's bytes (read from `path`, or kept by a checkpoint).
@@ -270,6 +289,7 @@ fn load_bytes(
     color: bool,
     for_run: bool,
     sets: &[chan::lang::overrides::Override],
+    start: Option<chan::case::Initial>,
 ) -> Result<(chan::case::Case, chan::geometry::ParticleSet), u8> {
     let chan::app::pipeline::Source {
         name,
@@ -282,9 +302,12 @@ fn load_bytes(
             diagnostic::render(&checked.diagnostics, &name, &text, color)
         );
     }
-    let Some(case) = checked.case else {
+    let Some(mut case) = checked.case else {
         return Err(EXIT_CASE);
     };
+    if let Some(start) = start {
+        case.initial = start;
+    }
     match chan::app::pipeline::build(&case, for_run) {
         Ok(set) => Ok((case, set)),
         Err(e) => {
@@ -302,7 +325,7 @@ fn load_bytes(
 }
 
 fn compile(path: &Path, output: Option<PathBuf>, color: bool) -> ExitCode {
-    let (case, set) = match load(path, color, false, &[]) {
+    let (case, set) = match load(path, color, false, &[], None) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };
@@ -393,7 +416,7 @@ fn resume_run(dir: &Path, a: &RunArgs) -> ExitCode {
         Err(code) => return ExitCode::from(code),
     };
     let input = PathBuf::from(input);
-    let (case, set) = match load_bytes(&input, source, a.color, true, &sets) {
+    let (case, set) = match load_bytes(&input, source, a.color, true, &sets, None) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };
@@ -438,9 +461,10 @@ fn run(
     out: Option<PathBuf>,
     a: &RunArgs,
     sets: &[chan::lang::overrides::Override],
+    start: Option<chan::case::Initial>,
 ) -> ExitCode {
     let (threads, backend, quiet, color) = (a.threads, a.backend, a.quiet, a.color);
-    let (case, set) = match load(path, color, true, sets) {
+    let (case, set) = match load(path, color, true, sets, start) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };
@@ -461,33 +485,36 @@ fn run(
     };
     // A sweep: one run per value, each in its own directory, then the fit.
     let name = sweep.param.name();
-    let mut jobs = Vec::new();
-    for point in chan::app::pipeline::sweep_points(&case, &case.name, sweep.param, &sweep.values) {
-        let v = point.value;
+    let mut sweep_points =
+        chan::app::pipeline::sweep_points(&case, &case.name, sweep.param, &sweep.values);
+    for point in &sweep_points {
         if let Some(note) = &point.note {
             eprintln!(
                 "note: sweep point {name} = {}: {note}",
-                chan::io::format::num(v)
+                chan::io::format::num(point.value)
             );
         }
-        match chan::app::pipeline::build(&point.case, true) {
-            Ok(s) => jobs.push(Job {
-                case: point.case,
-                set: s,
-                out: out.join(&point.dir),
-                input: Some(path.to_path_buf()),
-                checkpoints: a.checkpoints(chan::app::batch::Resume::Never),
-            }),
-            Err(e) => {
-                eprintln!(
-                    "error: sweep point {name} = {}: {e} ({})",
-                    chan::io::format::num(v),
-                    e.help
-                );
-                return ExitCode::from(EXIT_CASE);
-            }
-        }
     }
+    let job = |point: &chan::app::pipeline::SweepPoint| match chan::app::pipeline::build(
+        &point.case,
+        true,
+    ) {
+        Ok(s) => Ok(Job {
+            case: point.case.clone(),
+            set: s,
+            out: out.join(&point.dir),
+            input: Some(path.to_path_buf()),
+            checkpoints: a.checkpoints(chan::app::batch::Resume::Never),
+        }),
+        Err(e) => {
+            eprintln!(
+                "error: sweep point {name} = {}: {e} ({})",
+                chan::io::format::num(point.value),
+                e.help
+            );
+            Err(ExitCode::from(EXIT_CASE))
+        }
+    };
     // The sweep's own directory (sweep.md and the points' directories) is
     // held for the whole sweep; each point's run locks its own.
     let _lock = match chan::io::outdir::lock(&out) {
@@ -497,10 +524,50 @@ fn run(
             return ExitCode::from(EXIT_IO);
         }
     };
-    eprintln!("sweep of {name}: {} points", jobs.len());
-    let results = chan::app::batch::run_all(&jobs, threads, backend.into(), quiet);
+    let chained = chan::app::pipeline::sweep_chains(&case, sweep.param);
+    let mut runs = Vec::new();
+    if chained {
+        eprintln!(
+            "sweep of {name}: {} points, one after another, each from the last state of the one before",
+            sweep_points.len()
+        );
+        for k in 0..sweep_points.len() {
+            if k > 0 {
+                let (before, rest) = sweep_points.split_at_mut(k);
+                let prev = &before[k - 1];
+                chan::app::pipeline::chain(&mut rest[0], prev, &out.join(&prev.dir));
+            }
+            let job = match job(&sweep_points[k]) {
+                Ok(j) => j,
+                Err(code) => return code,
+            };
+            let r = chan::app::batch::run_one(&job, threads, backend.into(), quiet);
+            let stop = match &r {
+                Ok(d) => {
+                    print!("{}", d.summary);
+                    !d.result.outcome.finished()
+                }
+                Err(_) => true,
+            };
+            runs.push((job, r));
+            if stop {
+                break;
+            }
+        }
+    } else {
+        let mut jobs = Vec::new();
+        for point in &sweep_points {
+            match job(point) {
+                Ok(j) => jobs.push(j),
+                Err(code) => return code,
+            }
+        }
+        eprintln!("sweep of {name}: {} points", jobs.len());
+        let results = chan::app::batch::run_all(&jobs, threads, backend.into(), quiet);
+        runs = jobs.into_iter().zip(results).collect();
+    }
     let mut points = Vec::new();
-    for ((job, &v), r) in jobs.iter().zip(&sweep.values).zip(results) {
+    for ((job, r), &v) in runs.iter().zip(&sweep.values) {
         let d = match r {
             Ok(d) => d,
             Err(e) => {
