@@ -175,14 +175,32 @@ fn start(case: &Case) -> String {
     };
     let e = crate::initial::estimate(case, &plan.domain);
     let unit = if case.dim == 2 { "m2/s" } else { "m3/s" };
-    let n = e.ranges.len();
-    let drop =
-        e.p0[0] - (e.p0[n - 1] + e.gradient[n - 1] * (e.ranges[n - 1].1 - e.ranges[n - 1].0));
+    // Each segment's pressure is linear: its extremes are at its ends.
+    let ends: Vec<f64> = e
+        .ranges
+        .iter()
+        .zip(e.p0.iter().zip(&e.gradient))
+        .flat_map(|((a, b), (p0, g))| [*p0, p0 + g * (b - a)])
+        .collect();
+    if case.is_periodic() {
+        // The module's net drop is zero: the body force drives it.
+        let (lo, hi) = ends
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), p| {
+                (l.min(*p), h.max(*p))
+            });
+        return format!(
+            "{what}: Q = {} {unit}, pressure from {} to {} Pa about a zero mean",
+            trim(e.q),
+            trim(lo),
+            trim(hi)
+        );
+    }
     format!(
         "{what}: Q = {} {unit}, pressure {} Pa at the upstream end, {} Pa drop over the channel",
         trim(e.q),
-        trim(e.p0[0]),
-        trim(drop)
+        trim(ends[0]),
+        trim(ends[0] - ends[ends.len() - 1])
     )
 }
 
