@@ -32,9 +32,10 @@ pub struct Case {
 }
 
 /// The run's initial state (`initial rest | developed | from "DIR" [scale K]`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub enum Initial {
     /// At rest at ρ0: the paper's start, and the default.
+    #[default]
     Rest,
     /// The lubrication estimate of the channel: each segment's fully
     /// developed profile at the estimate's flow rate, its pressure in the

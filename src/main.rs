@@ -416,7 +416,14 @@ fn resume_run(dir: &Path, a: &RunArgs) -> ExitCode {
         Err(code) => return ExitCode::from(code),
     };
     let input = PathBuf::from(input);
-    let (case, set) = match load_bytes(&input, source, a.color, true, &sets, None) {
+    let (case, set) = match load_bytes(
+        &input,
+        source,
+        a.color,
+        true,
+        &sets,
+        Some(ck.origin.start.clone()),
+    ) {
         Ok(x) => x,
         Err(code) => return ExitCode::from(code),
     };

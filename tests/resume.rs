@@ -419,6 +419,82 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     same_outputs(&dir.path().join("straight"), &stopped);
 }
 
+/// A run started with `chan run --from DIR --scale K`, stopped by SIGTERM
+/// and resumed, ends where the same warm start run straight through ends:
+/// the checkpoint keeps the start, which the file does not say.
+#[cfg(unix)]
+#[test]
+fn a_warm_started_run_resumes_from_the_same_start() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let src = periodic("symplectic")
+        .replace("end 0.008 s", "end 0.05 s")
+        .replace("vtk every 0.002 s", "vtk every 0.01 s");
+    std::fs::write(dir.path().join("c.chan"), &src).unwrap();
+    let run = |args: &[&str]| {
+        let out = support::chan(args, dir.path());
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let warm = ["--from", "first", "--scale", "0.5"];
+    run(&[
+        "run",
+        "c.chan",
+        "--quiet",
+        "--threads",
+        "1",
+        "--out",
+        "first",
+    ]);
+    let mut straight = vec![
+        "run",
+        "c.chan",
+        "--quiet",
+        "--threads",
+        "1",
+        "--out",
+        "straight",
+    ];
+    straight.extend(warm);
+    run(&straight);
+    let stopped = dir.path().join("stopped");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_chan"))
+        .args([
+            "run",
+            "c.chan",
+            "--quiet",
+            "--threads",
+            "1",
+            "--out",
+            "stopped",
+        ])
+        .args(warm)
+        .args(["--checkpoint-every", "off"])
+        .current_dir(dir.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !stopped.join("periodic_00001.vtp").exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
+        assert!(t0.elapsed() < Duration::from_secs(60), "no frame written");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    assert_eq!(child.wait().unwrap().code(), Some(143));
+    run(&["run", "--resume", "stopped", "--quiet"]);
+    let n = same_outputs(&dir.path().join("straight"), &stopped);
+    assert!(n >= 7, "{n} files compared");
+    // And the warm start did start warm: the first frames differ.
+    let first = |d: &str| std::fs::read(dir.path().join(d).join("periodic_00000.vtp")).unwrap();
+    assert_ne!(first("first"), first("straight"));
+}
+
 /// What `chan validate` runs do (`Resume::IfFound`): a run whose directory
 /// holds a checkpoint of its case continues it; one of another case is
 /// left alone and the run starts from the beginning.

@@ -181,6 +181,7 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
             input: job.input.as_ref().map(|p| p.display().to_string()),
             source: job.input.as_ref().and_then(|p| std::fs::read(p).ok()),
             overrides: case.overrides.clone(),
+            start: case.initial.clone(),
         },
     };
     if let (Some(input), None) = (&job.input, &resume) {

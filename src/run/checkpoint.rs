@@ -40,6 +40,9 @@ pub struct Origin {
     pub source: Option<Vec<u8>>,
     /// The `--set` overrides, as `key=value`.
     pub overrides: Vec<String>,
+    /// The start the run was built from: `chan run --from` (or a chained
+    /// sweep point) sets one the file and overrides do not say.
+    pub start: crate::case::Initial,
 }
 
 /// A checkpoint: which run it is of, and its state.
