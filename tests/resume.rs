@@ -267,6 +267,34 @@ fn a_checkpoint_of_another_case_is_refused() {
     assert!(e.contains("not a chan checkpoint"), "{e}");
 }
 
+/// `chan run c.chan` (with `extra` arguments) into `out` under `dir`, no
+/// periodic checkpoints, stopped by SIGTERM once its first frame after the
+/// start is written; the output directory.
+#[cfg(unix)]
+fn stopped_by_sigterm(dir: &Path, extra: &[&str], out: &str) -> std::path::PathBuf {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let stopped = dir.join(out);
+    let mut child = Command::new(env!("CARGO_BIN_EXE_chan"))
+        .args(["run", "c.chan", "--quiet", "--threads", "1", "--out", out])
+        .args(extra)
+        .args(["--checkpoint-every", "off"])
+        .current_dir(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !stopped.join("periodic_00001.vtp").exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
+        assert!(t0.elapsed() < Duration::from_secs(60), "no frame written");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+    assert_eq!(child.wait().unwrap().code(), Some(143));
+    stopped
+}
+
 /// `chan run` killed with SIGKILL after it wrote a periodic checkpoint, and
 /// one stopped by SIGTERM (which writes one), each then `chan run
 /// --resume`d: the outputs are those of the run uninterrupted.
@@ -383,32 +411,7 @@ fn a_killed_run_resumes_from_its_checkpoint() {
 
     // SIGTERM (a batch system's time limit): the run stops, writes its
     // checkpoint (none periodic), and resumes to the same end.
-    let stopped = dir.path().join("stopped");
-    let mut child = Command::new(chan)
-        .args([
-            "run",
-            "c.chan",
-            "--quiet",
-            "--threads",
-            "1",
-            "--out",
-            "stopped",
-        ])
-        .args(["--checkpoint-every", "off"])
-        .current_dir(dir.path())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    // Past the first frame after the start.
-    let t0 = Instant::now();
-    while !stopped.join("periodic_00001.vtp").exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
-        assert!(t0.elapsed() < Duration::from_secs(60), "no frame written");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
-    assert_eq!(child.wait().unwrap().code(), Some(143));
+    let stopped = stopped_by_sigterm(dir.path(), &[], "stopped");
     assert!(chan::run::checkpoint::path(&stopped).exists());
     let out = support::chan(&["run", "--resume", "stopped", "--quiet"], dir.path());
     assert!(
@@ -425,8 +428,6 @@ fn a_killed_run_resumes_from_its_checkpoint() {
 #[cfg(unix)]
 #[test]
 fn a_warm_started_run_resumes_from_the_same_start() {
-    use std::process::{Command, Stdio};
-    use std::time::{Duration, Instant};
     let dir = tempfile::tempdir().unwrap();
     let src = periodic("symplectic")
         .replace("end 0.008 s", "end 0.05 s")
@@ -461,32 +462,7 @@ fn a_warm_started_run_resumes_from_the_same_start() {
     ];
     straight.extend(warm);
     run(&straight);
-    let stopped = dir.path().join("stopped");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_chan"))
-        .args([
-            "run",
-            "c.chan",
-            "--quiet",
-            "--threads",
-            "1",
-            "--out",
-            "stopped",
-        ])
-        .args(warm)
-        .args(["--checkpoint-every", "off"])
-        .current_dir(dir.path())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    while !stopped.join("periodic_00001.vtp").exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
-        assert!(t0.elapsed() < Duration::from_secs(60), "no frame written");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
-    assert_eq!(child.wait().unwrap().code(), Some(143));
+    let stopped = stopped_by_sigterm(dir.path(), &warm, "stopped");
     run(&["run", "--resume", "stopped", "--quiet"]);
     let n = same_outputs(&dir.path().join("straight"), &stopped);
     assert!(n >= 7, "{n} files compared");
