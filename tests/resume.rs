@@ -91,14 +91,18 @@ fn straight(src: &str, dir: &Path) -> (State, RunResult) {
 
 /// The case stopped after `stop` steps (its checkpoint written), then
 /// resumed from the checkpoint by a new backend, into `dir`.
-fn stopped_and_resumed(src: &str, dir: &Path, stop: u64) -> (State, RunResult) {
+/// Run `src` into `dir` and stop it at step `stop`, leaving a checkpoint.
+fn stopped_at(src: &str, dir: &Path, stop: u64) -> RunResult {
     let (case, set, params, mut b) = start(src);
     let mut ck = Checkpointing::new(None, Origin::default(), None);
     ck.stop_at_step = Some(stop);
-    let r = chan::run::run_with(&case, &set, &params, &mut b, &opts(dir), Some(&mut ck)).unwrap();
+    chan::run::run_with(&case, &set, &params, &mut b, &opts(dir), Some(&mut ck)).unwrap()
+}
+
+fn stopped_and_resumed(src: &str, dir: &Path, stop: u64) -> (State, RunResult) {
+    let r = stopped_at(src, dir, stop);
     assert_eq!(r.outcome, chan::run::Outcome::Interrupted);
     assert_eq!(r.steps, stop);
-    drop(b);
     let c = Checkpoint::read(dir)
         .unwrap()
         .expect("a checkpoint was written");
@@ -232,18 +236,7 @@ fn an_inlet_outlet_run_resumes_bit_for_bit_verlet() {
 fn a_checkpoint_of_another_case_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let src = periodic("symplectic");
-    let (case, set, params, mut b) = start(&src);
-    let mut ck = Checkpointing::new(None, Origin::default(), None);
-    ck.stop_at_step = Some(20);
-    chan::run::run_with(
-        &case,
-        &set,
-        &params,
-        &mut b,
-        &opts(dir.path()),
-        Some(&mut ck),
-    )
-    .unwrap();
+    stopped_at(&src, dir.path(), 20);
     // The same channel with another force: another case.
     let other = src.replace("force 0.5 m/s2", "force 0.25 m/s2");
     let (case, set, params, mut b) = start(&other);
@@ -495,34 +488,12 @@ fn runs_that_find_their_checkpoint_continue_it() {
     let (da, db) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
     let a = run_one(&job(&src, da.path(), Resume::Never), 0, Where::Cpu, true).unwrap();
     // Stopped half-way, as a killed validation leaves it.
-    let (case, set, params, mut b) = start(&src);
-    let mut ck = Checkpointing::new(None, Origin::default(), None);
-    ck.stop_at_step = Some(a.result.steps / 2);
-    chan::run::run_with(
-        &case,
-        &set,
-        &params,
-        &mut b,
-        &opts(db.path()),
-        Some(&mut ck),
-    )
-    .unwrap();
+    stopped_at(&src, db.path(), a.result.steps / 2);
     let b = run_one(&job(&src, db.path(), Resume::IfFound), 0, Where::Cpu, true).unwrap();
     assert_eq!(a.result.steps, b.result.steps);
     assert!(same_outputs(da.path(), db.path()) >= 5);
     // A checkpoint of another case: not resumed, the run starts afresh.
-    let mut ck = Checkpointing::new(None, Origin::default(), None);
-    ck.stop_at_step = Some(10);
-    let (case, set, params, mut b) = start(&src);
-    chan::run::run_with(
-        &case,
-        &set,
-        &params,
-        &mut b,
-        &opts(db.path()),
-        Some(&mut ck),
-    )
-    .unwrap();
+    stopped_at(&src, db.path(), 10);
     let other = src.replace("force 0.5 m/s2", "force 0.25 m/s2");
     let c = run_one(
         &job(&other, db.path(), Resume::IfFound),
