@@ -502,26 +502,6 @@ fn run(
             );
         }
     }
-    let job = |point: &chan::app::pipeline::SweepPoint| match chan::app::pipeline::build(
-        &point.case,
-        true,
-    ) {
-        Ok(s) => Ok(Job {
-            case: point.case.clone(),
-            set: s,
-            out: out.join(&point.dir),
-            input: Some(path.to_path_buf()),
-            checkpoints: a.checkpoints(chan::app::batch::Resume::Never),
-        }),
-        Err(e) => {
-            eprintln!(
-                "error: sweep point {name} = {}: {e} ({})",
-                chan::io::format::num(point.value),
-                e.help
-            );
-            Err(ExitCode::from(EXIT_CASE))
-        }
-    };
     // The sweep's own directory (sweep.md and the points' directories) is
     // held for the whole sweep; each point's run locks its own.
     let _lock = match chan::io::outdir::lock(&out) {
@@ -531,51 +511,29 @@ fn run(
             return ExitCode::from(EXIT_IO);
         }
     };
-    let chained = chan::app::pipeline::sweep_chains(&case, sweep.param);
-    let mut runs = Vec::new();
-    if chained {
-        eprintln!(
-            "sweep of {name}: {} points, one after another, each from the last state of the one before",
-            sweep_points.len()
-        );
-        for k in 0..sweep_points.len() {
-            if k > 0 {
-                let (before, rest) = sweep_points.split_at_mut(k);
-                let prev = &before[k - 1];
-                chan::app::pipeline::chain(&mut rest[0], prev, &out.join(&prev.dir));
-            }
-            let job = match job(&sweep_points[k]) {
-                Ok(j) => j,
-                Err(code) => return code,
-            };
-            let r = chan::app::batch::run_one(&job, threads, backend.into(), quiet);
-            let stop = match &r {
-                Ok(d) => {
-                    print!("{}", d.summary);
-                    !d.result.outcome.finished()
-                }
-                Err(_) => true,
-            };
-            runs.push((job, r));
-            if stop {
-                break;
-            }
+    let outs: Vec<PathBuf> = sweep_points.iter().map(|p| out.join(&p.dir)).collect();
+    let settings = chan::app::chain::Settings {
+        threads,
+        choice: backend.into(),
+        quiet,
+        checkpoints: a.checkpoints(chan::app::batch::Resume::Never),
+        input: Some(path.to_path_buf()),
+    };
+    let runs = match chan::app::chain::run(&mut sweep_points, &outs, 0, sweep.param, &settings) {
+        Ok(r) => r,
+        Err(u) => {
+            let e = &u.error;
+            eprintln!(
+                "error: sweep point {name} = {}: {e} ({})",
+                chan::io::format::num(sweep_points[u.point].value),
+                e.help
+            );
+            return ExitCode::from(EXIT_CASE);
         }
-    } else {
-        let mut jobs = Vec::new();
-        for point in &sweep_points {
-            match job(point) {
-                Ok(j) => jobs.push(j),
-                Err(code) => return code,
-            }
-        }
-        eprintln!("sweep of {name}: {} points", jobs.len());
-        let results = chan::app::batch::run_all(&jobs, threads, backend.into(), quiet);
-        runs = jobs.into_iter().zip(results).collect();
-    }
+    };
     let mut points = Vec::new();
-    for ((job, r), &v) in runs.iter().zip(&sweep.values) {
-        let d = match r {
+    for (chan::app::chain::Ran { job, result }, &v) in runs.iter().zip(&sweep.values) {
+        let d = match result {
             Ok(d) => d,
             Err(e) => {
                 eprintln!("error: {e}");

@@ -241,3 +241,28 @@ fn every_source_path_the_docs_name_exists() {
         missing.join("\n")
     );
 }
+
+/// A sweep's chain (each point from the last frame of the one before) is
+/// one rule: only `app::chain` asks whether a sweep chains or gives a point
+/// its chained start; `chan run` and `chan validate` run sweeps through it.
+#[test]
+fn a_sweeps_chain_lives_in_app_chain() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for p in sources("src") {
+        let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+        if rel == "src/app/chain.rs" || rel == "src/app/pipeline.rs" {
+            continue;
+        }
+        let c = code(&p);
+        for rule in ["sweep_chains(", "pipeline::chain("] {
+            assert!(!c.contains(rule), "{rel} calls {rule}: use app::chain");
+        }
+    }
+    for user in ["src/main.rs", "src/validate/mod.rs"] {
+        let c = code(&root.join(user));
+        assert!(
+            c.contains("chain::run("),
+            "{user} runs sweeps through app::chain"
+        );
+    }
+}

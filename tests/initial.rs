@@ -455,6 +455,38 @@ fn a_force_sweep_from_a_developed_start_chains_its_points() {
         rows[2].contains("from the last frame of sw/force_2, velocities and ρ − ρ0 × 1.5 |"),
         "{md}"
     );
+    // `chan run` runs it through `app::chain`: the same points, run by it
+    // here into another directory, give the same frames and flow rates.
+    let case = checked_case(&text);
+    let sweep = case.sweep.clone().unwrap();
+    let mut points = pipeline::sweep_points(&case, &case.name, sweep.param, &sweep.values);
+    let here = base.path().join("here");
+    let outs: Vec<_> = points.iter().map(|p| here.join(&p.dir)).collect();
+    let settings = chan::app::chain::Settings {
+        threads: 0,
+        choice: chan::app::batch::Where::Cpu,
+        quiet: true,
+        checkpoints: chan::app::batch::Checkpoints::fresh(),
+        input: None,
+    };
+    let ran = chan::app::chain::run(&mut points, &outs, 0, sweep.param, &settings)
+        .unwrap_or_else(|u| panic!("{}", u.error));
+    assert_eq!(ran.len(), 3);
+    for (k, r) in ran.iter().enumerate() {
+        let d = r.result.as_ref().unwrap();
+        let name = &r.job.case.name;
+        let cli = base.path().join("sw").join(&points[k].dir);
+        let last = d.result.frames.last().unwrap().1.clone();
+        for f in ["flowrate.csv".to_string(), last] {
+            let (a, b) = (cli.join(&f), outs[k].join(&f));
+            assert!(
+                std::fs::read(&a).unwrap() == std::fs::read(&b).unwrap(),
+                "{name}: {} and {} differ",
+                a.display(),
+                b.display()
+            );
+        }
+    }
     // The same sweep from rest runs its points each from rest.
     std::fs::write(
         base.path().join("rest.chan"),

@@ -393,3 +393,172 @@ cross_section = 2e-4
     assert!(stderr.contains("every run read back"), "{stderr}");
     assert_eq!(std::fs::read_to_string(&fig).unwrap(), svg);
 }
+
+/// Periodic plates from the developed start, writing frames: a force sweep
+/// of it chains its points.
+const DEVELOPED: &str = "case fre
+dimensions 2
+fluid water { density 1000 kg/m3  viscosity 1e-6 m2/s }
+channel { segment { length 0.4 mm  gap 0.2 mm }  walls 3 layers }
+periodic
+force 0.01 m/s2
+initial developed
+particles { spacing 2e-5 m }
+physics { boundary noslip }
+time { end 0.1 s  steady 1e-4 over 0.01 s }
+output \"res\" { vtk every 0.01 s  flowrate at x = 0.1 mm, 0.3 mm }
+";
+
+/// A point's report in the work directory.
+fn report(d: &Path, point: &str) -> serde_json::Value {
+    let path = d.join("runs/fre").join(point).join("report.json");
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// The particles of a point's first or last frame.
+fn frame(d: &Path, point: &str, last: bool) -> chan::io::vtk::ParticleArrays {
+    let dir = d.join("runs/fre").join(point);
+    let name = report(d, point)["case"]["name"]
+        .as_str()
+        .unwrap()
+        .to_owned();
+    let pvd = chan::io::vtk::read_pvd(&dir.join(format!("{name}.pvd"))).unwrap();
+    let (_, file) = if last { pvd.last() } else { pvd.first() }.unwrap();
+    chan::io::vtk::read_particles(&dir.join(file)).unwrap()
+}
+
+#[test]
+fn validate_chains_a_force_sweep_that_does_not_start_at_rest_and_resumes_a_point() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("fre.chan"), DEVELOPED).unwrap();
+    std::fs::write(
+        d.join("m.toml"),
+        "paper = \"p\"\npaper_hardware = \"h\"\n[[case]]\nname = \"fre\"\n\
+         example = \"fre.chan\"\ntitle = \"three forces\"\nsource = \"s\"\n\
+         sweep_force = [0.01, 0.02, 0.03]\n\
+         [[case.target]]\nquantity = \"linearity\"\nwithin = 0.01\n",
+    )
+    .unwrap();
+    let m = Manifest::load(&d.join("m.toml")).unwrap();
+    let plan = chan::validate::plan(&m.cases[0], d, Path::new("runs")).unwrap();
+    assert!(plan.chained);
+    let stderr = validate(d, false);
+    assert!(stderr.contains("one after another"), "{stderr}");
+    // Each later point starts from the one before's last frame, scaled.
+    let forces = [0.01, 0.02, 0.03];
+    for k in 1..3 {
+        let (prev, here) = (format!("force_{k}"), format!("force_{}", k + 1));
+        let scale = forces[k] / forces[k - 1];
+        let start = report(d, &here)["case"]["initial"]
+            .as_str()
+            .unwrap()
+            .to_owned();
+        assert!(
+            start.starts_with(&format!("from the last frame of runs/fre/{prev}")),
+            "{start}"
+        );
+        let (last, first) = (frame(d, &prev, true), frame(d, &here, false));
+        assert_eq!(last.pos.len(), first.pos.len());
+        let mut moving = 0;
+        for i in 0..first.pos.len() {
+            let j = last.id.iter().position(|&id| id == first.id[i]).unwrap();
+            assert_eq!(first.pos[i], last.pos[j]);
+            for a in 0..3 {
+                let want = last.vel[j][a] * scale;
+                assert!(
+                    (first.vel[i][a] - want).abs() <= 1e-12 * want.abs(),
+                    "particle {}: {} against {want}",
+                    first.id[i],
+                    first.vel[i][a]
+                );
+            }
+            moving += (last.vel[j][0] != 0.0) as usize;
+        }
+        assert!(moving > 100, "{moving} moving");
+    }
+    // Stokes flow: Q ∝ g, within 1%.
+    let q = |point: &str| {
+        let r = report(d, point);
+        let v = r["final_flow_rates"]["values"].as_array().unwrap().clone();
+        v.iter().map(|q| q.as_f64().unwrap()).sum::<f64>() / v.len() as f64
+    };
+    let q1 = q("force_1") / forces[0];
+    for (k, g) in forces.iter().enumerate().skip(1) {
+        let qk = q(&format!("force_{}", k + 1)) / g;
+        assert!((qk / q1 - 1.0).abs() < 0.01, "Q/g {qk} against {q1}");
+    }
+    // The page says per point where it started and how long it ran.
+    let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+    assert!(
+        doc.contains("| force | started from | simulated | stopped |"),
+        "{doc}"
+    );
+    assert!(
+        doc.contains("| 0.01 | developed (the lubrication estimate) |"),
+        "{doc}"
+    );
+    assert!(
+        doc.contains(
+            "| 0.03 | from the last frame of runs/fre/force_2, velocities and ρ − ρ0 × 1.5 |"
+        ),
+        "{doc}"
+    );
+    // Read back, warm starts and all.
+    let stderr = validate(d, true);
+    assert!(stderr.contains("fre: every run read back"), "{stderr}");
+    assert_eq!(
+        doc,
+        std::fs::read_to_string(d.join("docs/validation.md")).unwrap()
+    );
+
+    // The third point killed half-way (its checkpoint there, no report, and
+    // none in the record):
+    // validate runs it alone, resumed, from the same start, and it ends as
+    // it did straight through.
+    let straight = report(d, "force_3");
+    let straight_2 = report(d, "force_2");
+    let out = d.join("runs/fre/force_3");
+    let case = plan.points[2].1.job.case.clone();
+    std::fs::remove_dir_all(&out).unwrap();
+    std::fs::remove_dir_all(d.join("docs/validation/runs/fre/force_3")).unwrap();
+    // The chained start names the previous run relative to `d`.
+    let set = {
+        let mut c = case.clone();
+        if let chan::case::Initial::From { dir, .. } = &mut c.initial {
+            *dir = d.join(&*dir);
+        }
+        chan::app::pipeline::build(&c, true).unwrap()
+    };
+    let params = chan::engine::Params::new(&case, &set.domain);
+    let mut b = chan::app::batch::backend(chan::app::batch::Where::Cpu, &params, &set, 0).unwrap();
+    let origin = chan::run::Origin {
+        start: case.initial.clone(),
+        ..Default::default()
+    };
+    let mut ck = chan::run::Checkpointing::new(None, origin, None);
+    let steps = straight["steps"].as_u64().unwrap();
+    ck.stop_at_step = Some(steps / 2);
+    let opts = chan::run::RunOptions {
+        out: out.clone(),
+        progress: false,
+    };
+    let r = chan::run::run_with(&case, &set, &params, b.as_mut(), &opts, Some(&mut ck)).unwrap();
+    assert_eq!(r.outcome, chan::run::Outcome::Interrupted);
+    assert!(chan::run::checkpoint::path(&out).exists());
+    let stderr = validate(d, true);
+    assert!(stderr.contains("fre: 1 run(s)"), "{stderr}");
+    assert!(stderr.contains("resuming the checkpoint"), "{stderr}");
+    let resumed = report(d, "force_3");
+    assert_eq!(resumed["case"]["initial"], straight["case"]["initial"]);
+    assert_eq!(resumed["steps"], straight["steps"]);
+    assert_eq!(resumed["final_flow_rates"], straight["final_flow_rates"]);
+    // On a fresh clone (no work directory) with the second point's record
+    // gone, its start (the first point's frames) is not there either: the
+    // chain runs again from the first point.
+    std::fs::remove_dir_all(d.join("runs")).unwrap();
+    std::fs::remove_dir_all(d.join("docs/validation/runs/fre/force_2")).unwrap();
+    let stderr = validate(d, true);
+    assert!(stderr.contains("fre: 3 run(s)"), "{stderr}");
+    assert_eq!(report(d, "force_2")["steps"], straight_2["steps"]);
+}

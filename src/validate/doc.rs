@@ -324,6 +324,9 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
                 .join(", ")
         );
     }
+    if e.chained {
+        chain(s, e);
+    }
 
     let _ = writeln!(
         s,
@@ -419,6 +422,34 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
         let _ = writeln!(s, "{}\n", d.trim().replace('\n', " "));
     }
     Ok(())
+}
+
+/// A chained sweep's points: the start each ran from and the simulated
+/// time it took.
+fn chain(s: &mut String, e: &EntryRuns) {
+    let name = e.sweep.map(crate::case::SweepParam::name).unwrap_or("");
+    let _ = writeln!(
+        s,
+        "The runs went one after another, each from the last frame of the one before, its \
+         velocities and density deviations scaled by the ratio of the {name}s (Stokes flow is \
+         linear in its drive):\n\n| {name} | started from | simulated | stopped |\n|---:|---|---:|---|"
+    );
+    for (v, run) in &e.points {
+        let (start, t, why) = match &run.report {
+            Some(r) => (
+                r.case.initial.replace('|', "\\|"),
+                format!("{} s", num(r.simulated_time)),
+                match r.outcome {
+                    crate::run::Outcome::Steady { .. } => "steady",
+                    crate::run::Outcome::EndTime => "end time",
+                    _ => "did not finish",
+                },
+            ),
+            None => (run.job.case.initial.describe(), "not run".into(), ""),
+        };
+        let _ = writeln!(s, "| {} | {start} | {t} | {why} |", num(*v));
+    }
+    let _ = writeln!(s);
 }
 
 /// Whether the entry's targets are about the stations' flow rates.

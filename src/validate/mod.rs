@@ -5,11 +5,14 @@
 //!
 //! Each run goes to its own directory under the work directory; with
 //! `reuse`, a run whose `report.json` describes the same case (name,
-//! spacing, particle counts, body force, density diffusion, end time) and
-//! finished is read back instead of run again, so the document can be
+//! spacing, particle counts, body force, density diffusion, end time,
+//! start) and finished is read back instead of run again, so the document can be
 //! rebuilt, or a few cases rerun, without rerunning all of them. What
 //! the runs measured is also copied into the record under the docs
 //! (`record`), which `reuse` falls back on, so that works on a fresh clone.
+//!
+//! A sweep whose points chain (`app::chain`, as `chan run` runs it) runs
+//! from its first point not read back, each later point again too.
 
 pub mod doc;
 pub mod figures;
@@ -18,7 +21,9 @@ pub mod measure;
 pub mod record;
 
 use crate::app::batch::{self, Job, Where};
-use crate::case::{Case, SweepParam};
+use crate::app::chain;
+use crate::app::pipeline::{self, SweepPoint};
+use crate::case::{Case, Initial, SweepParam};
 use crate::report::Report;
 use manifest::{Entry, Manifest};
 use std::path::{Path, PathBuf};
@@ -58,6 +63,10 @@ pub struct EntryRuns {
     /// The swept parameter and its runs (value, run); empty without a sweep.
     pub sweep: Option<SweepParam>,
     pub points: Vec<(f64, Run)>,
+    /// Whether the sweep's points run one after another, each from the
+    /// last frame of the one before (`app::chain`); their cases' `initial`
+    /// says so from the second on.
+    pub chained: bool,
     /// The entry's case at the validation spacing, when not a sweep.
     pub main: Option<Run>,
     /// (spacing, run) at the convergence spacings.
@@ -126,8 +135,39 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
             continue;
         }
         let name = e.entry.name.clone();
+        // A chain runs from its first point not read back; from the one
+        // before that too where that one's frames are not in the work
+        // directory (read back from the record), as its start needs them.
+        let chain_from = e.chained.then(|| {
+            let mut k = e.points.iter().position(|p| p.1.report.is_none());
+            while let Some(j) = k.filter(|&j| j > 0) {
+                if crate::initial::last_frame(&e.points[j - 1].1.job.out).is_ok() {
+                    break;
+                }
+                k = Some(j - 1);
+            }
+            k
+        });
+        let chain_from = chain_from.flatten();
+        if let Some(k) = chain_from {
+            // What they read back is of other starts: they run again.
+            for (_, run) in &mut e.points[k..] {
+                run.report = None;
+                run.source = run.job.out.clone();
+            }
+        }
+        // An interrupted or killed validation run continues.
+        let checkpoints = batch::Checkpoints {
+            resume: batch::Resume::IfFound,
+            ..batch::Checkpoints::fresh()
+        };
+        let chained = e.chained;
+        let chain_runs = chain_from.map_or(0, |k| e.points.len() - k);
         let (todo, jobs): (Vec<&mut Run>, Vec<Job>) = e
-            .runs_mut()
+            .main
+            .iter_mut()
+            .chain(e.points.iter_mut().map(|p| &mut p.1).filter(|_| !chained))
+            .chain(e.convergence.iter_mut().map(|c| &mut c.1))
             .filter(|r| r.report.is_none())
             .map(|r| {
                 let job = Job {
@@ -135,16 +175,12 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
                     set: r.job.set.clone(),
                     out: r.job.out.clone(),
                     input: None,
-                    // An interrupted or killed validation run continues.
-                    checkpoints: batch::Checkpoints {
-                        resume: batch::Resume::IfFound,
-                        ..batch::Checkpoints::fresh()
-                    },
+                    checkpoints,
                 };
                 (r, job)
             })
             .unzip();
-        if jobs.is_empty() {
+        if jobs.is_empty() && chain_runs == 0 {
             let kept = e.runs().filter(|r| r.source != r.job.out).count();
             let from = match kept {
                 0 => opts.work.display().to_string(),
@@ -154,18 +190,68 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
             eprintln!("{name}: every run read back from {from}");
             continue;
         }
-        eprintln!("{name}: {} run(s)", jobs.len());
-        let results = batch::run_all(&jobs, opts.threads, opts.backend, opts.quiet);
-        for (run, r) in todo.into_iter().zip(results) {
-            match r {
-                Ok(d) => run.report = Some(d.report),
-                Err(e) => return Err(format!("{}: {e}", run.job.case.name)),
+        eprintln!("{name}: {} run(s)", jobs.len() + chain_runs);
+        if !jobs.is_empty() {
+            let results = batch::run_all(&jobs, opts.threads, opts.backend, opts.quiet);
+            for (run, r) in todo.into_iter().zip(results) {
+                match r {
+                    Ok(d) => run.report = Some(d.report),
+                    Err(e) => return Err(format!("{}: {e}", run.job.case.name)),
+                }
             }
+        }
+        if let (Some(k), Some(param)) = (chain_from, e.sweep) {
+            run_chain(e, k, param, opts, checkpoints)?;
         }
     }
     record::save(&entries, &opts.work, &record)?;
     let path = doc::write(&manifest, &entries, opts)?;
     Ok((entries, path))
+}
+
+/// Run the entry's chained sweep from point `from` on (`app::chain`, the
+/// rule `chan run` follows); each point's run, as built from its start, and
+/// its report replace the planned ones.
+fn run_chain(
+    e: &mut EntryRuns,
+    from: usize,
+    param: SweepParam,
+    opts: &Options,
+    checkpoints: batch::Checkpoints,
+) -> Result<(), String> {
+    let mut points: Vec<SweepPoint> = e
+        .points
+        .iter()
+        .map(|(value, run)| SweepPoint {
+            value: *value,
+            case: run.job.case.clone(),
+            dir: String::new(),
+            note: None,
+        })
+        .collect();
+    let outs: Vec<PathBuf> = e.points.iter().map(|p| p.1.job.out.clone()).collect();
+    let settings = chain::Settings {
+        threads: opts.threads,
+        choice: opts.backend,
+        quiet: opts.quiet,
+        checkpoints,
+        input: None,
+    };
+    let ran = chain::run(&mut points, &outs, from, param, &settings).map_err(|u| {
+        format!(
+            "{}: cannot be run: {} ({})",
+            points[u.point].case.name, u.error, u.error.help
+        )
+    })?;
+    for (k, r) in (from..).zip(ran) {
+        let run = &mut e.points[k].1;
+        let d = r
+            .result
+            .map_err(|err| format!("{}: {err}", r.job.case.name))?;
+        run.job = r.job;
+        run.report = Some(d.report);
+    }
+    Ok(())
 }
 
 /// The entry's runs: the example at the validation spacing, its sweep's
@@ -194,6 +280,7 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
         changes,
         sweep: None,
         points: Vec::new(),
+        chained: false,
         main: None,
         convergence: Vec::new(),
     };
@@ -207,8 +294,23 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
     single.name = entry.name.clone();
     if let Some((param, values)) = sweep {
         out.sweep = Some(param);
-        for p in crate::app::pipeline::sweep_points(&single, &entry.name, param, &values) {
-            out.points.push((p.value, run(p.case, dir.join(&p.dir))?));
+        let mut points = pipeline::sweep_points(&single, &entry.name, param, &values);
+        let outs: Vec<PathBuf> = points.iter().map(|p| dir.join(&p.dir)).collect();
+        out.chained = chain::starts(&mut points, &outs, param);
+        for ((k, p), out_dir) in points.into_iter().enumerate().zip(outs) {
+            let r = if out.chained && k > 0 {
+                // Its start is a run not made yet: the planned particles
+                // are the geometry's, which `app::chain` builds again from
+                // that run's last frame when it runs.
+                let mut geometry = p.case.clone();
+                geometry.initial = Initial::Rest;
+                let mut r = run(geometry, out_dir)?;
+                r.job.case = p.case;
+                r
+            } else {
+                run(p.case, out_dir)?
+            };
+            out.points.push((p.value, r));
         }
     } else {
         out.main = Some(run(single.clone(), dir.clone())?);
@@ -273,14 +375,17 @@ fn at_spacing(case: &Case, dp: f64, changes: &mut Vec<String>) -> Case {
 }
 
 /// The report in `dir` (the job's directory or its record), when it
-/// describes the job's case and the run finished.
+/// describes the job's case, from the same start, and the run finished.
 fn read_back(job: &Job, dir: &Path) -> Option<Report> {
     let text = std::fs::read_to_string(dir.join("report.json")).ok()?;
     let r: Report = serde_json::from_str(&text).ok()?;
     let same = r.case.name == job.case.name
         && r.case.dp == job.case.particles.spacing
-        // The initial counts: with an inlet the total changes as it runs.
-        && r.case.fluid == job.set.counts().fluid
+        // The initial counts: with an inlet the total changes as it runs
+        // (and a warm start's are its frame's).
+        && (r.case.fluid == job.set.counts().fluid
+            || matches!(job.case.initial, Initial::From { .. }))
+        && r.case.initial == job.case.initial.describe()
         && r.case.walls == job.set.counts().wall
         && r.case.body_force == job.case.body_force
         && r.case.diffusion == job.case.physics.diffusion
