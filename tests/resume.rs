@@ -260,6 +260,19 @@ fn a_checkpoint_of_another_case_is_refused() {
     assert!(e.contains("not a chan checkpoint"), "{e}");
 }
 
+/// A temporary directory holding `c.chan`: the periodic case run longer
+/// than the others, so that a `chan run` child is still running when it is
+/// stopped.
+#[cfg(unix)]
+fn long_periodic_case() -> tempfile::TempDir {
+    let dir = tempfile::tempdir().unwrap();
+    let src = periodic("symplectic")
+        .replace("end 0.008 s", "end 0.05 s")
+        .replace("vtk every 0.002 s", "vtk every 0.01 s");
+    std::fs::write(dir.path().join("c.chan"), src).unwrap();
+    dir
+}
+
 /// `chan run c.chan` (with `extra` arguments) into `out` under `dir`, no
 /// periodic checkpoints, stopped by SIGTERM once its first frame after the
 /// start is written; the output directory.
@@ -296,12 +309,7 @@ fn stopped_by_sigterm(dir: &Path, extra: &[&str], out: &str) -> std::path::PathB
 fn a_killed_run_resumes_from_its_checkpoint() {
     use std::process::{Command, Stdio};
     use std::time::{Duration, Instant};
-    let dir = tempfile::tempdir().unwrap();
-    // Longer than the others, so that it is still running at the kill.
-    let src = periodic("symplectic")
-        .replace("end 0.008 s", "end 0.05 s")
-        .replace("vtk every 0.002 s", "vtk every 0.01 s");
-    std::fs::write(dir.path().join("c.chan"), &src).unwrap();
+    let dir = long_periodic_case();
     let chan = env!("CARGO_BIN_EXE_chan");
     let out = support::chan(
         &[
@@ -421,11 +429,7 @@ fn a_killed_run_resumes_from_its_checkpoint() {
 #[cfg(unix)]
 #[test]
 fn a_warm_started_run_resumes_from_the_same_start() {
-    let dir = tempfile::tempdir().unwrap();
-    let src = periodic("symplectic")
-        .replace("end 0.008 s", "end 0.05 s")
-        .replace("vtk every 0.002 s", "vtk every 0.01 s");
-    std::fs::write(dir.path().join("c.chan"), &src).unwrap();
+    let dir = long_periodic_case();
     let run = |args: &[&str]| {
         let out = support::chan(args, dir.path());
         assert!(
