@@ -273,6 +273,15 @@ fn long_periodic_case() -> tempfile::TempDir {
     dir
 }
 
+/// `chan run c.chan` (with `extra` arguments) into `out` under `dir`, on
+/// one thread, to its end.
+#[cfg(unix)]
+fn run_straight(dir: &Path, extra: &[&str], out: &str) {
+    let mut args = vec!["run", "c.chan", "--quiet", "--threads", "1", "--out", out];
+    args.extend(extra);
+    support::chan_ok(&args, dir);
+}
+
 /// `chan run c.chan` (with `extra` arguments) into `out` under `dir`, no
 /// periodic checkpoints, stopped by SIGTERM once its first frame after the
 /// start is written; the output directory.
@@ -311,23 +320,7 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     use std::time::{Duration, Instant};
     let dir = long_periodic_case();
     let chan = env!("CARGO_BIN_EXE_chan");
-    let out = support::chan(
-        &[
-            "run",
-            "c.chan",
-            "--quiet",
-            "--threads",
-            "1",
-            "--out",
-            "straight",
-        ],
-        dir.path(),
-    );
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    run_straight(dir.path(), &[], "straight");
     let killed = dir.path().join("killed");
     let mut child = Command::new(chan)
         .args([
@@ -414,12 +407,7 @@ fn a_killed_run_resumes_from_its_checkpoint() {
     // checkpoint (none periodic), and resumes to the same end.
     let stopped = stopped_by_sigterm(dir.path(), &[], "stopped");
     assert!(chan::run::checkpoint::path(&stopped).exists());
-    let out = support::chan(&["run", "--resume", "stopped", "--quiet"], dir.path());
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    support::chan_ok(&["run", "--resume", "stopped", "--quiet"], dir.path());
     same_outputs(&dir.path().join("straight"), &stopped);
 }
 
@@ -430,37 +418,11 @@ fn a_killed_run_resumes_from_its_checkpoint() {
 #[test]
 fn a_warm_started_run_resumes_from_the_same_start() {
     let dir = long_periodic_case();
-    let run = |args: &[&str]| {
-        let out = support::chan(args, dir.path());
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    };
     let warm = ["--from", "first", "--scale", "0.5"];
-    run(&[
-        "run",
-        "c.chan",
-        "--quiet",
-        "--threads",
-        "1",
-        "--out",
-        "first",
-    ]);
-    let mut straight = vec![
-        "run",
-        "c.chan",
-        "--quiet",
-        "--threads",
-        "1",
-        "--out",
-        "straight",
-    ];
-    straight.extend(warm);
-    run(&straight);
+    run_straight(dir.path(), &[], "first");
+    run_straight(dir.path(), &warm, "straight");
     let stopped = stopped_by_sigterm(dir.path(), &warm, "stopped");
-    run(&["run", "--resume", "stopped", "--quiet"]);
+    support::chan_ok(&["run", "--resume", "stopped", "--quiet"], dir.path());
     let n = same_outputs(&dir.path().join("straight"), &stopped);
     assert!(n >= 7, "{n} files compared");
     // And the warm start did start warm: the first frames differ.

@@ -143,6 +143,18 @@ pub fn chan(args: &[&str], dir: &std::path::Path) -> std::process::Output {
         .expect("chan runs")
 }
 
+/// `chan ARGS` in `dir`, which must succeed (its stderr says why not).
+pub fn chan_ok(args: &[&str], dir: &std::path::Path) -> std::process::Output {
+    let out = chan(args, dir);
+    assert!(
+        out.status.success(),
+        "chan {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 /// The GPU adapter, or None (the test skips, saying so); with
 /// `CHAN_REQUIRE_GPU` set a missing adapter fails the test instead.
 pub fn gpu() -> Option<chan::gpu::Gpu> {
