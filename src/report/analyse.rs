@@ -41,6 +41,19 @@ impl Findings {
         self.comparisons
             .push(Comparison::new(name, measured, analytic, unit));
     }
+    /// A time mean, with its standard deviation over the window where known.
+    fn compare_mean(
+        &mut self,
+        name: impl Into<String>,
+        (measured, std): (f64, Option<f64>),
+        analytic: Option<f64>,
+        unit: &str,
+    ) {
+        self.comparisons.push(Comparison {
+            std,
+            ..Comparison::new(name, measured, analytic, unit)
+        });
+    }
 }
 
 pub(super) fn analyse(case: &Case, result: &RunResult) -> Analysis {
@@ -176,15 +189,12 @@ fn station_flow_rates(
     let spread = fr.final_mean.as_ref().and(fr.final_std.as_ref());
     if let Some(row) = last {
         for (k, (x, q)) in fr.stations.iter().zip(row).enumerate() {
-            found.compare(
+            found.compare_mean(
                 format!("flow rate Q at x = {}{q_tag}", length(*x)),
-                *q,
+                (*q, spread.map(|s| s[k])),
                 q_reference.map(|r| r.0),
                 q_unit,
             );
-            if let Some(c) = found.comparisons.last_mut() {
-                c.std = spread.map(|s| s[k]);
-            }
         }
         if row.len() > 1 {
             let mean = row.iter().sum::<f64>() / row.len() as f64;
