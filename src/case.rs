@@ -41,7 +41,7 @@ pub enum Initial {
     /// developed profile at the estimate's flow rate, its pressure in the
     /// densities (`crate::initial`).
     Developed,
-    /// Another run's last frame, velocities and ρ − ρ0 times `scale`.
+    /// Another run's last frame, velocities and pressures times `scale`.
     From {
         /// The run's output directory (relative to the working directory,
         /// as `output` is).
@@ -60,7 +60,7 @@ impl Initial {
                 format!("from the last frame of {}", dir.display())
             }
             Initial::From { dir, scale } => format!(
-                "from the last frame of {}, velocities and ρ − ρ0 × {}",
+                "from the last frame of {}, velocities and pressures × {}",
                 dir.display(),
                 crate::io::format::num(*scale)
             ),

@@ -91,8 +91,8 @@ enum Command {
         /// geometry and spacing, refused otherwise.
         #[arg(long, value_name = "DIR", conflicts_with = "resume")]
         from: Option<PathBuf>,
-        /// With --from: velocities and density deviations ρ − ρ0 times K
-        /// (the ratio of forces or inflows).
+        /// With --from: velocities and pressures times K (the ratio of
+        /// forces or inflows).
         #[arg(
             long,
             value_name = "K",

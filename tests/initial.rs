@@ -307,6 +307,7 @@ fn a_warm_start_is_the_last_frame_scaled() {
     let c = checked_case(&plates(20, &from(2.0)));
     let set = built(&c);
     let rho0 = set.domain.rho0;
+    let eos = chan::physics::eos::Eos::new(rho0, done.report.sound_speed);
     assert_eq!(set.len(), frame.pos.len());
     // The built order: walls first, then by id.
     let walls = set.count(Kind::Wall);
@@ -318,8 +319,16 @@ fn a_warm_start_is_the_last_frame_scaled() {
         assert_eq!(set.pos[i], frame.pos[k]);
         assert_eq!(set.kind[i], frame.kind[k]);
         assert_eq!(set.vel[i], frame.vel[k].map(|v| 2.0 * v));
-        let dev = set.density[i] - rho0;
-        assert!((dev - 2.0 * (frame.density[k] - rho0)).abs() <= 1e-12 * rho0);
+        // The pressure doubles (the same sound speed here: the same case),
+        // to the density's roundoff at ρ0 (1e-12 of it, times c0²).
+        let (p, was) = (
+            eos.pressure(set.density[i] - rho0),
+            eos.pressure(frame.density[k] - rho0),
+        );
+        assert!(
+            (p - 2.0 * was).abs() <= 1e-12 * rho0 * eos.c0 * eos.c0,
+            "{p} against 2 × {was}"
+        );
         moving += (frame.vel[k][0] != 0.0) as usize;
     }
     assert!(moving > 700, "the frame is of a flow: {moving} moving");
@@ -415,7 +424,8 @@ fn an_inlet_outlet_run_starts_warm_and_the_cli_flag_overrides_the_file() {
     );
     let report = std::fs::read_to_string(base.path().join("b/report.md")).unwrap();
     assert!(
-        report.contains("**Started from** from the last frame of a, velocities and ρ − ρ0 × 0.5."),
+        report
+            .contains("**Started from** from the last frame of a, velocities and pressures × 0.5."),
         "{report}"
     );
     // --scale without --from is a usage error.
@@ -448,11 +458,11 @@ fn a_force_sweep_from_a_developed_start_chains_its_points() {
         "{md}"
     );
     assert!(
-        rows[1].contains("from the last frame of sw/force_1, velocities and ρ − ρ0 × 2 |"),
+        rows[1].contains("from the last frame of sw/force_1, velocities and pressures × 2 |"),
         "{md}"
     );
     assert!(
-        rows[2].contains("from the last frame of sw/force_2, velocities and ρ − ρ0 × 1.5 |"),
+        rows[2].contains("from the last frame of sw/force_2, velocities and pressures × 1.5 |"),
         "{md}"
     );
     // `chan run` runs it through `app::chain`: the same points, run by it

@@ -500,7 +500,7 @@ fn validate_chains_a_force_sweep_that_does_not_start_at_rest_and_resumes_a_point
     );
     assert!(
         doc.contains(
-            "| 0.03 | from the last frame of runs/fre/force_2, velocities and ρ − ρ0 × 1.5 |"
+            "| 0.03 | from the last frame of runs/fre/force_2, velocities and pressures × 1.5 |"
         ),
         "{doc}"
     );

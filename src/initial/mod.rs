@@ -50,6 +50,6 @@ pub fn apply(case: &Case, set: &mut ParticleSet, eos: &Eos) -> Result<(), Initia
             developed::apply(case, set, eos);
             Ok(())
         }
-        Initial::From { dir, scale } => warm::apply(set, dir, *scale),
+        Initial::From { dir, scale } => warm::apply(set, dir, *scale, eos),
     }
 }

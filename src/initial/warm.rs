@@ -1,7 +1,12 @@
 //! `initial from "DIR" [scale K]` (and `chan run --from DIR`): the run starts
-//! from another run's last frame, its velocities and density deviations
-//! ρ − ρ0 times K (Stokes flow is linear: a steady state scaled by the ratio
-//! of forces is the next force's steady state to first order).
+//! from another run's last frame, its velocities and pressures times K
+//! (Stokes flow is linear: a steady state scaled by the ratio of forces is
+//! the next force's steady state to first order). The pressure, not the
+//! density deviation, is what scales: `sound auto` picks c0 from the
+//! pressure drop, so a sweep's points run at different sound speeds (c0²
+//! goes as the force), and ρ − ρ0 times K would put K·c²/c0² of the
+//! pressure in. The frame's pressures come from its own run's EOS (the
+//! sound speed its `report.json` gives; without one, this run's).
 //!
 //! The frame must be of the same particles as the built set. The test, in
 //! this order: the run's `report.json` (where there is one) names the same
@@ -17,6 +22,7 @@ use super::InitialError;
 use crate::geometry::{Kind, ParticleSet};
 use crate::io::format::num;
 use crate::io::vtk;
+use crate::physics::eos::Eos;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -102,11 +108,21 @@ fn mismatch(dir: &Path, what: String) -> InitialError {
     )
 }
 
-/// Replaces the built set's particles by `dir`'s last frame, scaled.
-pub(super) fn apply(set: &mut ParticleSet, dir: &Path, scale: f64) -> Result<(), InitialError> {
+/// Replaces the built set's particles by `dir`'s last frame, scaled; `eos`
+/// is this run's.
+pub(super) fn apply(
+    set: &mut ParticleSet,
+    dir: &Path,
+    scale: f64,
+    eos: &Eos,
+) -> Result<(), InitialError> {
     let frame_path = last_frame(dir)?;
     let d = &set.domain;
+    let mut source = *eos;
     if let Some(r) = report(dir) {
+        if let Some(c) = r["sound_speed"].as_f64().filter(|c| *c > 0.0) {
+            source = Eos::new(eos.rho0, c);
+        }
         let (rdim, rdp) = (r["case"]["dim"].as_u64(), r["case"]["dp"].as_f64());
         if let Some(rdim) = rdim.filter(|&n| n as usize != d.dim) {
             return Err(mismatch(
@@ -246,11 +262,54 @@ pub(super) fn apply(set: &mut ParticleSet, dir: &Path, scale: f64) -> Result<(),
     set.vel = order.iter().map(|&i| f.vel[i].map(|v| v * scale)).collect();
     set.density = order
         .iter()
-        .map(|&i| rho0 + scale * (f.density[i] - rho0))
+        .map(|&i| rho0 + density_deviation(f.density[i] - rho0, scale, &source, eos))
         .collect();
     set.mass = order.iter().map(|&i| f.mass[i]).collect();
     set.kind = order.iter().map(|&i| f.kind[i]).collect();
     set.id = order.iter().map(|&i| f.id[i]).collect();
     set.segment = order.iter().map(|&i| f.segment[i]).collect();
     Ok(())
+}
+
+/// ρ − ρ0 under `to` whose pressure is `scale` times the one `drho` has
+/// under `from`; the deviation itself where nothing changes, so that a run
+/// continued from its own frame starts bit for bit where it stopped.
+fn density_deviation(drho: f64, scale: f64, from: &Eos, to: &Eos) -> f64 {
+    if scale == 1.0 && from.c0 == to.c0 {
+        drho
+    } else {
+        to.drho(scale * from.pressure(drho))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pressure_scales_not_the_density_deviation() {
+        // A force twice as strong: `sound auto` gives c0² twice as large.
+        let (from, to) = (Eos::new(1000.0, 0.03), Eos::new(1000.0, 0.03 * 2f64.sqrt()));
+        for drho in [-2e-3, 1e-6, 0.5e-3] {
+            let d = density_deviation(drho, 2.0, &from, &to);
+            let want = 2.0 * from.pressure(drho);
+            assert!(
+                (to.pressure(d) - want).abs() <= 1e-12 * want.abs(),
+                "{drho}"
+            );
+            // The density deviation stays about what it was: 2/2.
+            assert!((d - drho).abs() < 1e-3 * drho.abs(), "{drho} → {d}");
+        }
+    }
+
+    #[test]
+    fn a_run_continued_from_its_own_frame_keeps_its_densities_bit_for_bit() {
+        let e = Eos::new(1000.0, 0.05);
+        for drho in [-1e-3, 0.0, 3.7e-7] {
+            assert_eq!(
+                density_deviation(drho, 1.0, &e, &e).to_bits(),
+                drho.to_bits()
+            );
+        }
+    }
 }
