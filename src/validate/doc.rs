@@ -103,6 +103,21 @@ fn minutes(s: f64) -> String {
     }
 }
 
+/// The start of the entry's first run, in a word, and how a chained sweep's
+/// later points started.
+fn start(e: &EntryRuns, initial: &str) -> String {
+    let word = if initial.starts_with("from") {
+        "another run's last frame"
+    } else {
+        initial.split(' ').next().unwrap_or(initial)
+    };
+    if e.chained && e.points.len() > 1 {
+        format!("{word}; each later point from the one before")
+    } else {
+        word.to_string()
+    }
+}
+
 /// Wall time and threads of every run of the entry, summed.
 fn wall(e: &EntryRuns) -> Option<f64> {
     let runs: Vec<&Run> = e.runs().collect();
@@ -156,8 +171,8 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
     let _ = writeln!(
         s,
         "## Summary\n\n\
-         | case | chan's particles | paper's N_p (2D: fluid; 3D: all) | across | simulated (paper's end) | wall time (paper's GPU time) | targets |\n\
-         |---|---:|---:|---:|---:|---:|---|"
+         | case | chan's particles | paper's N_p (2D: fluid; 3D: all) | across | start | simulated (paper's end) | wall time (paper's GPU time) | targets |\n\
+         |---|---:|---:|---:|---|---:|---:|---|"
     );
     for e in entries {
         let base = e.baseline();
@@ -178,7 +193,11 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
                         r.case.fluid,
                         e.entry.paper_np.map(|n| n.to_string()).unwrap_or_default()
                     ),
-                    base.map(|b| across(b).to_string()).unwrap_or_default(),
+                    format!(
+                        "{} | {}",
+                        base.map(|b| across(b).to_string()).unwrap_or_default(),
+                        start(e, &r.case.initial)
+                    ),
                     format!(
                         "{t}{}",
                         e.entry
@@ -210,7 +229,7 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
                     "not run (see below) | {}",
                     e.entry.paper_np.map(|n| n.to_string()).unwrap_or_default()
                 ),
-                String::new(),
+                " | ".into(),
                 String::new(),
                 String::new(),
             ],
@@ -219,7 +238,7 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
                     "not run | {}",
                     e.entry.paper_np.map(|n| n.to_string()).unwrap_or_default()
                 ),
-                String::new(),
+                " | ".into(),
                 String::new(),
                 String::new(),
             ],
@@ -237,6 +256,22 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
         );
     }
     let _ = writeln!(s);
+    let walls: Vec<f64> = entries.iter().filter_map(wall).collect();
+    let runs: usize = entries
+        .iter()
+        .filter(|e| wall(e).is_some())
+        .map(|e| e.runs().count())
+        .sum();
+    if !walls.is_empty() {
+        let total: f64 = walls.iter().sum();
+        let _ = writeln!(
+            s,
+            "Wall time of every run above, summed: {:.2} h ({runs} runs of {} cases, each on the \
+             threads its row says).\n",
+            total / 3600.0,
+            walls.len()
+        );
+    }
 
     for e in entries {
         section(&mut s, e, &fig_dir)?;
@@ -431,7 +466,7 @@ fn chain(s: &mut String, e: &EntryRuns) {
     let _ = writeln!(
         s,
         "The runs went one after another, each from the last frame of the one before, its \
-         velocities and density deviations scaled by the ratio of the {name}s (Stokes flow is \
+         velocities and pressures scaled by the ratio of the {name}s (Stokes flow is \
          linear in its drive):\n\n| {name} | started from | simulated | stopped |\n|---:|---|---:|---|"
     );
     for (v, run) in &e.points {
