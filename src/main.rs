@@ -584,6 +584,11 @@ fn validate(opts: chan::validate::Options) -> ExitCode {
             println!("wrote {}", path.display());
             ExitCode::SUCCESS
         }
+        // A signal stopped a run: the shell's code for it (130 for SIGINT).
+        Err(e) if chan::run::signals::received().is_some() => {
+            eprintln!("error: {e}");
+            ExitCode::from(chan::run::signals::exit_code())
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(EXIT_IO)

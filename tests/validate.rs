@@ -562,3 +562,57 @@ fn validate_chains_a_force_sweep_that_does_not_start_at_rest_and_resumes_a_point
     assert!(stderr.contains("fre: 3 run(s)"), "{stderr}");
     assert_eq!(report(d, "force_2")["steps"], straight_2["steps"]);
 }
+
+/// A validation stopped by a signal (Ctrl-C) mid-run: exit code 130, the
+/// page and the record as they were (here: not written), the run's
+/// checkpoint kept; `chan validate` again resumes it and writes the page.
+#[cfg(unix)]
+#[test]
+fn an_interrupted_validation_writes_nothing_and_resumes() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let case = PLATES
+        .replace(
+            "time { end 0.1 s  steady 1e-4 over 0.01 s }",
+            "time { end 0.3 s }",
+        )
+        .replace("vtk off", "vtk every 0.002 s");
+    std::fs::write(d.join("tiny.chan"), case).unwrap();
+    std::fs::write(
+        d.join("m.toml"),
+        "paper = \"p\"\npaper_hardware = \"h\"\n[[case]]\nname = \"tiny\"\n\
+         example = \"tiny.chan\"\ntitle = \"tiny plates\"\nsource = \"s\"\n\
+         [[case.target]]\nquantity = \"flow_rate\"\n",
+    )
+    .unwrap();
+    let out = d.join("runs/tiny");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_chan"))
+        .args(["validate", "m.toml", "--work", "runs", "--docs", "docs"])
+        .args(["--backend", "cpu", "-q", "--threads", "1"])
+        .current_dir(d)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !out.join("tiny_00002.vtp").exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
+        assert!(t0.elapsed() < Duration::from_secs(60), "no frame written");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
+    let stopped = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&stopped.stderr);
+    assert_eq!(stopped.status.code(), Some(130), "{stderr}");
+    assert!(stderr.contains("stopped by a signal"), "{stderr}");
+    assert!(!d.join("docs/validation.md").exists(), "{stderr}");
+    assert!(!d.join("docs/validation/runs/tiny/report.json").exists());
+    assert!(chan::run::checkpoint::path(&out).exists());
+    let stderr = validate(d, true);
+    assert!(stderr.contains("resuming the checkpoint"), "{stderr}");
+    let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+    assert!(doc.contains("0.3 s, end time"), "{doc}");
+    assert!(d.join("docs/validation/runs/tiny/report.json").is_file());
+}

@@ -203,10 +203,32 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
         if let (Some(k), Some(param)) = (chain_from, e.sweep) {
             run_chain(e, k, param, opts, checkpoints)?;
         }
+        interrupted(e)?;
     }
     record::save(&entries, &opts.work, &record)?;
     let path = doc::write(&manifest, &entries, opts)?;
     Ok((entries, path))
+}
+
+/// A run a signal stopped is not a result: the page and the record keep
+/// what they held, and the next `chan validate` resumes it from its
+/// checkpoint.
+fn interrupted(e: &EntryRuns) -> Result<(), String> {
+    let stopped = e.runs().find(|r| {
+        r.report
+            .as_ref()
+            .is_some_and(|r| r.outcome == crate::run::Outcome::Interrupted)
+    });
+    match stopped {
+        Some(run) => Err(format!(
+            "{} stopped by a signal at t = {} s; validation.md and the record are left as they \
+             were (its checkpoint is in {}: `chan validate` again resumes it)",
+            run.job.case.name,
+            crate::io::format::num(run.report.as_ref().map_or(0.0, |r| r.simulated_time)),
+            run.job.out.display()
+        )),
+        None => Ok(()),
+    }
 }
 
 /// Run the entry's chained sweep from point `from` on (`app::chain`, the
