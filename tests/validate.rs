@@ -202,6 +202,9 @@ paper_error = 0.03
 [[case.target]]
 quantity = "wall_shear"
 
+[[case.target]]
+quantity = "station_spread"
+
 [[case]]
 name = "tiny_fre"
 example = "tiny.chan"
@@ -249,6 +252,32 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         let svg = std::fs::read_to_string(d.join("docs/validation").join(f)).unwrap();
         assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"), "{f}");
     }
+    // The spread between stations, beside the finest a window resolves:
+    // one particle's volume dp² over what the mean Q carries in the window.
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("runs/tiny/report.json")).unwrap())
+            .unwrap();
+    let f = &r["final_flow_rates"];
+    let q: Vec<f64> = f["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let window = f["window"].as_f64().unwrap();
+    let floor = 2e-5f64.powi(2) / (q.iter().sum::<f64>() / q.len() as f64 * window);
+    let spread = doc
+        .lines()
+        .find(|l| l.starts_with("| spread of Q over the stations"))
+        .unwrap();
+    assert!(
+        spread.contains(&format!(
+            "one particle's volume over the {} s window is {:.2}% of Q",
+            chan::io::format::num(window),
+            100.0 * floor
+        )),
+        "{spread}"
+    );
     // Linear in the force (Stokes flow), within the 1% target.
     let lin = doc
         .lines()

@@ -154,7 +154,15 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
             comparison(r, |n| n.starts_with("spread of Q")).map(|c| Measured {
                 value: c.measured,
                 reference: Some(0.0),
-                reference_is: "equal Q at every station".into(),
+                reference_is: match one_particle(r) {
+                    Some((f, w)) => format!(
+                        "equal Q at every station; one particle's volume over the {} s window \
+                         is {:.2}% of Q",
+                        crate::io::format::num(w),
+                        100.0 * f
+                    ),
+                    None => "equal Q at every station".into(),
+                },
                 error: Some(c.measured),
                 unit: String::new(),
             })
@@ -193,6 +201,22 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
         }
         Quantity::FRe | Quantity::Linearity => None,
     }
+}
+
+/// The finest spread between stations a window can resolve: one
+/// particle's volume (dp^dim) over the volume the mean flow rate carries
+/// through a station in the final window, and that window. Less than a
+/// particle's mass gathering between two stations over the window moves
+/// their time means apart by up to that much, however steady the flow.
+fn one_particle(r: &Report) -> Option<(f64, f64)> {
+    let f = r.final_flow_rates.as_ref()?;
+    let q = f.values.iter().sum::<f64>() / f.values.len() as f64;
+    (f.window > 0.0 && q.abs() > 0.0).then(|| {
+        (
+            r.case.dp.powi(r.case.dim as i32) / (q.abs() * f.window),
+            f.window,
+        )
+    })
 }
 
 /// The sweep's points, measured as `chan run` measures them.
