@@ -222,7 +222,8 @@ fn interrupted(e: &EntryRuns) -> Result<(), String> {
     match stopped {
         Some(run) => Err(format!(
             "{} stopped by a signal at t = {} s; validation.md and the record are left as they \
-             were (its checkpoint is in {}: `chan validate` again resumes it)",
+             were (its checkpoint is in {}: `chan validate --reuse`, with the same --only, resumes \
+             it and keeps the runs that finished; without --reuse they run again)",
             run.job.case.name,
             crate::io::format::num(run.report.as_ref().map_or(0.0, |r| r.simulated_time)),
             run.job.out.display()
