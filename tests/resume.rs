@@ -288,9 +288,8 @@ fn run_straight(dir: &Path, extra: &[&str], out: &str) {
 #[cfg(unix)]
 fn stopped_by_sigterm(dir: &Path, extra: &[&str], out: &str) -> std::path::PathBuf {
     use std::process::{Command, Stdio};
-    use std::time::{Duration, Instant};
     let stopped = dir.join(out);
-    let mut child = Command::new(env!("CARGO_BIN_EXE_chan"))
+    let child = Command::new(env!("CARGO_BIN_EXE_chan"))
         .args(["run", "c.chan", "--quiet", "--threads", "1", "--out", out])
         .args(extra)
         .args(["--checkpoint-every", "off"])
@@ -299,14 +298,9 @@ fn stopped_by_sigterm(dir: &Path, extra: &[&str], out: &str) -> std::path::PathB
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    while !stopped.join("periodic_00001.vtp").exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
-        assert!(t0.elapsed() < Duration::from_secs(60), "no frame written");
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
-    assert_eq!(child.wait().unwrap().code(), Some(143));
+    let status =
+        support::signal_once_written(child, &stopped.join("periodic_00001.vtp"), libc::SIGTERM);
+    assert_eq!(status.status.code(), Some(143));
     stopped
 }
 

@@ -599,7 +599,6 @@ fn validate_chains_a_force_sweep_that_does_not_start_at_rest_and_resumes_a_point
 #[test]
 fn an_interrupted_validation_writes_nothing_and_resumes() {
     use std::process::{Command, Stdio};
-    use std::time::{Duration, Instant};
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let case = PLATES
@@ -617,7 +616,7 @@ fn an_interrupted_validation_writes_nothing_and_resumes() {
     )
     .unwrap();
     let out = d.join("runs/tiny");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_chan"))
+    let child = Command::new(env!("CARGO_BIN_EXE_chan"))
         .args(["validate", "m.toml", "--work", "runs", "--docs", "docs"])
         .args(["--backend", "cpu", "-q", "--threads", "1"])
         .current_dir(d)
@@ -625,14 +624,7 @@ fn an_interrupted_validation_writes_nothing_and_resumes() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let t0 = Instant::now();
-    while !out.join("tiny_00002.vtp").exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
-        assert!(t0.elapsed() < Duration::from_secs(60), "no frame written");
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGINT) }, 0);
-    let stopped = child.wait_with_output().unwrap();
+    let stopped = support::signal_once_written(child, &out.join("tiny_00002.vtp"), libc::SIGINT);
     let stderr = String::from_utf8_lossy(&stopped.stderr);
     assert_eq!(stopped.status.code(), Some(130), "{stderr}");
     assert!(stderr.contains("stopped by a signal"), "{stderr}");

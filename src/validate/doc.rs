@@ -256,20 +256,20 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
         );
     }
     let _ = writeln!(s);
-    let walls: Vec<f64> = entries.iter().filter_map(wall).collect();
-    let runs: usize = entries
+    // Cases whose runs all finished: (their wall time, their run count).
+    let done: Vec<(f64, usize)> = entries
         .iter()
-        .filter(|e| wall(e).is_some())
-        .map(|e| e.runs().count())
-        .sum();
-    if !walls.is_empty() {
-        let total: f64 = walls.iter().sum();
+        .filter_map(|e| wall(e).map(|w| (w, e.runs().count())))
+        .collect();
+    if !done.is_empty() {
+        let total: f64 = done.iter().map(|d| d.0).sum();
+        let runs: usize = done.iter().map(|d| d.1).sum();
         let _ = writeln!(
             s,
             "Wall time of every run above, summed: {:.2} h ({runs} runs of {} cases, each on the \
              threads its row says).\n",
             total / 3600.0,
-            walls.len()
+            done.len()
         );
     }
 

@@ -155,6 +155,29 @@ pub fn chan_ok(args: &[&str], dir: &std::path::Path) -> std::process::Output {
     out
 }
 
+/// Sends `signal` to `child` once `path` exists (which must happen while
+/// it runs, within a minute), and waits for it.
+#[cfg(unix)]
+pub fn signal_once_written(
+    mut child: std::process::Child,
+    path: &std::path::Path,
+    signal: i32,
+) -> std::process::Output {
+    use std::time::{Duration, Instant};
+    let t0 = Instant::now();
+    while !path.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no {}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert_eq!(unsafe { libc::kill(child.id() as i32, signal) }, 0);
+    child.wait_with_output().unwrap()
+}
+
 /// The GPU adapter, or None (the test skips, saying so); with
 /// `CHAN_REQUIRE_GPU` set a missing adapter fails the test instead.
 pub fn gpu() -> Option<chan::gpu::Gpu> {
