@@ -401,4 +401,10 @@ impl Case {
     pub fn is_periodic(&self) -> bool {
         matches!(self.x_boundary, XBoundary::Periodic)
     }
+    /// Whether the run packs its particles (transport-velocity shifting) and
+    /// relaxes its densities toward the kernel summation
+    /// (physics/shifting.rs): inlet/outlet cases, whose inflow opens voids.
+    pub fn relaxes_density(&self) -> bool {
+        !self.is_periodic()
+    }
 }

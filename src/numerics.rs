@@ -65,7 +65,7 @@ impl Params {
                 XBoundary::InletOutlet { outlet, .. } => outlet.pressure,
                 XBoundary::Periodic => 0.0,
             },
-            shifting: !case.is_periodic(),
+            shifting: case.relaxes_density(),
         }
     }
 }

@@ -224,6 +224,118 @@ fn developed_expansion_pressure_is_linear_per_segment_and_carries_the_inflow() {
     }
 }
 
+/// Σⱼ mⱼWᵢⱼ over the whole set at particle i (itself excluded), as the
+/// density the run relaxes toward: ρ0 over the lattice's own sum.
+fn summation_density(set: &ParticleSet, i: usize) -> f64 {
+    let d = &set.domain;
+    let k = chan::physics::kernel::Kernel::new(d.h, d.dim);
+    let lattice = chan::physics::shifting::lattice_sum(&k, d.dp, d.dim, d.particle_mass);
+    let sum: f64 = (0..set.len())
+        .filter(|&j| j != i)
+        .map(|j| {
+            let r2: f64 = (0..3)
+                .map(|c| (set.pos[i][c] - set.pos[j][c]).powi(2))
+                .sum();
+            set.mass[j] * k.w(r2.sqrt())
+        })
+        .sum();
+    d.rho0 * sum / lattice
+}
+
+#[test]
+fn the_developed_packing_carries_its_pressure_where_the_run_relaxes_toward_the_summation() {
+    // An inlet/outlet run relaxes each density toward the kernel summation
+    // over the packing; on the built lattice that reads ρ0 everywhere and
+    // would erase the start's pressure within ~1000 steps. So the start
+    // compresses the packing along x to read its density instead.
+    let c = checked_case(&expansion("initial developed"));
+    let set = built(&c);
+    let rest = built(&checked_case(&expansion("")));
+    let rho0 = set.domain.rho0;
+    let fluid: Vec<usize> = (0..set.len())
+        .filter(|&i| set.kind[i] == Kind::Fluid)
+        .collect();
+    let range = fluid
+        .iter()
+        .map(|&i| set.density[i] - rho0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), d| {
+            (a.min(d), b.max(d))
+        });
+    let signal = range.1 - range.0;
+    assert!(signal > 0.0);
+    let mut worst = 0.0f64;
+    for &i in fluid.iter().step_by(7) {
+        worst = worst.max((summation_density(&set, i) - set.density[i]).abs());
+    }
+    assert!(
+        worst < 0.02 * signal,
+        "summation off the start's density by {worst} kg/m3 where the start spans {signal}"
+    );
+    // On the lattice as built the summation sees none of it.
+    let mut flat = 0.0f64;
+    for &i in fluid.iter().step_by(7) {
+        flat = flat.max((summation_density(&rest, i) - set.density[i]).abs());
+    }
+    assert!(flat > 0.4 * signal, "{flat} of {signal}");
+    // Every particle moved along x only, by less than a spacing; the outlet
+    // plane's did not move.
+    let dp = set.domain.dp;
+    let outlet = set.domain.outlet_x.unwrap();
+    for i in 0..set.len() {
+        let (a, b) = (set.pos[i], rest.pos[i]);
+        assert_eq!((a[1], a[2]), (b[1], b[2]));
+        assert!(
+            (a[0] - b[0]).abs() < 0.5 * dp,
+            "particle {i} moved {}",
+            a[0] - b[0]
+        );
+        if (b[0] - outlet).abs() < 1e-12 {
+            assert!((a[0] - b[0]).abs() < 1e-6 * dp);
+        }
+    }
+    // A periodic run relaxes nothing: its developed start stays on the lattice.
+    let p = built(&checked_case(&plates(20, "initial developed")));
+    let q = built(&checked_case(&plates(20, "")));
+    assert_eq!(p.pos, q.pos);
+}
+
+#[test]
+fn an_inlet_outlet_run_from_the_developed_start_keeps_its_flow_rates() {
+    // 0.3 s is over 1000 steps here, about one e-fold of the relaxation
+    // toward the summation: with the start's pressure left on the built
+    // lattice the stations had fallen 16–30% below the inflow by then
+    // (examples/expansion2d.chan at 10 across).
+    let text = expansion(
+        "initial developed\noutput \"out\" { vtk off flowrate at x = 0.6 mm, 1.5 mm, 2.4 mm }",
+    )
+    .replace("end 1 s", "end 0.3 s");
+    let c = checked_case(&text);
+    let set = built(&c);
+    let dir = tempfile::tempdir().unwrap();
+    let (_, r) = run_on_cpu(&c, &set, dir.path());
+    assert!(r.outcome.finished(), "{:?}", r.outcome);
+    assert!(r.steps > 1000, "{} steps", r.steps);
+    let d = &set.domain;
+    let inflow = 3.125e-5 * (d.segments[0].y.1 - d.segments[0].y.0);
+    let n = r.flow_rates.times.len();
+    for s in 0..3 {
+        let last: Vec<f64> = r.flow_rates.values[n * 2 / 3..]
+            .iter()
+            .map(|v| v[s] / inflow)
+            .collect();
+        let mean = last.iter().sum::<f64>() / last.len() as f64;
+        eprintln!("station {s}: Q/inflow over the last third {mean}");
+        // Left on the built lattice the start reads 0.89 of the inflow at
+        // the first station here; carried by the packing, 1.018–1.028 (the
+        // packing's slow drift above the inflow, which a run from rest
+        // shows at this age too).
+        assert!(
+            (mean - 1.0).abs() < 0.05,
+            "station {s}: {mean} of the inflow"
+        );
+    }
+}
+
 /// The station flow rates of the first sample of a short run (0.03 s, a few
 /// hundred steps), relative to plane Poiseuille's.
 fn first_flow_rates(initial: &str) -> Vec<f64> {

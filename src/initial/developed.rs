@@ -8,18 +8,26 @@
 //! through the inverse EOS. The flows near the steps are left to the run:
 //! they are local and die out in a few viscous times.
 //!
-//! With an inlet and an outlet the start does less than the pressure
-//! diffusion time τ ≈ 12μL²/(ρc²H²) suggests: such a run relaxes the
-//! densities toward the kernel summation over the packing
-//! (`physics::shifting`), which on the built lattice is ρ0, so the start's
-//! pressure relaxes away within ~1000 steps and the flow has to rebuild it.
-//! Measured on examples/expansion2d.chan at 10 across (spacing 4.9e-5 m),
-//! the largest station deviation from the t = 2 s flow rates: from rest 100%
-//! to t = 0.1 s, 72% at 0.2 s, 3% at 0.8 s; developed 13% at 0.01–0.05 s,
-//! 56% at 0.3 s, 1% at 0.8 s. Compressing the packing along x to carry the
-//! pressure (dx·ρ0/ρ, velocities × ρ0/ρ) was tried and did no better (9%,
-//! then 57% at 0.2 s, 2% at 0.8 s). A periodic run does not relax its
-//! densities and keeps the start.
+//! With an inlet and an outlet the run relaxes each density toward the
+//! kernel summation over the packing (`physics::shifting`), and on the
+//! built lattice that summation is ρ0 everywhere: written into the densities
+//! alone, the start's pressure relaxed away within ~1000 steps and the flow
+//! had to store the mass that carries it again, as from rest. Measured on
+//! examples/expansion2d.chan at 10 across (spacing 4.9e-5 m), station flow
+//! rates against the inflow: from rest −88% to −100% at 0.05 s, −2% to
+//! −10% at 0.5 s, +5% to +13% at 0.8 s; so started, −2% to −7% at 0.05 s,
+//! −14% to −45% at 0.5 s. So the start also lays the packing that carries
+//! the pressure ([`Packing`]): every particle moves along x so that the
+//! lattice is compressed by ε/G, with ε = δρ/ρ0 the start's density and G
+//! the summation's gain (1.36 with smoothing 1.0 in 2D, h = √2·dp), and the summation reads the
+//! start's density. Then the stations read −3.6% to +0.1% at 0.05 s, within
+//! ±1.7% at 0.2–0.5 s, and join the run from rest (+1% to +3% at 1.5 s, the
+//! packing's slow drift both share). Compressing by ε instead (the number
+//! density) overshot to +18% at 0.5 s; moving the fluid alone and not the
+//! walls fell to −10%. The walls move by ξ(x) too: along a wall that changes
+//! nothing, and a step's face moves by ξ there (about 0.014 dp at that
+//! example's step, 0.07 dp at its inlet; the outlet plane stays put). A periodic run does not relax its densities and
+//! starts on the lattice.
 //!
 //! The flow rate with an inlet is the inflow's, and the profiles are scaled
 //! so that each segment's lattice sum Σ u dp^(dim−1) is exactly that flow
@@ -33,6 +41,8 @@ use crate::analytic;
 use crate::case::{Case, XBoundary};
 use crate::geometry::{Domain, Kind, ParticleSet};
 use crate::physics::eos::Eos;
+use crate::physics::kernel::Kernel;
+use crate::physics::shifting;
 use rayon::prelude::*;
 
 /// The lubrication estimate of a channel as built: its flow rate and its
@@ -176,10 +186,77 @@ fn profiles(case: &Case, domain: &Domain, q: f64) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// The compression ε/G of the packing at each x, and the displacement
+/// along x that lays it: ξ(x) = ∫ₓ^{x_out} ε/G ds, with ε = δρ(p(s))/ρ0
+/// the start's density deviation and G the summation's gain
+/// ([`shifting::compression_gain`]), so that the kernel summation over the
+/// moved lattice reads the start's density and the outlet plane stays put.
+struct Packing {
+    lo: f64,
+    dx: f64,
+    /// ∫ from `lo` of ε/G, at lo + k·dx.
+    cumulative: Vec<f64>,
+    at_outlet: f64,
+    gain: f64,
+    rho0: f64,
+}
+
+impl Packing {
+    const INTERVALS: usize = 20_000;
+
+    fn new(e: &Estimate, eos: &Eos, domain: &Domain, span: (f64, f64)) -> Self {
+        let kernel = Kernel::new(domain.h, domain.dim);
+        let gain = shifting::compression_gain(&kernel, domain.dp, domain.dim);
+        let rho0 = domain.rho0;
+        let eps = |x: f64| eos.drho(e.pressure(x)) / rho0 / gain;
+        let (lo, n) = (span.0, Self::INTERVALS);
+        let dx = (span.1 - span.0).max(domain.dp) / n as f64;
+        // The pressure is linear between the steps: trapezoids over 20,000
+        // intervals put ξ within 1e-9 dp of the integral.
+        let mut cumulative = vec![0.0; n + 1];
+        for k in 0..n {
+            let a = lo + k as f64 * dx;
+            cumulative[k + 1] = cumulative[k] + 0.5 * (eps(a) + eps(a + dx)) * dx;
+        }
+        let mut p = Packing {
+            lo,
+            dx,
+            cumulative,
+            at_outlet: 0.0,
+            gain,
+            rho0,
+        };
+        p.at_outlet = p.integral(e.outlet.map_or(span.1, |o| o.0));
+        p
+    }
+
+    fn integral(&self, x: f64) -> f64 {
+        let n = Self::INTERVALS;
+        let u = ((x - self.lo) / self.dx).clamp(0.0, n as f64);
+        let k = (u.floor() as usize).min(n - 1);
+        let c = &self.cumulative;
+        c[k] + (u - k as f64) * (c[k + 1] - c[k])
+    }
+
+    /// ξ at lattice position x.
+    fn displacement(&self, x: f64) -> f64 {
+        self.at_outlet - self.integral(x)
+    }
+
+    /// The number density over its lattice's at a density ρ: 1 + ε/G.
+    fn crowding(&self, rho: f64) -> f64 {
+        1.0 + (rho - self.rho0) / self.rho0 / self.gain
+    }
+}
+
 /// Writes the developed state into the built set: fluid and the outlet
 /// buffer at their segment's profile, the inlet buffer at the inflow (as
 /// built), walls at rest; every particle's density from the estimate's
-/// pressure at its x (the outlet buffer's is the outlet's).
+/// pressure at its x (the outlet buffer's is the outlet's). Where the run
+/// relaxes its densities toward the summation (`Case::relaxes_density`),
+/// the particles move so that the packing carries that pressure (see
+/// [`Packing`]), and the fluid's velocities are divided by the crowding,
+/// so the particles crossing a station per second stay the inflow's.
 pub(super) fn apply(case: &Case, set: &mut ParticleSet, eos: &Eos) {
     let domain = &set.domain;
     let e = estimate(case, domain);
@@ -192,15 +269,27 @@ pub(super) fn apply(case: &Case, set: &mut ParticleSet, eos: &Eos) {
         let nz = r.layers.1 - r.layers.0;
         tables[s][((j - r.rows.0) * nz + (k - r.layers.0)) as usize]
     };
+    let packing = case.relaxes_density().then(|| {
+        let xs = set.pos.iter().map(|p| p[0]);
+        let span = xs.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        });
+        Packing::new(&e, eos, domain, span)
+    });
     set.vel
         .par_iter_mut()
         .zip(set.density.par_iter_mut())
-        .zip(set.pos.par_iter())
+        .zip(set.pos.par_iter_mut())
         .zip(set.kind.par_iter().zip(set.segment.par_iter()))
-        .for_each(|(((v, rho), &p), (&kind, &s))| {
+        .for_each(|(((v, rho), p), (&kind, &s))| {
+            let u = matches!(kind, Kind::Fluid | Kind::OutletBuffer).then(|| u_at(s as usize, *p));
+            if let Some(pk) = &packing {
+                p[0] += pk.displacement(p[0]);
+            }
             *rho = rho0 + eos.drho(e.pressure(p[0]));
-            if matches!(kind, Kind::Fluid | Kind::OutletBuffer) {
-                *v = [u_at(s as usize, p), 0.0, 0.0];
+            if let Some(u) = u {
+                let crowding = packing.as_ref().map_or(1.0, |pk| pk.crowding(*rho));
+                *v = [u / crowding, 0.0, 0.0];
             }
         });
 }

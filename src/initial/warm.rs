@@ -12,8 +12,11 @@
 //! this order: the run's `report.json` (where there is one) names the same
 //! dimension and spacing; every particle has the built particle mass
 //! (ρ0·dp^dim: the spacing and the density); the walls, which never move,
-//! are the built walls, id for id, each at its built position to 1e-6 dp
-//! (that pins every section, length, step, alignment and wall layer); a
+//! are the built walls, id for id, each at its built y and z to 1e-6 dp and
+//! its built x to half a spacing (that pins every section, length, step,
+//! alignment and wall layer, which move walls by whole spacings on the same
+//! lattice; an inlet/outlet run from the developed start moved its walls
+//! along x by a fraction of one, see `developed`); a
 //! periodic frame holds the built fluid ids and no buffers; an inlet/outlet
 //! frame (whose buffers create and remove particles) has unique ids and
 //! every mobile particle inside the built fluid region, to half a spacing.
@@ -26,8 +29,9 @@ use crate::physics::eos::Eos;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-/// How far a wall particle may sit from its built position, in spacings.
-const WALL_TOLERANCE: f64 = 1e-6;
+/// How far a wall particle may sit from its built position across the
+/// channel (y, z) and along it (x), in spacings.
+const WALL_TOLERANCE: [f64; 2] = [1e-6, 0.5];
 
 fn fix() -> String {
     "start from a run of this case's geometry and spacing (its output directory), or start \
@@ -174,15 +178,14 @@ pub(super) fn apply(
             ),
         ));
     }
-    let tol = WALL_TOLERANCE * d.dp;
+    let [across, along] = WALL_TOLERANCE.map(|t| t * d.dp);
     for &i in &walls {
         let here = built.get(&f.id[i]);
         let off = here.map(|q| {
-            (0..3)
-                .map(|a| (q[a] - f.pos[i][a]).abs())
-                .fold(0.0, f64::max)
+            let p = f.pos[i];
+            (q[0] - p[0]).abs() > along || (1..3).any(|a| (q[a] - p[a]).abs() > across)
         });
-        if off.is_none_or(|o| o > tol) {
+        if off.unwrap_or(true) {
             let p = f.pos[i];
             return Err(mismatch(
                 dir,

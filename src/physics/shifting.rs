@@ -148,20 +148,46 @@ impl Slabs {
 /// Σⱼ m₀Wᵢⱼ over a perfect lattice of spacing dp around a particle, itself
 /// excluded (as the neighbour lists exclude it).
 pub fn lattice_sum(kernel: &crate::physics::kernel::Kernel, dp: f64, dim: usize, m0: f64) -> f64 {
-    let r = (kernel.support() / dp).ceil() as i64;
-    let zs = if dim == 3 { -r..=r } else { 0..=0 };
+    spaced_lattice_sum(kernel, [dp; 3], dim, m0)
+}
+
+/// [`lattice_sum`] over a lattice with its own spacing along each axis.
+pub fn spaced_lattice_sum(
+    kernel: &crate::physics::kernel::Kernel,
+    spacing: [f64; 3],
+    dim: usize,
+    m0: f64,
+) -> f64 {
+    let reach = |s: f64| (kernel.support() / s).ceil() as i64;
+    let (rx, ry, rz) = (reach(spacing[0]), reach(spacing[1]), reach(spacing[2]));
+    let zs = if dim == 3 { -rz..=rz } else { 0..=0 };
     let mut sum = 0.0;
-    for ix in -r..=r {
-        for iy in -r..=r {
+    for ix in -rx..=rx {
+        for iy in -ry..=ry {
             for iz in zs.clone() {
-                let n2 = ix * ix + iy * iy + iz * iz;
-                if n2 > 0 {
-                    sum += m0 * kernel.w((n2 as f64).sqrt() * dp);
+                if (ix, iy, iz) != (0, 0, 0) {
+                    let d = [
+                        ix as f64 * spacing[0],
+                        iy as f64 * spacing[1],
+                        iz as f64 * spacing[2],
+                    ];
+                    sum += m0 * kernel.w((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
                 }
             }
         }
     }
     sum
+}
+
+/// How much the summation density reads per unit compression of a
+/// lattice along one axis: (dS/S)/(dn/n) for spacing dp/(1 + ε). A kernel
+/// many spacings wide reads the number density, less the particle's own
+/// term the sum leaves out: (S + W(0))/S, 1.036 at h = 4dp in 2D; a
+/// narrower one reads more (1.36 at h = √2·dp, smoothing 1.0 in 2D).
+pub fn compression_gain(kernel: &crate::physics::kernel::Kernel, dp: f64, dim: usize) -> f64 {
+    let e = 1e-4;
+    let at = |s: f64| spaced_lattice_sum(kernel, [dp * s, dp, dp], dim, 1.0);
+    (at(1.0 / (1.0 + e)) - at(1.0 / (1.0 - e))) / (2.0 * e * at(1.0))
 }
 
 /// The density deviation after one step's relaxation at rate `a` toward
@@ -200,6 +226,36 @@ mod tests {
         let s = pair(v, v, k.grad_factor(dp)) * -dp;
         let a = acceleration(1.0, m0, [s, 0.0, 0.0]);
         assert!(a[0] < 0.0);
+    }
+
+    #[test]
+    fn a_lattice_compressed_by_eps_over_the_gain_sums_to_one_plus_eps() {
+        let dp = 1e-5;
+        for (h, dim) in [(1.414 * dp, 2), (1.732 * dp, 3), (2.1 * dp, 2)] {
+            let k = Kernel::new(h, dim);
+            let g = compression_gain(&k, dp, dim);
+            let flat = lattice_sum(&k, dp, dim, 1.0);
+            // The property the developed start relies on, at a compression
+            // 10× the one the gain is taken at: second order off.
+            let eps = 1e-3;
+            let sum = spaced_lattice_sum(&k, [dp / (1.0 + eps / g), dp, dp], dim, 1.0);
+            assert!(
+                (sum / flat - 1.0 - eps).abs() < 1e-5,
+                "h = {h}, {dim}D: gain {g}, sum {}",
+                sum / flat
+            );
+        }
+        // A kernel many spacings wide reads the number density, less the
+        // particle's own term, which the sum leaves out: (S + W(0))/S.
+        let wide = Kernel::new(4.0 * dp, 2);
+        let g = compression_gain(&wide, dp, 2);
+        let s = lattice_sum(&wide, dp, 2, 1.0);
+        let own = (s + wide.w(0.0)) / s;
+        assert!((g / own - 1.0).abs() < 1e-3, "{g} against {own}");
+        // A support of under three spacings reads more: with smoothing 1.0
+        // in 2D (h = √2·dp) the start must compress by ε/1.36, not ε.
+        let g = compression_gain(&Kernel::new(1.414 * dp, 2), dp, 2);
+        assert!((g - 1.363).abs() < 1e-3, "{g}");
     }
 
     #[test]
