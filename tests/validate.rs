@@ -637,3 +637,133 @@ fn an_interrupted_validation_writes_nothing_and_resumes() {
     assert!(doc.contains("0.3 s, end time"), "{doc}");
     assert!(d.join("docs/validation/runs/tiny/report.json").is_file());
 }
+
+/// The second-half mean of every station in a `flowrate.csv`, and the
+/// settling time of the page's rule (the end of the last `w` window whose
+/// mean is more than `band` from it), computed here on their own.
+fn settle(csv: &Path, w: f64, band: f64) -> (Vec<f64>, Option<f64>) {
+    let rows: Vec<Vec<f64>> = std::fs::read_to_string(csv)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    let end = rows.last().unwrap()[0];
+    let n = rows[0].len() - 1;
+    let late: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] >= end / 2.0).collect();
+    let means: Vec<f64> = (0..n)
+        .map(|s| late.iter().map(|r| r[s + 1]).sum::<f64>() / late.len() as f64)
+        .collect();
+    let windows = (end / w).floor() as usize;
+    let mut last_off = None;
+    for k in 0..windows {
+        let inside: Vec<&Vec<f64>> = rows
+            .iter()
+            .filter(|r| r[0] > k as f64 * w && r[0] <= (k + 1) as f64 * w)
+            .collect();
+        if inside.is_empty() {
+            continue;
+        }
+        if (0..n).any(|s| {
+            let m = inside.iter().map(|r| r[s + 1]).sum::<f64>() / inside.len() as f64;
+            (m / means[s] - 1.0).abs() > band
+        }) {
+            last_off = Some(k);
+        }
+    }
+    let settled = match last_off {
+        None => Some(0.0),
+        Some(k) if k + 1 == windows => None,
+        Some(k) => Some((k + 1) as f64 * w),
+    };
+    (means, settled)
+}
+
+#[test]
+fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("tiny.chan"),
+        PLATES
+            .replace("steady 1e-4 over 0.01 s", "")
+            .replace("end 0.1 s", "end 0.06 s"),
+    )
+    .unwrap();
+    let entry = "paper = \"p\"\npaper_hardware = \"h\"\n[[case]]\nname = \"tiny\"\n\
+         example = \"tiny.chan\"\ntitle = \"tiny plates\"\nsource = \"s\"\n\
+         [[case.target]]\nquantity = \"flow_rate\"\n\
+         [case.other_start]\ninitial = \"developed\"\nend_time = 0.03\nwindow = 0.005\nband = 0.02\n\
+         why = \"to see the start\"\n";
+    std::fs::write(d.join("m.toml"), entry).unwrap();
+    validate(d, false);
+    let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+    assert!(doc.contains("### From rest and from developed"), "{doc}");
+    assert!(doc.contains("to see the start"), "{doc}");
+    let own = settle(&d.join("runs/tiny/flowrate.csv"), 0.005, 0.02);
+    let other = settle(
+        &d.join("runs/tiny/from_developed/flowrate.csv"),
+        0.005,
+        0.02,
+    );
+    // From rest the plates take a viscous time to fill in; the developed
+    // start is there from its first window.
+    let (a, b) = (own.1.unwrap(), other.1.unwrap());
+    assert!(a > 0.0 && b < a, "rest {a} s, developed {b} s");
+    let line = doc
+        .lines()
+        .find(|l| l.starts_with("Time to settle:"))
+        .unwrap_or_else(|| panic!("{doc}"));
+    let shown = |t: f64| {
+        if t == 0.0 {
+            "within the band from the first window (≤ 5e-3 s)".to_string()
+        } else {
+            format!("{} s", chan::io::format::figure(t))
+        }
+    };
+    assert!(
+        line.contains(&format!("from rest {} (of 0.06 s)", shown(a))),
+        "{line}"
+    );
+    assert!(
+        line.contains(&format!("from developed {} (of 0.03 s)", shown(b))),
+        "{line}"
+    );
+    if b == 0.0 {
+        assert!(
+            line.contains(&format!("(at least {:.1}× less)", a / 0.005)),
+            "{line}"
+        );
+    }
+    // One row per station: the two means and their difference.
+    for (k, x) in ["0.1 mm", "0.3 mm"].iter().enumerate() {
+        let row = doc
+            .lines()
+            .find(|l| l.starts_with(&format!("| {x} | ")) && l.matches('±').count() == 2)
+            .unwrap_or_else(|| panic!("no row for {x} in\n{doc}"));
+        let diff = other.0[k] / own.0[k] - 1.0;
+        assert!(
+            row.trim_end()
+                .ends_with(&format!("{:+.2}% |", diff * 100.0)),
+            "{row}: {diff}"
+        );
+    }
+    // The record keeps it, and a sweep cannot have one.
+    assert!(d
+        .join("docs/validation/runs/tiny/from_developed/flowrate.csv")
+        .is_file());
+    std::fs::write(
+        d.join("m.toml"),
+        entry.replace(
+            "source = \"s\"\n",
+            "source = \"s\"\nsweep_force = [0.01, 0.02]\n",
+        ),
+    )
+    .unwrap();
+    let out = chan(
+        &["validate", "m.toml", "--work", "runs", "--docs", "docs"],
+        d,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("is a sweep"), "{err}");
+}

@@ -405,6 +405,9 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
     if by_station(en) {
         second_half(s, base);
     }
+    if let (Some(o), Some(other)) = (&en.other_start, &e.other_start) {
+        starts(s, base, other, o);
+    }
 
     let mut figs = Vec::new();
     let mut draw = |name: String, svg: Result<Option<String>, String>| -> Result<(), String> {
@@ -546,6 +549,89 @@ fn second_half(s: &mut String, run: &Run) {
         );
     }
     let _ = writeln!(s);
+}
+
+/// The entry's run against the same case from its `other_start`.
+fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStart) {
+    let word = |r: &Run| {
+        let d = r.job.case.initial.describe();
+        d.split(' ').next().unwrap_or_default().to_string()
+    };
+    let Some(c) = super::starts::compare(own, other, o) else {
+        let _ = writeln!(
+            s,
+            "From {} as well: not run yet ({}).\n",
+            word(other),
+            o.why.trim().replace('\n', " ")
+        );
+        return;
+    };
+    let settled = |t: Option<f64>, end: f64| match t {
+        Some(0.0) => format!(
+            "within the band from the first window (≤ {} s)",
+            num(o.window)
+        ),
+        Some(t) => format!("{} s", num(t)),
+        None => format!("not within {} s", num(end)),
+    };
+    let _ = writeln!(
+        s,
+        "### From {} and from {}\n\n{}\n\nThe same case from both starts, each station's mean over \
+         the second half of each run ± its standard deviation. Time to settle: the end of the \
+         last {} s window in which some station's mean lies more than {}% from its \
+         second-half mean.\n\n\
+         | station | from {} | from {} | difference |\n|---:|---:|---:|---:|",
+        word(own),
+        word(other),
+        o.why.trim().replace('\n', " "),
+        num(o.window),
+        num(o.band * 100.0),
+        word(own),
+        word(other),
+    );
+    for (x, a, b) in &c.stations {
+        let _ = writeln!(
+            s,
+            "| {} | {} ± {} | {} ± {} | {} |",
+            length(*x),
+            num(a.0),
+            num(a.1),
+            num(b.0),
+            num(b.1),
+            pct(b.0 / a.0 - 1.0)
+        );
+    }
+    let ratio = match c.settled {
+        (Some(a), Some(b)) if b > 0.0 => format!(" ({:.1}× less)", a / b),
+        // Settled within its first window: the rule resolves no better.
+        (Some(a), Some(_)) if a > 0.0 => format!(" (at least {:.1}× less)", a / o.window),
+        _ => String::new(),
+    };
+    let _ = writeln!(
+        s,
+        "\nTime to settle: from {} {} (of {} s); from {} {} (of {} s){ratio}.",
+        word(own),
+        settled(c.settled.0, c.simulated.0),
+        num(c.simulated.0),
+        word(other),
+        settled(c.settled.1, c.simulated.1),
+        num(c.simulated.1),
+    );
+    if let Some(w) = c.worst_station() {
+        let _ = write!(
+            s,
+            " Largest difference of the station means: {:.3}%.",
+            w * 100.0
+        );
+    }
+    if let Some(p) = c.profiles {
+        let _ = write!(
+            s,
+            " Last frames' profiles: largest difference {:.2}% of u_max.",
+            p * 100.0
+        );
+    }
+    let _ = writeln!(s, "\n");
 }
 
 /// (dp, across, quantity, error) for each run of a convergence study,

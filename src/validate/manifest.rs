@@ -47,6 +47,9 @@ pub struct Entry {
     pub convergence: Vec<f64>,
     /// x of a cross-section colour map of u (Figure 13), m.
     pub cross_section: Option<f64>,
+    /// The same case run from another start too, compared on the page
+    /// (`starts`).
+    pub other_start: Option<OtherStart>,
     /// The paper's numbers for this case.
     #[serde(default)]
     pub paper_value: Vec<PaperValue>,
@@ -54,6 +57,47 @@ pub struct Entry {
     pub target: Vec<Target>,
     /// Why the result is what it is, where a number alone would mislead.
     pub discussion: Option<String>,
+}
+
+/// A second run of an entry's case from another start: its stations' means
+/// and the time each start takes to settle, against the entry's own run.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OtherStart {
+    pub initial: Start,
+    /// Its own end time, s (default: the entry's).
+    pub end_time: Option<f64>,
+    /// Why it runs and for how long.
+    pub why: String,
+    /// The averaging window of the settling rule, s.
+    pub window: f64,
+    /// The settling rule's band: every later window's mean within this
+    /// fraction of the run's own second-half mean.
+    pub band: f64,
+}
+
+/// A start a comparison can use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Start {
+    Rest,
+    Developed,
+}
+
+impl Start {
+    pub fn initial(self) -> crate::case::Initial {
+        match self {
+            Start::Rest => crate::case::Initial::Rest,
+            Start::Developed => crate::case::Initial::Developed,
+        }
+    }
+    /// The run directory's name under the entry's.
+    pub fn dir(self) -> &'static str {
+        match self {
+            Start::Rest => "from_rest",
+            Start::Developed => "from_developed",
+        }
+    }
 }
 
 /// A number the paper prints, with where it prints it.

@@ -280,13 +280,10 @@ pub fn station_reference(run: &Run) -> Option<(f64, String)> {
     Some((c.analytic?, label(&c.name, "reference")))
 }
 
-/// Per station, Q over the second half of the run, from its
-/// `flowrate.csv`: (x, mean, standard deviation, samples). The report's
-/// values are the last averaging window's; these show how much that
-/// window can differ from a longer one.
-pub fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64, usize)>> {
+/// The run's stations and its `flowrate.csv` rows (t, then Q at each).
+pub fn series(run: &Run) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
     let r = run.report.as_ref()?;
-    let stations = &r.final_flow_rates.as_ref()?.stations;
+    let stations = r.final_flow_rates.as_ref()?.stations.clone();
     let text = std::fs::read_to_string(run.source.join("flowrate.csv")).ok()?;
     let rows: Vec<Vec<f64>> = text
         .lines()
@@ -294,6 +291,15 @@ pub fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64, usize)>> {
         .filter_map(|l| l.split(',').map(|v| v.trim().parse().ok()).collect())
         .filter(|row: &Vec<f64>| row.len() == stations.len() + 1)
         .collect();
+    Some((stations, rows))
+}
+
+/// Per station, Q over the second half of the run, from its
+/// `flowrate.csv`: (x, mean, standard deviation, samples). The report's
+/// values are the last averaging window's; these show how much that
+/// window can differ from a longer one.
+pub fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64, usize)>> {
+    let (stations, rows) = series(run)?;
     let t_end = rows.last()?[0];
     let late: Vec<&Vec<f64>> = rows.iter().filter(|row| row[0] >= 0.5 * t_end).collect();
     if late.len() < 2 {

@@ -19,6 +19,7 @@ pub mod figures;
 pub mod manifest;
 pub mod measure;
 pub mod record;
+pub mod starts;
 
 use crate::app::batch::{self, Job, Where};
 use crate::app::chain;
@@ -71,6 +72,8 @@ pub struct EntryRuns {
     pub main: Option<Run>,
     /// (spacing, run) at the convergence spacings.
     pub convergence: Vec<(f64, Run)>,
+    /// The case from the manifest's `other_start`.
+    pub other_start: Option<Run>,
 }
 
 impl EntryRuns {
@@ -84,12 +87,14 @@ impl EntryRuns {
             .iter()
             .chain(self.points.iter().map(|p| &p.1))
             .chain(self.convergence.iter().map(|c| &c.1))
+            .chain(self.other_start.iter())
     }
     fn runs_mut(&mut self) -> impl Iterator<Item = &mut Run> {
         self.main
             .iter_mut()
             .chain(self.points.iter_mut().map(|p| &mut p.1))
             .chain(self.convergence.iter_mut().map(|c| &mut c.1))
+            .chain(self.other_start.iter_mut())
     }
 }
 
@@ -168,6 +173,7 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
             .iter_mut()
             .chain(e.points.iter_mut().map(|p| &mut p.1).filter(|_| !chained))
             .chain(e.convergence.iter_mut().map(|c| &mut c.1))
+            .chain(e.other_start.iter_mut())
             .filter(|r| r.report.is_none())
             .map(|r| {
                 let job = Job {
@@ -306,6 +312,7 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
         chained: false,
         main: None,
         convergence: Vec::new(),
+        other_start: None,
     };
     let sweep = match (&case.sweep, entry.sweep_force.is_empty()) {
         (Some(s), _) => Some((s.param, s.values.clone())),
@@ -337,6 +344,20 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
         }
     } else {
         out.main = Some(run(single.clone(), dir.clone())?);
+    }
+    if let Some(o) = &entry.other_start {
+        if out.sweep.is_some() {
+            return Err(format!(
+                "{}: `other_start` compares one run with another, and this entry is a sweep",
+                entry.name
+            ));
+        }
+        let mut c = single.clone();
+        c.initial = o.initial.initial();
+        if let Some(t) = o.end_time {
+            c.time.end = t;
+        }
+        out.other_start = Some(run(c, dir.join(o.initial.dir()))?);
     }
     for (k, &dp) in entry.convergence.iter().enumerate() {
         let mut notes = Vec::new();

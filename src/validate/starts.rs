@@ -1,0 +1,122 @@
+//! One case from two starts (the manifest's `other_start`): the stations'
+//! means over each run's second half with their standard deviations, the
+//! difference between the starts, the last frame's profiles against each
+//! other, and the simulated time each start takes to settle.
+//!
+//! The settling rule: the series is cut into consecutive windows of W from
+//! t = 0; a run has settled at the end of the last window in which some
+//! station's mean lies outside the band b around that station's mean over
+//! the run's second half. Station samples scatter by 1–2% in inlet/outlet
+//! runs (the packing's columns passing a station), so W is long enough for
+//! a window's mean to be well inside b once the flow is steady.
+
+use super::manifest::OtherStart;
+use super::measure::series;
+use super::Run;
+
+/// A mean over a run's second half and its standard deviation.
+pub type Mean = (f64, f64);
+
+/// The comparison of the entry's run (`own`) with its other start.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    /// Per station: x, then (mean, standard deviation) over the second
+    /// half of the entry's run and of the other start's.
+    pub stations: Vec<(f64, Mean, Mean)>,
+    /// Simulated time to settle (the rule above): the entry's run, the
+    /// other start's. None where the run never settled.
+    pub settled: (Option<f64>, Option<f64>),
+    /// Each run's simulated time.
+    pub simulated: (f64, f64),
+    /// Over the profiles both runs write: the largest difference between
+    /// their last profiles, as a fraction of the entry's run's u_max.
+    pub profiles: Option<f64>,
+}
+
+impl Comparison {
+    /// The largest |difference| of the second-half means between the
+    /// starts, as a fraction of the entry's run's mean.
+    pub fn worst_station(&self) -> Option<f64> {
+        self.stations
+            .iter()
+            .map(|(_, a, b)| ((b.0 - a.0) / a.0).abs())
+            .reduce(f64::max)
+    }
+}
+
+/// The comparison, when both runs have a report and a flow-rate series.
+pub fn compare(own: &Run, other: &Run, rule: &OtherStart) -> Option<Comparison> {
+    let a = second_half(own)?;
+    let b = second_half(other)?;
+    if a.len() != b.len() {
+        return None;
+    }
+    let stations = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| (p.0, (p.1, p.2), (q.1, q.2)))
+        .collect();
+    let (ra, rb) = (own.report.as_ref()?, other.report.as_ref()?);
+    Some(Comparison {
+        stations,
+        settled: (
+            settling_time(own, rule.window, rule.band),
+            settling_time(other, rule.window, rule.band),
+        ),
+        simulated: (ra.simulated_time, rb.simulated_time),
+        profiles: profile_difference(ra, rb),
+    })
+}
+
+/// Per station over the run's second half: (x, mean, standard deviation).
+fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64)>> {
+    super::measure::second_half(run).map(|rows| rows.into_iter().map(|r| (r.0, r.1, r.2)).collect())
+}
+
+/// The settling rule over the run's `flowrate.csv`.
+pub fn settling_time(run: &Run, window: f64, band: f64) -> Option<f64> {
+    let (stations, rows) = series(run)?;
+    let means: Vec<f64> = second_half(run)?.iter().map(|r| r.1).collect();
+    let t_end = rows.last()?[0];
+    let windows = (t_end / window).floor() as usize;
+    let mut settled = Some(0.0);
+    for k in 0..windows {
+        let (lo, hi) = (k as f64 * window, (k + 1) as f64 * window);
+        let inside: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] > lo && r[0] <= hi).collect();
+        if inside.is_empty() {
+            continue;
+        }
+        let off = (0..stations.len()).any(|s| {
+            let m = inside.iter().map(|r| r[s + 1]).sum::<f64>() / inside.len() as f64;
+            ((m - means[s]) / means[s]).abs() > band
+        });
+        if off {
+            // The last window may still be off: then it has not settled.
+            settled = (k + 1 < windows).then_some(hi);
+        }
+    }
+    settled
+}
+
+/// The largest difference between the two runs' last profiles over the
+/// probes both have at the same points, over the first run's u_max.
+fn profile_difference(a: &crate::report::Report, b: &crate::report::Report) -> Option<f64> {
+    let mut worst: Option<f64> = None;
+    for (pa, pb) in a.final_profiles.iter().zip(&b.final_profiles) {
+        if pa.x != pb.x || pa.coord != pb.coord || pa.u.is_empty() {
+            return None;
+        }
+        let umax = pa.u.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+        if umax == 0.0 {
+            return None;
+        }
+        let d =
+            pa.u.iter()
+                .zip(&pb.u)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f64, f64::max)
+                / umax;
+        worst = Some(worst.map_or(d, |w| w.max(d)));
+    }
+    worst
+}
