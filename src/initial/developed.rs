@@ -19,7 +19,7 @@
 //! −14% to −45% at 0.5 s. So the start also lays the packing that carries
 //! the pressure ([`Packing`]): every particle moves along x so that the
 //! lattice is compressed by ε/G, with ε = δρ/ρ0 the start's density and G
-//! the summation's gain (1.36 with smoothing 1.0 in 2D, h = √2·dp), and the summation reads the
+//! the summation's gain (with smoothing 1.0: 1.36 in 2D, h = √2·dp; 1.08 in 3D), and the summation reads the
 //! start's density. Then the stations read −3.6% to +0.1% at 0.05 s, within
 //! ±1.7% at 0.2–0.5 s, and join the run from rest (+1% to +3% at 1.5 s, the
 //! packing's slow drift both share). Compressing by ε instead (the number
