@@ -227,7 +227,19 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     let d = dir.path();
     std::fs::write(d.join("tiny.chan"), PLATES).unwrap();
     std::fs::write(d.join("m.toml"), MANIFEST).unwrap();
-    validate(d, false);
+    let stderr = validate(d, false);
+    // The two entries' four runs share one queue, side by side on the cores.
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    if cores >= 2 {
+        let side = cores.min(4);
+        assert!(
+            stderr.contains(&format!(
+                "4 runs, {side} at a time on {} thread(s) each",
+                cores / side
+            )),
+            "{stderr}"
+        );
+    }
     let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     // The summary, both sections, the targets, the paper's value, the
     // convergence table and the figures.

@@ -383,6 +383,26 @@ fn side_by_side(
     choice: Where,
     quiet: bool,
 ) -> Vec<Result<Done, String>> {
+    pool(jobs.len(), threads, choice, |k, per_job, alone| {
+        let r = run_one(jobs[k], per_job, choice, quiet || !alone);
+        if let Ok(d) = &r {
+            print!("{}", d.summary);
+        }
+        r
+    })
+}
+
+/// Runs tasks 0..n side by side, the cores shared out among as many as
+/// there are cores (one at a time on a GPU), each taking the next task as it
+/// finishes one; `task(k, threads, alone)` runs task k on `threads` (alone:
+/// no other task runs beside it, so it may draw a progress bar). The results
+/// are in the tasks' order.
+pub fn pool<T: Send>(
+    n: usize,
+    threads: usize,
+    choice: Where,
+    task: impl Fn(usize, usize, bool) -> T + Sync,
+) -> Vec<T> {
     let cores = if threads > 0 {
         threads
     } else {
@@ -391,39 +411,32 @@ fn side_by_side(
     let side_by_side = if choice.on_gpu() {
         1
     } else {
-        cores.min(jobs.len()).max(1)
+        cores.min(n).max(1)
     };
-    let per_job = if side_by_side > 1 {
+    let per_task = if side_by_side > 1 {
         (cores / side_by_side).max(1)
     } else {
         threads
     };
     if side_by_side > 1 {
-        eprintln!(
-            "{} runs, {side_by_side} at a time on {per_job} thread(s) each",
-            jobs.len()
-        );
+        eprintln!("{n} runs, {side_by_side} at a time on {per_task} thread(s) each");
     }
     let next = AtomicUsize::new(0);
-    let results: Vec<Mutex<Option<Result<Done, String>>>> =
-        jobs.iter().map(|_| Mutex::new(None)).collect();
+    let results: Vec<Mutex<Option<T>>> = (0..n).map(|_| Mutex::new(None)).collect();
     std::thread::scope(|scope| {
         for _ in 0..side_by_side {
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(job) = jobs.get(k) else {
+                if k >= n {
                     break;
-                };
-                let r = run_one(job, per_job, choice, quiet || side_by_side > 1);
-                if let Ok(d) = &r {
-                    print!("{}", d.summary);
                 }
+                let r = task(k, per_task, side_by_side == 1);
                 *results[k].lock().unwrap() = Some(r);
             });
         }
     });
     results
         .into_iter()
-        .map(|m| m.into_inner().unwrap().expect("every job ran"))
+        .map(|m| m.into_inner().unwrap().expect("every task ran"))
         .collect()
 }

@@ -13,6 +13,9 @@
 //!
 //! A sweep whose points chain (`app::chain`, as `chan run` runs it) runs
 //! from its first point not read back, each later point again too.
+//!
+//! The runs of every selected entry share one queue (`app::batch::pool`):
+//! side by side on the cores, the longest first, a chain as one item.
 
 pub mod doc;
 pub mod figures;
@@ -118,7 +121,16 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
     for entry in &manifest.cases {
         entries.push(plan(entry, base, &opts.work)?);
     }
-    for e in &mut entries {
+    // An interrupted or killed validation run continues.
+    let checkpoints = batch::Checkpoints {
+        resume: batch::Resume::IfFound,
+        ..batch::Checkpoints::fresh()
+    };
+    // Every selected entry's runs go into one queue, so that the cores
+    // stay busy across entries (a 1-thread run beside another scales better
+    // than one run on both cores).
+    let mut tasks = Vec::new();
+    for (entry, e) in entries.iter_mut().enumerate() {
         let selected =
             e.entry.skip.is_none() && (opts.only.is_empty() || opts.only.contains(&e.entry.name));
         // Read back what matches; run the rest when the entry is selected.
@@ -161,32 +173,15 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
                 run.source = run.job.out.clone();
             }
         }
-        // An interrupted or killed validation run continues.
-        let checkpoints = batch::Checkpoints {
-            resume: batch::Resume::IfFound,
-            ..batch::Checkpoints::fresh()
-        };
         let chained = e.chained;
         let chain_runs = chain_from.map_or(0, |k| e.points.len() - k);
-        let (todo, jobs): (Vec<&mut Run>, Vec<Job>) = e
-            .main
-            .iter_mut()
-            .chain(e.points.iter_mut().map(|p| &mut p.1).filter(|_| !chained))
-            .chain(e.convergence.iter_mut().map(|c| &mut c.1))
-            .chain(e.other_start.iter_mut())
-            .filter(|r| r.report.is_none())
-            .map(|r| {
-                let job = Job {
-                    case: r.job.case.clone(),
-                    set: r.job.set.clone(),
-                    out: r.job.out.clone(),
-                    input: None,
-                    checkpoints,
-                };
-                (r, job)
-            })
-            .unzip();
-        if jobs.is_empty() && chain_runs == 0 {
+        let todo: Vec<RunAt> = e
+            .places()
+            .into_iter()
+            .filter(|&at| !(chained && matches!(at, RunAt::Point(_))))
+            .filter(|&at| e.run_at(at).report.is_none())
+            .collect();
+        if todo.is_empty() && chain_runs == 0 {
             let kept = e.runs().filter(|r| r.source != r.job.out).count();
             let from = match kept {
                 0 => opts.work.display().to_string(),
@@ -196,19 +191,33 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
             eprintln!("{name}: every run read back from {from}");
             continue;
         }
-        eprintln!("{name}: {} run(s)", jobs.len() + chain_runs);
-        if !jobs.is_empty() {
-            let results = batch::run_all(&jobs, opts.threads, opts.backend, opts.quiet);
-            for (run, r) in todo.into_iter().zip(results) {
-                match r {
-                    Ok(d) => run.report = Some(d.report),
-                    Err(e) => return Err(format!("{}: {e}", run.job.case.name)),
-                }
-            }
+        eprintln!("{name}: {} run(s)", todo.len() + chain_runs);
+        for at in todo {
+            let r = e.run_at(at);
+            let job = Job {
+                case: r.job.case.clone(),
+                set: r.job.set.clone(),
+                out: r.job.out.clone(),
+                input: None,
+                checkpoints,
+            };
+            let job = Box::new(job);
+            tasks.push((cost(r), Task::Run { entry, at, job }));
         }
-        if let (Some(k), Some(param)) = (chain_from, e.sweep) {
-            run_chain(e, k, param, opts, checkpoints)?;
+        if let (Some(from), Some(param)) = (chain_from, e.sweep) {
+            let total = e.points[from..].iter().map(|p| cost(&p.1)).sum();
+            let chain = Task::Chain {
+                entry,
+                from,
+                param,
+                points: std::sync::Mutex::new(chain_points(e)),
+                outs: e.points.iter().map(|p| p.1.job.out.clone()).collect(),
+            };
+            tasks.push((total, chain));
         }
+    }
+    execute(&mut entries, tasks, opts, checkpoints)?;
+    for e in &entries {
         interrupted(e)?;
     }
     record::save(&entries, &opts.work, &record)?;
@@ -241,15 +250,9 @@ fn interrupted(e: &EntryRuns) -> Result<(), String> {
 /// Run the entry's chained sweep from point `from` on (`app::chain`, the
 /// rule `chan run` follows); each point's run, as built from its start, and
 /// its report replace the planned ones.
-fn run_chain(
-    e: &mut EntryRuns,
-    from: usize,
-    param: SweepParam,
-    opts: &Options,
-    checkpoints: batch::Checkpoints,
-) -> Result<(), String> {
-    let mut points: Vec<SweepPoint> = e
-        .points
+/// A chain's points as `app::chain` runs them.
+fn chain_points(e: &EntryRuns) -> Vec<SweepPoint> {
+    e.points
         .iter()
         .map(|(value, run)| SweepPoint {
             value: *value,
@@ -257,28 +260,160 @@ fn run_chain(
             dir: String::new(),
             note: None,
         })
-        .collect();
-    let outs: Vec<PathBuf> = e.points.iter().map(|p| p.1.job.out.clone()).collect();
-    let settings = chain::Settings {
-        threads: opts.threads,
-        choice: opts.backend,
-        quiet: opts.quiet,
-        checkpoints,
-        input: None,
-    };
-    let ran = chain::run(&mut points, &outs, from, param, &settings).map_err(|u| {
-        format!(
-            "{}: cannot be run: {} ({})",
-            points[u.point].case.name, u.error, u.error.help
-        )
-    })?;
-    for (k, r) in (from..).zip(ran) {
-        let run = &mut e.points[k].1;
-        let d = r
-            .result
-            .map_err(|err| format!("{}: {err}", r.job.case.name))?;
-        run.job = r.job;
-        run.report = Some(d.report);
+        .collect()
+}
+
+/// Where one of an entry's runs sits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RunAt {
+    Main,
+    Point(usize),
+    Convergence(usize),
+    OtherStart,
+}
+
+impl EntryRuns {
+    fn places(&self) -> Vec<RunAt> {
+        let mut at = Vec::new();
+        if self.main.is_some() {
+            at.push(RunAt::Main);
+        }
+        at.extend((0..self.points.len()).map(RunAt::Point));
+        at.extend((0..self.convergence.len()).map(RunAt::Convergence));
+        if self.other_start.is_some() {
+            at.push(RunAt::OtherStart);
+        }
+        at
+    }
+    fn run_at(&self, at: RunAt) -> &Run {
+        match at {
+            RunAt::Main => self.main.as_ref().expect("a main run"),
+            RunAt::Point(k) => &self.points[k].1,
+            RunAt::Convergence(k) => &self.convergence[k].1,
+            RunAt::OtherStart => self.other_start.as_ref().expect("another start"),
+        }
+    }
+    fn run_at_mut(&mut self, at: RunAt) -> &mut Run {
+        match at {
+            RunAt::Main => self.main.as_mut().expect("a main run"),
+            RunAt::Point(k) => &mut self.points[k].1,
+            RunAt::Convergence(k) => &mut self.convergence[k].1,
+            RunAt::OtherStart => self.other_start.as_mut().expect("another start"),
+        }
+    }
+}
+
+/// One item of the queue: a run, or a chain's points from `from` on (one
+/// after another, each from the one before).
+enum Task {
+    Run {
+        entry: usize,
+        at: RunAt,
+        job: Box<Job>,
+    },
+    Chain {
+        entry: usize,
+        from: usize,
+        param: SweepParam,
+        points: std::sync::Mutex<Vec<SweepPoint>>,
+        outs: Vec<PathBuf>,
+    },
+}
+
+/// Particle-steps to the end time, roughly (the acoustic step only): the
+/// queue runs the longest first, so that no core waits alone at the end.
+fn cost(run: &Run) -> f64 {
+    let (case, set) = (&run.job.case, &run.job.set);
+    let p = crate::engine::Params::new(case, &set.domain);
+    set.len() as f64 * case.time.end * p.eos.c0 / p.h()
+}
+
+enum Ran {
+    Run(Box<Result<batch::Done, String>>),
+    Chain(Result<Vec<chain::Ran>, chain::Unbuilt>),
+}
+
+/// Runs the queue (with each task's cost) side by side, the longest first,
+/// and puts the reports
+/// into their entries.
+fn execute(
+    entries: &mut [EntryRuns],
+    mut tasks: Vec<(f64, Task)>,
+    opts: &Options,
+    checkpoints: batch::Checkpoints,
+) -> Result<(), String> {
+    tasks.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let tasks: Vec<Task> = tasks.into_iter().map(|(_, t)| t).collect();
+    let results = batch::pool(
+        tasks.len(),
+        opts.threads,
+        opts.backend,
+        |k, threads, alone| {
+            let quiet = opts.quiet || !alone;
+            match &tasks[k] {
+                Task::Run { job, .. } => {
+                    let r = batch::run_one(job, threads, opts.backend, quiet);
+                    if let Ok(d) = &r {
+                        print!("{}", d.summary);
+                    }
+                    Ran::Run(Box::new(r))
+                }
+                Task::Chain {
+                    from,
+                    param,
+                    points,
+                    outs,
+                    ..
+                } => {
+                    let settings = chain::Settings {
+                        threads,
+                        choice: opts.backend,
+                        quiet,
+                        checkpoints,
+                        input: None,
+                    };
+                    let mut points = points.lock().unwrap();
+                    Ran::Chain(chain::run(&mut points, outs, *from, *param, &settings))
+                }
+            }
+        },
+    );
+    for (task, result) in tasks.into_iter().zip(results) {
+        match (task, result) {
+            (Task::Run { entry, at, .. }, Ran::Run(r)) => {
+                let run = entries[entry].run_at_mut(at);
+                match *r {
+                    Ok(d) => run.report = Some(d.report),
+                    Err(e) => return Err(format!("{}: {e}", run.job.case.name)),
+                }
+            }
+            (
+                Task::Chain {
+                    entry,
+                    from,
+                    points,
+                    ..
+                },
+                Ran::Chain(r),
+            ) => {
+                let points = points.into_inner().unwrap();
+                let ran = r.map_err(|u| {
+                    format!(
+                        "{}: cannot be run: {} ({})",
+                        points[u.point].case.name, u.error, u.error.help
+                    )
+                })?;
+                for (k, r) in (from..).zip(ran) {
+                    let run = &mut entries[entry].points[k].1;
+                    let d = r
+                        .result
+                        .map_err(|err| format!("{}: {err}", r.job.case.name))?;
+                    run.job = r.job;
+                    run.report = Some(d.report);
+                }
+            }
+            _ => unreachable!("each task has its own kind of result"),
+        }
     }
     Ok(())
 }
