@@ -724,3 +724,33 @@ fn developed_periodic_expansion_has_zero_mean_pressure_continuous_around_the_mod
         );
     }
 }
+
+#[test]
+fn an_end_time_run_shorter_than_its_output_interval_reports_its_second_half() {
+    // The output interval (0.15 s) is longer than the run (0.1 s): the final
+    // flow rates average over the run's second half (the rows, a tenth of
+    // an interval each, that cover it), not over the start-up.
+    let c = checked_case(
+        &plates(
+            20,
+            "output \"out\" { vtk every 0.15 s flowrate at x = 0.2 mm }",
+        )
+        .replace("end 1 s", "end 0.1 s"),
+    );
+    let set = built(&c);
+    let dir = tempfile::tempdir().unwrap();
+    let (_, r) = run_on_cpu(&c, &set, dir.path());
+    assert_eq!(r.outcome, chan::run::Outcome::EndTime);
+    let f = &r.flow_rates;
+    let row = 0.015;
+    assert!(
+        f.final_window >= 0.5 * r.time - 1e-9 && f.final_window < 0.5 * r.time + row,
+        "window {} of a {} s run",
+        f.final_window,
+        r.time
+    );
+    // From rest the flow still rises: the second half's mean is above the
+    // mean of all the run's rows.
+    let all: f64 = f.values.iter().map(|v| v[0]).sum::<f64>() / f.values.len() as f64;
+    assert!(f.final_mean.as_ref().unwrap()[0] > all);
+}

@@ -368,12 +368,12 @@ impl<'a> Loop<'a> {
             self.frames.emit(backend.state(), label, self.domain)?;
         }
         // The final flow rates average over the steady monitor's window when
-        // the run stopped steady (the output interval can be longer than the
-        // whole run, and would take in the start-up), else over one output
-        // interval.
+        // the run stopped steady, else over one output interval, but never
+        // over more than the run's second half: an interval as long as the
+        // run would take in the start-up.
         let final_window = match outcome {
             Outcome::Steady { window, .. } => *window,
-            _ => self.schedule.interval,
+            _ => self.schedule.interval.min(0.5 * t),
         };
         self.sampler.finish(t, label, final_window);
         write_series(

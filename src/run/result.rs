@@ -68,9 +68,11 @@ pub struct FlowRates {
     pub times: Vec<f64>,
     /// `values[k][s]`: average over the interval ending at `times[k]`, station s.
     pub values: Vec<Vec<f64>>,
-    /// Per station, the mean over the last output interval: what the report
-    /// compares (a single short interval carries the noise of lattice
-    /// columns streaming through the stations in inlet/outlet cases).
+    /// Per station, the mean over the last output interval (over the run's
+    /// second half where that is shorter; over the steady window when the
+    /// run stopped steady): what the report compares (a single short
+    /// interval carries the noise of lattice columns streaming through the
+    /// stations in inlet/outlet cases).
     pub final_mean: Option<Vec<f64>>,
     /// Per station, the standard deviation of the recorded rows (each a
     /// tenth of an output interval) about `final_mean` over the same window:
