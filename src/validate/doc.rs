@@ -607,7 +607,7 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
         (Some(a), Some(_)) if a > 0.0 => format!(" (at least {:.1}× less)", a / o.window),
         _ => String::new(),
     };
-    let _ = writeln!(
+    let _ = write!(
         s,
         "\nTime to settle: from {} {} (of {} s); from {} {} (of {} s){ratio}.",
         word(own),
@@ -627,7 +627,7 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
     if let Some(p) = c.profiles {
         let _ = write!(
             s,
-            " Last frames' profiles: largest difference {:.2}% of u_max.",
+            " The last profiles the two runs recorded: largest difference {:.2}% of u_max.",
             p * 100.0
         );
     }

@@ -64,7 +64,7 @@ pub fn compare(own: &Run, other: &Run, rule: &OtherStart) -> Option<Comparison> 
             settling_time(other, rule.window, rule.band),
         ),
         simulated: (ra.simulated_time, rb.simulated_time),
-        profiles: profile_difference(ra, rb),
+        profiles: profile_difference(ra, rb, own.job.case.particles.spacing),
     })
 }
 
@@ -98,12 +98,23 @@ pub fn settling_time(run: &Run, window: f64, band: f64) -> Option<f64> {
     settled
 }
 
-/// The largest difference between the two runs' last profiles over the
-/// probes both have at the same points, over the first run's u_max.
-fn profile_difference(a: &crate::report::Report, b: &crate::report::Report) -> Option<f64> {
+/// The largest difference between the two runs' last profiles, bin by bin
+/// (a bin's coordinate is its particles' mean: the same bin where they are
+/// within half a spacing), over the first run's u_max.
+fn profile_difference(
+    a: &crate::report::Report,
+    b: &crate::report::Report,
+    dp: f64,
+) -> Option<f64> {
     let mut worst: Option<f64> = None;
     for (pa, pb) in a.final_profiles.iter().zip(&b.final_profiles) {
-        if pa.x != pb.x || pa.coord != pb.coord || pa.u.is_empty() {
+        let same_bins = pa.coord.len() == pb.coord.len()
+            && pa
+                .coord
+                .iter()
+                .zip(&pb.coord)
+                .all(|(x, y)| (x - y).abs() < 0.5 * dp);
+        if pa.x != pb.x || !same_bins || pa.u.is_empty() {
             return None;
         }
         let umax = pa.u.iter().fold(0.0f64, |m, u| m.max(u.abs()));
