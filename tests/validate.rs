@@ -760,10 +760,25 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
             "{row}: {diff}"
         );
     }
-    // The record keeps it, and a sweep cannot have one.
-    assert!(d
-        .join("docs/validation/runs/tiny/from_developed/flowrate.csv")
-        .is_file());
+    // Both runs kept their profile series: the profiles compare as means
+    // over each run's second half.
+    assert!(
+        line.contains("Profiles, each run's mean over its second half: largest difference"),
+        "{line}"
+    );
+    // The record keeps it, with the profile series, and a sweep cannot have one.
+    let kept = d.join("docs/validation/runs/tiny/from_developed");
+    assert!(kept.join("flowrate.csv").is_file());
+    let series = std::fs::read_dir(&kept)
+        .unwrap()
+        .flatten()
+        .filter(|f| {
+            f.file_name()
+                .to_string_lossy()
+                .starts_with("tiny_profile1_")
+        })
+        .count();
+    assert_eq!(series, 1);
     std::fs::write(
         d.join("m.toml"),
         entry.replace(

@@ -624,12 +624,24 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
             w * 100.0
         );
     }
-    if let Some(p) = c.profiles {
-        let _ = write!(
-            s,
-            " The last profiles the two runs recorded: largest difference {:.2}% of u_max.",
-            p * 100.0
-        );
+    match c.profiles {
+        Some((p, true)) => {
+            let _ = write!(
+                s,
+                " Profiles, each run's mean over its second half: largest difference {:.2}% of \
+                 u_max.",
+                p * 100.0
+            );
+        }
+        Some((p, false)) => {
+            let _ = write!(
+                s,
+                " The last profiles the two runs recorded (one run kept no profile series): \
+                 largest difference {:.2}% of u_max.",
+                p * 100.0
+            );
+        }
+        None => {}
     }
     let _ = writeln!(s, "\n");
 }

@@ -42,6 +42,24 @@ pub fn slab(run: &Run, x: f64) -> Result<Option<Slab>, String> {
     Ok((s.x == x).then_some(s))
 }
 
+/// A run's profile series in `dir`, by name (so by probe number).
+pub fn profile_files(dir: &Path, case: &str) -> Vec<PathBuf> {
+    let prefix = format!("{case}_profile");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| {
+            p.file_name()
+                .and_then(|n| n.to_str())
+                .is_some_and(|n| n.starts_with(&prefix) && n.ends_with(".csv"))
+        })
+        .collect();
+    files.sort();
+    files
+}
+
 /// Copy the results of every run read from the work directory into the
 /// record, replacing what the record held for that run.
 pub fn save(entries: &[EntryRuns], work: &Path, record: &Path) -> Result<(), String> {
@@ -66,6 +84,16 @@ pub fn save(entries: &[EntryRuns], work: &Path, record: &Path) -> Result<(), Str
                     }
                     Err(_) => {}
                 }
+            }
+            // The profile series (`NAME_profileK_….csv`), which the report
+            // keeps only the last of.
+            for stale in profile_files(&dest, &run.job.case.name) {
+                std::fs::remove_file(&stale).map_err(|err| io(&stale, err))?;
+            }
+            for from in profile_files(&run.source, &run.job.case.name) {
+                let to = dest.join(from.file_name().unwrap_or_default());
+                let bytes = std::fs::read(&from).map_err(|err| io(&from, err))?;
+                write_atomic(&to, &bytes).map_err(|err| io(&to, err))?;
             }
             let to = dest.join(SLAB);
             let slab = match e.entry.cross_section {

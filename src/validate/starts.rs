@@ -29,8 +29,10 @@ pub struct Comparison {
     /// Each run's simulated time.
     pub simulated: (f64, f64),
     /// Over the profiles both runs write: the largest difference between
-    /// their last profiles, as a fraction of the entry's run's u_max.
-    pub profiles: Option<f64>,
+    /// them, as a fraction of the entry's run's u_max; true where they are
+    /// the second halves' means (both runs' profile series kept), false
+    /// where only the last profiles could be compared.
+    pub profiles: Option<(f64, bool)>,
 }
 
 impl Comparison {
@@ -64,7 +66,11 @@ pub fn compare(own: &Run, other: &Run, rule: &OtherStart) -> Option<Comparison> 
             settling_time(other, rule.window, rule.band),
         ),
         simulated: (ra.simulated_time, rb.simulated_time),
-        profiles: profile_difference(ra, rb, own.job.case.particles.spacing),
+        profiles: series_difference(own, other)
+            .map(|d| (d, true))
+            .or_else(|| {
+                profile_difference(ra, rb, own.job.case.particles.spacing).map(|d| (d, false))
+            }),
     })
 }
 
@@ -130,4 +136,92 @@ fn profile_difference(
         worst = Some(worst.map_or(d, |w| w.max(d)));
     }
     worst
+}
+
+/// A profile series: the coordinates, and u at each recorded time.
+fn profile_series(path: &std::path::Path) -> Option<(Vec<f64>, Vec<(f64, Vec<f64>)>)> {
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut lines = text.lines();
+    let times: Vec<f64> = lines
+        .next()?
+        .split(',')
+        .skip(1)
+        .map(|h| {
+            h.trim()
+                .strip_prefix("u_at_t=")?
+                .strip_suffix('s')?
+                .parse()
+                .ok()
+        })
+        .collect::<Option<_>>()?;
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| {
+            l.split(',')
+                .map(|v| v.trim().parse().ok())
+                .collect::<Option<Vec<f64>>>()
+        })
+        .collect::<Option<_>>()?;
+    let coord = rows.iter().map(|r| r[0]).collect();
+    let columns = times
+        .iter()
+        .enumerate()
+        .map(|(k, &t)| {
+            (
+                t,
+                rows.iter()
+                    .map(|r| r.get(k + 1).copied().unwrap_or(f64::NAN))
+                    .collect(),
+            )
+        })
+        .collect();
+    Some((coord, columns))
+}
+
+/// u over a series' second half, bin by bin.
+fn second_half_profile(columns: &[(f64, Vec<f64>)]) -> Option<Vec<f64>> {
+    let end = columns.last()?.0;
+    let late: Vec<&Vec<f64>> = columns
+        .iter()
+        .filter(|c| c.0 >= 0.5 * end)
+        .map(|c| &c.1)
+        .collect();
+    let n = late.first()?.len();
+    Some(
+        (0..n)
+            .map(|i| late.iter().map(|u| u[i]).sum::<f64>() / late.len() as f64)
+            .collect(),
+    )
+}
+
+/// The largest difference between the two runs' second-half mean
+/// profiles over the entry's run's u_max, where both kept their series for
+/// every probe (same bins: within half a spacing).
+fn series_difference(own: &Run, other: &Run) -> Option<f64> {
+    let dp = own.job.case.particles.spacing;
+    let a = super::record::profile_files(&own.source, &own.job.case.name);
+    let b = super::record::profile_files(&other.source, &other.job.case.name);
+    if a.is_empty() || a.len() != b.len() {
+        return None;
+    }
+    let mut worst = 0.0f64;
+    for (pa, pb) in a.iter().zip(&b) {
+        let ((ca, sa), (cb, sb)) = (profile_series(pa)?, profile_series(pb)?);
+        let same =
+            ca.len() == cb.len() && ca.iter().zip(&cb).all(|(x, y)| (x - y).abs() < 0.5 * dp);
+        if !same {
+            return None;
+        }
+        let (ua, ub) = (second_half_profile(&sa)?, second_half_profile(&sb)?);
+        let umax = ua.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+        if umax == 0.0 {
+            return None;
+        }
+        let d = ua
+            .iter()
+            .zip(&ub)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0f64, f64::max);
+        worst = worst.max(d / umax);
+    }
+    Some(worst)
 }
