@@ -138,8 +138,11 @@ fn profile_difference(
     worst
 }
 
+/// u across a profile at each recorded time: (t, u per bin).
+type Columns = Vec<(f64, Vec<f64>)>;
+
 /// A profile series: the coordinates, and u at each recorded time.
-fn profile_series(path: &std::path::Path) -> Option<(Vec<f64>, Vec<(f64, Vec<f64>)>)> {
+fn profile_series(path: &std::path::Path) -> Option<(Vec<f64>, Columns)> {
     let text = std::fs::read_to_string(path).ok()?;
     let mut lines = text.lines();
     let times: Vec<f64> = lines
