@@ -652,8 +652,9 @@ fn an_interrupted_validation_writes_nothing_and_resumes() {
 
 /// The second-half mean of every station in a `flowrate.csv`, and the
 /// settling time of the page's rule (the end of the last `w` window whose
-/// mean is more than `band` from it), computed here on their own.
-fn settle(csv: &Path, w: f64, band: f64) -> (Vec<f64>, Option<f64>) {
+/// mean is more than `band` from `reference`, or from the second-half mean
+/// where none is given), computed here on their own.
+fn settle(csv: &Path, w: f64, band: f64, reference: Option<&[f64]>) -> (Vec<f64>, Option<f64>) {
     let rows: Vec<Vec<f64>> = std::fs::read_to_string(csv)
         .unwrap()
         .lines()
@@ -666,6 +667,7 @@ fn settle(csv: &Path, w: f64, band: f64) -> (Vec<f64>, Option<f64>) {
     let means: Vec<f64> = (0..n)
         .map(|s| late.iter().map(|r| r[s + 1]).sum::<f64>() / late.len() as f64)
         .collect();
+    let about = reference.map_or(means.clone(), |r| r.to_vec());
     let windows = (end / w).floor() as usize;
     let mut last_off = None;
     for k in 0..windows {
@@ -678,7 +680,7 @@ fn settle(csv: &Path, w: f64, band: f64) -> (Vec<f64>, Option<f64>) {
         }
         if (0..n).any(|s| {
             let m = inside.iter().map(|r| r[s + 1]).sum::<f64>() / inside.len() as f64;
-            (m / means[s] - 1.0).abs() > band
+            (m / about[s] - 1.0).abs() > band
         }) {
             last_off = Some(k);
         }
@@ -712,11 +714,13 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
     let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     assert!(doc.contains("### From rest and from developed"), "{doc}");
     assert!(doc.contains("to see the start"), "{doc}");
-    let own = settle(&d.join("runs/tiny/flowrate.csv"), 0.005, 0.02);
+    // Both against the longer run's (the one from rest, 0.06 s) second half.
+    let own = settle(&d.join("runs/tiny/flowrate.csv"), 0.005, 0.02, None);
     let other = settle(
         &d.join("runs/tiny/from_developed/flowrate.csv"),
         0.005,
         0.02,
+        Some(&own.0),
     );
     // From rest the plates take a viscous time to fill in; the developed
     // start is there from its first window.

@@ -578,8 +578,8 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
         s,
         "### From {} and from {}\n\n{}\n\nThe same case from both starts, each station's mean over \
          the second half of each run ± its standard deviation. Time to settle: the end of the \
-         last {} s window in which some station's mean lies more than {}% from its \
-         second-half mean.\n\n\
+         last {} s window in which some station's mean lies more than {}% from its mean \
+         over the second half of the longer run.\n\n\
          | station | from {} | from {} | difference |\n|---:|---:|---:|---:|",
         word(own),
         word(other),

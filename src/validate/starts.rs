@@ -6,9 +6,11 @@
 //! The settling rule: the series is cut into consecutive windows of W from
 //! t = 0; a run has settled at the end of the last window in which some
 //! station's mean lies outside the band b around that station's mean over
-//! the run's second half. Station samples scatter by 1–2% in inlet/outlet
-//! runs (the packing's columns passing a station), so W is long enough for
-//! a window's mean to be well inside b once the flow is steady.
+//! the second half of the longer of the two runs (the same reference for
+//! both: a short run's own second half may not be steady yet). Station
+//! samples scatter by 1–2% (the packing's columns passing a station), so W
+//! is long enough for a window's mean to be well inside b once the flow is
+//! steady.
 
 use super::manifest::OtherStart;
 use super::measure::series;
@@ -59,11 +61,17 @@ pub fn compare(own: &Run, other: &Run, rule: &OtherStart) -> Option<Comparison> 
         .map(|(p, q)| (p.0, (p.1, p.2), (q.1, q.2)))
         .collect();
     let (ra, rb) = (own.report.as_ref()?, other.report.as_ref()?);
+    let longer = if rb.simulated_time > ra.simulated_time {
+        &b
+    } else {
+        &a
+    };
+    let reference: Vec<f64> = longer.iter().map(|r| r.1).collect();
     Some(Comparison {
         stations,
         settled: (
-            settling_time(own, rule.window, rule.band),
-            settling_time(other, rule.window, rule.band),
+            settling_time(own, &reference, rule.window, rule.band),
+            settling_time(other, &reference, rule.window, rule.band),
         ),
         simulated: (ra.simulated_time, rb.simulated_time),
         profiles: series_difference(own, other)
@@ -79,10 +87,13 @@ fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64)>> {
     super::measure::second_half(run).map(|rows| rows.into_iter().map(|r| (r.0, r.1, r.2)).collect())
 }
 
-/// The settling rule over the run's `flowrate.csv`.
-pub fn settling_time(run: &Run, window: f64, band: f64) -> Option<f64> {
+/// The settling rule over the run's `flowrate.csv`, about the stations'
+/// reference means.
+pub fn settling_time(run: &Run, means: &[f64], window: f64, band: f64) -> Option<f64> {
     let (stations, rows) = series(run)?;
-    let means: Vec<f64> = second_half(run)?.iter().map(|r| r.1).collect();
+    if means.len() != stations.len() {
+        return None;
+    }
     let t_end = rows.last()?[0];
     let windows = (t_end / window).floor() as usize;
     let mut settled = Some(0.0);
