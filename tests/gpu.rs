@@ -259,6 +259,14 @@ const CPU_ONLY: &[(&str, &str)] = &[
         "a constant of the run, in the uniform block",
     ),
     (
+        "shifting_spaced_lattice_sum",
+        "the lattice sum's own loop, for the developed start's packing (before the engine)",
+    ),
+    (
+        "shifting_compression_gain",
+        "the developed start lays its packing with it, before the engine",
+    ),
+    (
         "shifting_rate",
         "a constant of the run (per second), in the uniform block",
     ),
