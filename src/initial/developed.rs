@@ -211,8 +211,8 @@ impl Packing {
         let eps = |x: f64| eos.drho(e.pressure(x)) / rho0 / gain;
         let (lo, n) = (span.0, Self::INTERVALS);
         let dx = (span.1 - span.0).max(domain.dp) / n as f64;
-        // The pressure is linear between the steps: trapezoids over 20,000
-        // intervals put ξ within 1e-9 dp of the integral.
+        // The pressure is linear between the steps, so trapezoids are exact
+        // but for the interval a step falls in (the EOS's curvature aside).
         let mut cumulative = vec![0.0; n + 1];
         for k in 0..n {
             let a = lo + k as f64 * dx;
