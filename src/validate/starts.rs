@@ -1,7 +1,8 @@
 //! One case from two starts (the manifest's `other_start`): the stations'
 //! means over each run's second half with their standard deviations, the
-//! difference between the starts, the last frame's profiles against each
-//! other, and the simulated time each start takes to settle.
+//! difference between the starts, their profiles against each other (the
+//! second halves' means where both runs kept the series, else the last
+//! ones), and the simulated time each start takes to settle.
 //!
 //! The settling rule: the series is cut into consecutive windows of W from
 //! t = 0; a run has settled at the end of the last window in which some
@@ -115,9 +116,27 @@ pub fn settling_time(run: &Run, means: &[f64], window: f64, band: f64) -> Option
     settled
 }
 
-/// The largest difference between the two runs' last profiles, bin by bin
-/// (a bin's coordinate is its particles' mean: the same bin where they are
-/// within half a spacing), over the first run's u_max.
+/// One profile against another on the same bins (a bin's coordinate is
+/// its particles' mean: the same bin where they are within half a
+/// spacing): the largest |difference| over the first's u_max.
+fn difference(ca: &[f64], ua: &[f64], cb: &[f64], ub: &[f64], dp: f64) -> Option<f64> {
+    let same = ca.len() == cb.len()
+        && ua.len() == ub.len()
+        && ca.iter().zip(cb).all(|(x, y)| (x - y).abs() < 0.5 * dp);
+    let umax = ua.iter().fold(0.0f64, |m, u| m.max(u.abs()));
+    if !same || umax == 0.0 {
+        return None;
+    }
+    let d = ua
+        .iter()
+        .zip(ub)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f64, f64::max);
+    Some(d / umax)
+}
+
+/// The largest difference between the two runs' last profiles over the
+/// first run's u_max.
 fn profile_difference(
     a: &crate::report::Report,
     b: &crate::report::Report,
@@ -125,25 +144,10 @@ fn profile_difference(
 ) -> Option<f64> {
     let mut worst: Option<f64> = None;
     for (pa, pb) in a.final_profiles.iter().zip(&b.final_profiles) {
-        let same_bins = pa.coord.len() == pb.coord.len()
-            && pa
-                .coord
-                .iter()
-                .zip(&pb.coord)
-                .all(|(x, y)| (x - y).abs() < 0.5 * dp);
-        if pa.x != pb.x || !same_bins || pa.u.is_empty() {
+        if pa.x != pb.x {
             return None;
         }
-        let umax = pa.u.iter().fold(0.0f64, |m, u| m.max(u.abs()));
-        if umax == 0.0 {
-            return None;
-        }
-        let d =
-            pa.u.iter()
-                .zip(&pb.u)
-                .map(|(x, y)| (x - y).abs())
-                .fold(0.0f64, f64::max)
-                / umax;
+        let d = difference(&pa.coord, &pa.u, &pb.coord, &pb.u, dp)?;
         worst = Some(worst.map_or(d, |w| w.max(d)));
     }
     worst
@@ -220,22 +224,8 @@ fn series_difference(own: &Run, other: &Run) -> Option<f64> {
     let mut worst = 0.0f64;
     for (pa, pb) in a.iter().zip(&b) {
         let ((ca, sa), (cb, sb)) = (profile_series(pa)?, profile_series(pb)?);
-        let same =
-            ca.len() == cb.len() && ca.iter().zip(&cb).all(|(x, y)| (x - y).abs() < 0.5 * dp);
-        if !same {
-            return None;
-        }
         let (ua, ub) = (second_half_profile(&sa)?, second_half_profile(&sb)?);
-        let umax = ua.iter().fold(0.0f64, |m, u| m.max(u.abs()));
-        if umax == 0.0 {
-            return None;
-        }
-        let d = ua
-            .iter()
-            .zip(&ub)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0f64, f64::max);
-        worst = worst.max(d / umax);
+        worst = worst.max(difference(&ca, &ua, &cb, &ub, dp)?);
     }
     Some(worst)
 }
