@@ -26,7 +26,7 @@
 /// pressure and velocity around a point r_m.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MirrorFit {
-    /// Σ w φ φᵀ, φ = (1, dx, dy, dz).
+    /// Σ w φ φᵀ, φ = (1, dx, dy, dz): symmetric, so only a ≤ b is summed.
     m: [[f64; 4]; 4],
     /// Σ w φ f for f = p, u, v, w.
     rhs: [[f64; 4]; 4],
@@ -40,7 +40,7 @@ impl MirrorFit {
         let f = [p, v[0], v[1], v[2]];
         for a in 0..4 {
             let wa = w * phi[a];
-            for b in 0..4 {
+            for b in a..4 {
                 self.m[a][b] += wa * phi[b];
             }
             for (k, fk) in f.iter().enumerate() {
@@ -70,36 +70,78 @@ impl MirrorFit {
         if w0 <= 0.0 {
             return (0.0, [0.0; 3]);
         }
-        let mut a = nalgebra::Matrix4::<f64>::from_fn(|i, j| self.m[i][j]);
-        if dim == 2 {
-            // No z: pad with an identity row and column.
-            for k in 0..3 {
-                a[(3, k)] = 0.0;
-                a[(k, 3)] = 0.0;
-            }
-            a[(3, 3)] = 1.0;
-        }
-        // Hadamard ratio det/Π diag: 1 for independent directions, → 0 when
-        // the neighbours lie on a line (or a point) and carry no slope.
-        let diag: f64 = (0..4).map(|i| a[(i, i)]).product();
-        let lu = a.lu();
-        let ok = diag > 0.0 && (lu.determinant() / diag) > 1e-6;
+        // The fit has 1 + dim unknowns (no z in 2D).
+        let n = dim + 1;
+        let chol = cholesky(&self.m, n);
         let mut out = [0.0f64; 4];
         for (k, o) in out.iter_mut().enumerate() {
-            let shepard = self.rhs[k][0] / w0;
-            let mut b = nalgebra::Vector4::from(self.rhs[k]);
-            if dim == 2 {
-                b[3] = 0.0;
-            }
-            *o = match ok.then(|| lu.solve(&b)).flatten() {
-                // Pressure: extrapolate to the wall particle; velocity: at the mirror.
-                Some(x) if k == 0 => x[0] + x[1] * offset[0] + x[2] * offset[1] + x[3] * offset[2],
-                Some(x) => x[0],
-                None => shepard,
+            *o = match &chol {
+                Some(l) => {
+                    let x = solve(l, &self.rhs[k], n);
+                    if k == 0 {
+                        // Pressure: extrapolate to the wall particle.
+                        x[0] + (1..n).map(|c| x[c] * offset[c - 1]).sum::<f64>()
+                    } else {
+                        // Velocity: at the mirror point.
+                        x[0]
+                    }
+                }
+                None => self.rhs[k][0] / w0,
             };
         }
         (out[0], [-out[1], -out[2], -out[3]])
     }
+}
+
+/// The Cholesky factor L (M = L Lᵀ, lower triangle) of the leading n × n
+/// block of the symmetric M whose upper triangle is given; None where the
+/// fit is ill-conditioned: the Hadamard ratio det/Π diag (Π Lᵢᵢ²/Mᵢᵢ, 1
+/// for independent directions, → 0 when the neighbours lie on a line or a
+/// point and carry no slope) at most 1e-6, or a pivot not positive.
+fn cholesky(m: &[[f64; 4]; 4], n: usize) -> Option<[[f64; 4]; 4]> {
+    let mut l = [[0.0f64; 4]; 4];
+    let mut ratio = 1.0;
+    for j in 0..n {
+        let mut d = m[j][j];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0 && m[j][j] > 0.0) {
+            return None;
+        }
+        ratio *= d / m[j][j];
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        for i in j + 1..n {
+            let mut s = m[j][i];
+            for k in 0..j {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / ljj;
+        }
+    }
+    (ratio > 1e-6).then_some(l)
+}
+
+/// x with L Lᵀ x = b (forward, then back substitution).
+fn solve(l: &[[f64; 4]; 4], b: &[f64; 4], n: usize) -> [f64; 4] {
+    let mut y = [0.0f64; 4];
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[i][k] * y[k];
+        }
+        y[i] = s / l[i][i];
+    }
+    let mut x = [0.0f64; 4];
+    for i in (0..n).rev() {
+        let mut s = y[i];
+        for k in i + 1..n {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s / l[i][i];
+    }
+    x
 }
 
 #[cfg(test)]
@@ -126,5 +168,41 @@ mod tests {
         let mut one = MirrorFit::default();
         one.add(2.0, [0.1, 0.2, 0.0], 5.0, [1.0, 0.0, 0.0]);
         assert_eq!(one.finish(2, [0.0, -1.0, 0.0]), (5.0, [-1.0, 0.0, 0.0]));
+    }
+
+    #[test]
+    fn mirror_fit_is_exact_for_linear_fields_in_3d_and_falls_back_on_a_line() {
+        // p = 1 + 2x − y + 3z, u = (y, 2z, −x) over a lattice above z = 0.
+        let p = |r: [f64; 3]| 1.0 + 2.0 * r[0] - r[1] + 3.0 * r[2];
+        let v = |r: [f64; 3]| [r[1], 2.0 * r[2], -r[0]];
+        let m = [0.3, -0.2, 1.5];
+        let mut fit = MirrorFit::default();
+        for i in -2..=2 {
+            for j in -2..=2 {
+                for k in 0..3 {
+                    let r = [i as f64, j as f64, k as f64 + 0.5];
+                    let d = [r[0] - m[0], r[1] - m[1], r[2] - m[2]];
+                    let w = 1.0 / (1.0 + d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
+                    fit.add(w, d, p(r), v(r));
+                }
+            }
+        }
+        let off = [0.0, 0.0, -3.0];
+        let (pw, vg) = fit.finish(3, off);
+        let at = [m[0] + off[0], m[1] + off[1], m[2] + off[2]];
+        assert!((pw - p(at)).abs() < 1e-12, "{pw} against {}", p(at));
+        for c in 0..3 {
+            assert!(
+                (vg[c] + v(m)[c]).abs() < 1e-12,
+                "{vg:?} against −{:?}",
+                v(m)
+            );
+        }
+        // Neighbours on a line along x carry no slope across it: Shepard.
+        let mut line = MirrorFit::default();
+        for i in -3..=3 {
+            line.add(1.0, [i as f64, 0.0, 0.0], 2.0, [1.0, 0.0, 0.0]);
+        }
+        assert_eq!(line.finish(3, off), (2.0, [-1.0, 0.0, 0.0]));
     }
 }

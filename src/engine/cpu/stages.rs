@@ -15,12 +15,11 @@ use rayon::prelude::*;
 struct FitSource<'a> {
     grid: &'a Grid,
     kernel: Kernel,
-    rho0: f64,
     r2max: f64,
     pos: &'a [[f64; 3]],
     vel: &'a [[f64; 3]],
-    drho: &'a [f64],
-    mass: &'a [f64],
+    /// Each particle's volume m/ρ, once per evaluation (not per pair).
+    vol: Vec<f64>,
     pressure: &'a [f64],
     kind: &'a [Kind],
 }
@@ -41,9 +40,8 @@ impl FitSource<'_> {
             if r2 >= self.r2max {
                 continue;
             }
-            let vol = self.mass[f] / (self.rho0 + self.drho[f]);
             fit.add(
-                self.kernel.w(r2.sqrt()) * vol,
+                self.kernel.w(r2.sqrt()) * self.vol[f],
                 d,
                 self.pressure[f],
                 self.vel[f],
@@ -77,16 +75,22 @@ impl CpuBackend {
     /// `wall_fits`.
     fn fit_source(&self) -> FitSource<'_> {
         let kernel = self.params.kernel;
+        let rho0 = self.params.eos.rho0;
         let s = &self.state;
+        let vol = self.pool.install(|| {
+            s.mass
+                .par_iter()
+                .zip(s.drho.par_iter())
+                .map(|(&m, &d)| m / (rho0 + d))
+                .collect()
+        });
         FitSource {
             grid: &self.grid,
             kernel,
-            rho0: self.params.eos.rho0,
             r2max: kernel.support() * kernel.support(),
             pos: &s.pos,
             vel: &s.vel,
-            drho: &s.drho,
-            mass: &s.mass,
+            vol,
             pressure: &s.pressure,
             kind: &s.kind,
         }

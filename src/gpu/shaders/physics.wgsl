@@ -187,7 +187,8 @@ fn mirror_fit_finish(fit: MirrorFit, dim: u32, offset: vec3<f32>) -> vec4<f32> {
 
 // (p at `offset`, v at the point) of the fit; the Shepard mean where the
 // fit has no slope; 0 without neighbours. Gaussian elimination with
-// partial pivoting (where the Rust takes nalgebra's LU).
+// partial pivoting (where the Rust takes a Cholesky factorisation of the
+// symmetric sums; the same fit, to rounding).
 fn mirror_fit_solve(fit: MirrorFit, dim: u32, offset: vec3<f32>) -> vec4<f32> {
     var a = fit.m;
     var b = fit.rhs;
