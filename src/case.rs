@@ -182,6 +182,10 @@ pub struct Physics {
     pub sound: SoundSpeed,
     /// Density diffusion coefficient δ (Molteni–Colagrossi); None = off.
     pub diffusion: Option<f64>,
+    /// Particle shifting (transport velocity) with the density relaxed
+    /// toward the kernel summation, as said; None = the case's default
+    /// (`Case::relaxes_density`).
+    pub shifting: Option<bool>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -403,8 +407,20 @@ impl Case {
     }
     /// Whether the run packs its particles (transport-velocity shifting) and
     /// relaxes its densities toward the kernel summation
-    /// (physics/shifting.rs): inlet/outlet cases, whose inflow opens voids.
+    /// (physics/shifting.rs): as `physics { shifting on|off }` says, by
+    /// default inlet/outlet cases, whose inflow opens voids.
     pub fn relaxes_density(&self) -> bool {
-        !self.is_periodic()
+        self.physics.shifting.unwrap_or(!self.is_periodic())
+    }
+
+    /// Whether a sweep of `param` runs its points one after another, each
+    /// from the last frame of the one before scaled by the ratio of their
+    /// values: a force or inflow sweep (Stokes flow is linear in its drive)
+    /// whose case does not start at rest and writes frames. A sweep from rest
+    /// runs its points side by side, each from rest.
+    pub fn points_chain(&self, param: SweepParam) -> bool {
+        matches!(param, SweepParam::Force | SweepParam::Velocity)
+            && self.initial != Initial::Rest
+            && self.output.vtk_every.is_some()
     }
 }

@@ -234,6 +234,71 @@ fn an_inlet_without_density_diffusion_is_a_warning() {
     assert!(warned(&periodic).is_empty());
 }
 
+/// A force sweep from a developed start without frames cannot chain its
+/// points: warned about at the sweep's first value, with the fix; with
+/// frames, or from rest, not. The summary says how the points run.
+#[test]
+fn a_sweep_that_cannot_chain_is_a_warning() {
+    let check = |src: &str| {
+        let checked = check_source(src);
+        assert!(checked.case.is_some(), "{:#?}", checked.diagnostics);
+        let warned: Vec<_> = checked
+            .diagnostics
+            .into_iter()
+            .filter(|d| d.code == "chan::sweep_unchained")
+            .collect();
+        let summary = chan::app::summary::case_summary(checked.case.as_ref().unwrap());
+        (warned, summary)
+    };
+    let src = std::fs::read_to_string(root().join("examples/duct3d_fre.chan")).unwrap();
+    assert!(src.contains("initial developed") && src.contains("    vtk every 1 s\n"));
+    let (w, summary) = check(&src);
+    assert!(w.is_empty(), "{w:#?}");
+    assert!(summary.contains("one after another"), "{summary}");
+    let without = src.replace("    vtk every 1 s\n", "    vtk off\n");
+    let (w, summary) = check(&without);
+    assert_eq!(w.len(), 1, "{w:#?}");
+    assert_eq!(w[0].severity, Severity::Warning);
+    assert_eq!(&without[w[0].span.0..w[0].span.1], "0.001 m/s2");
+    assert!(w[0].help.as_deref().unwrap().contains("vtk every"));
+    assert!(summary.contains("side by side"), "{summary}");
+    let (w, _) = check(&without.replace("initial developed\n", ""));
+    assert!(w.is_empty(), "{w:#?}");
+}
+
+/// `physics { shifting on|off }` decides the packing; without it, on with an
+/// inlet and off when periodic. The summary says which, and whether by default.
+#[test]
+fn shifting_is_the_cases_choice_with_a_default_by_its_boundaries() {
+    let case = |src: &str| {
+        let checked = check_source(src);
+        checked
+            .case
+            .unwrap_or_else(|| panic!("{:#?}", checked.diagnostics))
+    };
+    let periodic = std::fs::read_to_string(root().join("examples/plates2d_periodic.chan")).unwrap();
+    let inflow = std::fs::read_to_string(root().join("examples/expansion2d.chan")).unwrap();
+    for (src, default) in [(&periodic, false), (&inflow, true)] {
+        let c = case(src);
+        assert_eq!(c.relaxes_density(), default);
+        let summary = chan::app::summary::case_summary(&c);
+        let word = if default {
+            "on (the default"
+        } else {
+            "off (the default"
+        };
+        assert!(summary.contains(&format!("shifting {word}")), "{summary}");
+        for (say, on) in [("on", true), ("off", false)] {
+            let said = src.replacen("physics   {", &format!("physics   {{ shifting {say} "), 1);
+            assert_ne!(&said, src);
+            let c = case(&said);
+            assert_eq!(c.relaxes_density(), on, "{said}");
+            let summary = chan::app::summary::case_summary(&c);
+            assert!(summary.contains(&format!("shifting {say}\n")), "{summary}");
+        }
+    }
+}
+
 #[test]
 fn deny_warnings_turns_a_warning_into_exit_1() {
     let dir = tempfile::tempdir().unwrap();

@@ -134,6 +134,8 @@ const VOCAB: &[&str] = &[
     "sound",
     "auto",
     "diffusion",
+    "shifting",
+    "on",
     "off",
     "time",
     "integrator",

@@ -113,14 +113,10 @@ pub fn sweep_points(case: &Case, base: &str, param: SweepParam, values: &[f64]) 
 }
 
 /// Whether a sweep runs its points one after another, each from the last
-/// frame of the one before scaled by the ratio of their values: a force or
-/// inflow sweep (Stokes flow is linear in its drive) whose case does not
-/// start at rest and writes frames. A sweep from rest runs its points side
-/// by side, each from rest, as it always has.
+/// frame of the one before scaled by the ratio of their values
+/// ([`Case::points_chain`]).
 pub fn sweep_chains(case: &Case, param: SweepParam) -> bool {
-    matches!(param, SweepParam::Force | SweepParam::Velocity)
-        && case.initial != Initial::Rest
-        && case.output.vtk_every.is_some()
+    case.points_chain(param)
 }
 
 /// The start of `next` in a chain: the last frame of `prev`, whose run went

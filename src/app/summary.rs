@@ -96,7 +96,7 @@ pub fn case_summary(case: &Case) -> String {
     let ph = &case.physics;
     let _ = writeln!(
         o,
-        "  physics    viscosity {}, walls {}, sound {}, diffusion {}",
+        "  physics    viscosity {}, walls {}, sound {}, diffusion {}, shifting {}",
         match ph.viscosity {
             ViscosityModel::Laminar => "laminar".to_string(),
             ViscosityModel::Artificial { alpha } => format!("artificial α = {alpha}"),
@@ -112,6 +112,12 @@ pub fn case_summary(case: &Case) -> String {
         match ph.diffusion {
             None => "off".to_string(),
             Some(d) => format!("δ = {}", trim(d)),
+        },
+        match (case.relaxes_density(), ph.shifting.is_some()) {
+            (true, true) => "on",
+            (false, true) => "off",
+            (true, false) => "on (the default with an inlet)",
+            (false, false) => "off (the default when periodic)",
         }
     );
     let t = &case.time;
@@ -145,7 +151,16 @@ pub fn case_summary(case: &Case) -> String {
         None => size_and_cost(&mut o, case, "  "),
         Some(sw) => {
             let name = sw.param.name();
-            let _ = writeln!(o, "  sweep      {name} over {} values", sw.values.len());
+            let how = if case.points_chain(sw.param) {
+                "one after another, each from the last frame of the one before, scaled"
+            } else {
+                "side by side, each from its own start"
+            };
+            let _ = writeln!(
+                o,
+                "  sweep      {name} over {} values, {how}",
+                sw.values.len()
+            );
             for (k, &v) in sw.values.iter().enumerate() {
                 let pc = crate::geometry::sweep_point(case, sw.param, v).0;
                 let unit = match sw.param {

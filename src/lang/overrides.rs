@@ -56,6 +56,11 @@ pub const KEYS: &[(&str, Option<&str>, &str)] = &[
         Some("physics"),
         "density diffusion δ, e.g. diffusion=0.1 or diffusion=off",
     ),
+    (
+        "shifting",
+        Some("physics"),
+        "particle shifting, e.g. shifting=on or shifting=off",
+    ),
     ("walls", Some("channel"), "wall layers, e.g. walls=5"),
     (
         "start",

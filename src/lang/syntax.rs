@@ -362,6 +362,7 @@ fn rule_word(r: Rule) -> Option<&'static str> {
         k_dbc => "`dbc`",
         k_auto => "`auto`",
         k_off => "`off`",
+        k_on => "`on`",
         k_symplectic => "`symplectic`",
         k_verlet => "`verlet`",
         k_layers => "`layers`",

@@ -152,6 +152,7 @@ pub fn write_report(
             wall_model: format!("{:?}", case.physics.wall).to_lowercase(),
             diffusion: case.physics.diffusion,
             initial: case.initial.describe(),
+            shifting: Some(case.relaxes_density()),
         },
         outcome: result.outcome.clone(),
         stopped_because: stopped_because(result),

@@ -84,6 +84,18 @@ pub struct CaseSummary {
     /// written before it was recorded all started at rest).
     #[serde(default = "rest")]
     pub initial: String,
+    /// Whether the run packed its particles (`physics { shifting }`); None
+    /// in reports written before it was recorded, which all had it on with
+    /// an inlet and off when periodic.
+    #[serde(default)]
+    pub shifting: Option<bool>,
+}
+
+impl CaseSummary {
+    /// Whether the run packed its particles, in reports old and new.
+    pub fn shifted(&self) -> bool {
+        self.shifting.unwrap_or(!self.periodic)
+    }
 }
 
 fn rest() -> String {

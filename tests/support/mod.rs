@@ -95,6 +95,7 @@ pub fn case(
             wall: WallModel::NoSlip,
             sound: SoundSpeed::Auto,
             diffusion: None,
+            shifting: None,
         },
         time: Time {
             integrator: Integrator::Symplectic,

@@ -6,7 +6,7 @@
 use super::blocks::MAX_WALL_LAYERS;
 use super::plausible::DEFAULT_SMOOTHING;
 use super::Checker;
-use crate::case::Case;
+use crate::case::{Case, Initial, SweepParam};
 use crate::io::format::{num, sig};
 use crate::lang::diagnostic::Diagnostic;
 
@@ -135,5 +135,28 @@ impl Checker {
                 .help("add `diffusion 0.1` to `physics { ... }` (docs/physics.md, \"Density diffusion\")"),
             );
         }
+    }
+
+    /// A force or inflow sweep that does not start at rest chains its points
+    /// only when the case writes frames (`Case::points_chain`); without
+    /// them each point starts on its own, which a user asking for a
+    /// developed or warm start most likely did not mean.
+    pub(super) fn sweep_without_frames(&mut self, case: &Case) {
+        let (Some(sw), Some(&at)) = (&case.sweep, self.spans.sweep.first()) else {
+            return;
+        };
+        let drive = matches!(sw.param, SweepParam::Force | SweepParam::Velocity);
+        if !drive || case.initial == Initial::Rest || case.points_chain(sw.param) {
+            return;
+        }
+        self.report(
+            Diagnostic::warning(
+                "chan::sweep_unchained",
+                "the sweep's points run side by side, each from its own start: a chain from one point to the next needs frames",
+                at,
+            )
+            .label("no `vtk every` in `output`")
+            .help("add `vtk every <interval>` to `output { ... }` (an interval past `end` writes the start and the end only), so that each point starts from the one before, scaled"),
+        );
     }
 }

@@ -230,6 +230,7 @@ impl Checker {
         self.diagnostics
             .extend(plausible::check(&case, &self.spans));
         self.inflow_without_diffusion(&case);
+        self.sweep_without_frames(&case);
         // What compile and run would refuse, once the items themselves are right.
         if ok && !self.diagnostics.iter().any(Diagnostic::is_error) {
             self.feasible(&case, source);

@@ -74,7 +74,7 @@ pub(super) const PARTICLES: Block = Block {
 pub(super) const PHYSICS: Block = Block {
     name: "physics",
     label: "physics",
-    items: &["viscosity", "boundary", "sound", "diffusion"],
+    items: &["viscosity", "boundary", "sound", "diffusion", "shifting"],
 };
 pub(super) const TIME: Block = Block {
     name: "time",
@@ -173,6 +173,7 @@ const MARKERS: &[&str] = &[
     "artificial",
     "auto",
     "off",
+    "on",
     "verlet",
     "symplectic",
     "every",

@@ -1,5 +1,6 @@
 //! `physics { viscosity laminar|artificial α  boundary noslip|dbc
-//! sound auto|<speed>  diffusion off|δ }`, every item optional.
+//! sound auto|<speed>  diffusion off|δ  shifting on|off }`, every item
+//! optional.
 
 use super::ItemsSeen;
 use crate::case::{Physics, SoundSpeed, ViscosityModel, WallModel};
@@ -16,6 +17,7 @@ fn default_physics() -> Physics {
         wall: WallModel::NoSlip,
         sound: SoundSpeed::Auto,
         diffusion: None,
+        shifting: None,
     }
 }
 
@@ -37,6 +39,7 @@ impl Checker {
                 Rule::boundary_item => "boundary",
                 Rule::sound_item => "sound",
                 Rule::diffusion_item => "diffusion",
+                Rule::shifting_item => "shifting",
                 Rule::unknown_physics => {
                     self.unknown_keyword(item, &PHYSICS);
                     continue;
@@ -89,6 +92,9 @@ impl Checker {
                             None => bad = true,
                         }
                     }
+                }
+                Rule::shifting_item => {
+                    physics.shifting = Some(syntax::argument(item).as_rule() == Rule::k_on);
                 }
                 _ => {}
             }
