@@ -398,7 +398,7 @@ output \"res\" { vtk every 0.005 s  profile at x = 0.2 mm along z at y = 0.2 mm 
 ";
 
 #[test]
-fn the_cross_section_map_is_redrawn_from_the_record() {
+fn the_cross_section_maps_are_redrawn_from_the_record() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     std::fs::write(d.join("duct.chan"), DUCT).unwrap();
@@ -413,26 +413,43 @@ name = "duct"
 example = "duct.chan"
 title = "tiny duct"
 source = "Figure 13"
-cross_section = 2e-4
+cross_section = [2e-4, 3.6e-4]
 "#,
     )
     .unwrap();
     validate(d, false);
-    let fig = d.join("docs/validation/duct_cross_section.svg");
-    let svg = std::fs::read_to_string(&fig).unwrap();
-    let slab: serde_json::Value = serde_json::from_str(
+    let figs: Vec<_> = (1..=2)
+        .map(|k| d.join(format!("docs/validation/duct_cross_section_{k}.svg")))
+        .collect();
+    let svgs: Vec<String> = figs
+        .iter()
+        .map(|f| std::fs::read_to_string(f).unwrap())
+        .collect();
+    assert!(svgs[0].contains("x = 0.2 mm"), "{}", svgs[0]);
+    assert!(svgs[1].contains("x = 0.36 mm"), "{}", svgs[1]);
+    // A straight periodic duct is drawn against eq. (15a) for its force.
+    assert!(svgs[0].contains("right: eq. 15a)"), "{}", svgs[0]);
+    let slabs: serde_json::Value = serde_json::from_str(
         &std::fs::read_to_string(d.join("docs/validation/runs/duct/cross_section.json")).unwrap(),
     )
     .unwrap();
-    assert_eq!(slab["ny"], 10);
-    assert_eq!(slab["nz"], 10);
-    assert!(slab["u"].as_array().unwrap().iter().all(|u| u.is_number()));
-    // Without the run's frames, the record draws the same map.
+    let slabs = slabs.as_array().unwrap();
+    assert_eq!(slabs.len(), 2);
+    for slab in slabs {
+        assert_eq!(slab["ny"], 10);
+        assert_eq!(slab["nz"], 10);
+        assert!(slab["u"].as_array().unwrap().iter().all(|u| u.is_number()));
+    }
+    // Without the run's frames, the record draws the same maps.
     std::fs::remove_dir_all(d.join("runs")).unwrap();
-    std::fs::remove_file(&fig).unwrap();
+    for f in &figs {
+        std::fs::remove_file(f).unwrap();
+    }
     let stderr = validate(d, true);
     assert!(stderr.contains("every run read back"), "{stderr}");
-    assert_eq!(std::fs::read_to_string(&fig).unwrap(), svg);
+    for (f, svg) in figs.iter().zip(&svgs) {
+        assert_eq!(&std::fs::read_to_string(f).unwrap(), svg);
+    }
 }
 
 /// Periodic plates from the developed start, writing frames: a force sweep
@@ -650,47 +667,47 @@ fn an_interrupted_validation_writes_nothing_and_resumes() {
     assert!(d.join("docs/validation/runs/tiny/report.json").is_file());
 }
 
-/// The second-half mean of every station in a `flowrate.csv`, and the
-/// settling time of the page's rule (the end of the last `w` window whose
-/// mean is more than `band` from `reference`, or from the second-half mean
-/// where none is given), computed here on their own.
-fn settle(csv: &Path, w: f64, band: f64, reference: Option<&[f64]>) -> (Vec<f64>, Option<f64>) {
-    let rows: Vec<Vec<f64>> = std::fs::read_to_string(csv)
+/// A `flowrate.csv`'s rows (t, then Q per station).
+fn rows(csv: &Path) -> Vec<Vec<f64>> {
+    std::fs::read_to_string(csv)
         .unwrap()
         .lines()
         .skip(1)
         .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
-        .collect();
+        .collect()
+}
+
+/// Per station over the second half: the mean and the envelope (largest
+/// |sample / mean − 1|), computed here on their own.
+fn steady(rows: &[Vec<f64>]) -> Vec<(f64, f64)> {
     let end = rows.last().unwrap()[0];
-    let n = rows[0].len() - 1;
     let late: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] >= end / 2.0).collect();
-    let means: Vec<f64> = (0..n)
-        .map(|s| late.iter().map(|r| r[s + 1]).sum::<f64>() / late.len() as f64)
-        .collect();
-    let about = reference.map_or(means.clone(), |r| r.to_vec());
-    let windows = (end / w).floor() as usize;
-    let mut last_off = None;
-    for k in 0..windows {
-        let inside: Vec<&Vec<f64>> = rows
+    (1..rows[0].len())
+        .map(|s| {
+            let m = late.iter().map(|r| r[s]).sum::<f64>() / late.len() as f64;
+            let e = late
+                .iter()
+                .map(|r| (r[s] / m - 1.0).abs())
+                .fold(0.0, f64::max);
+            (m, e)
+        })
+        .collect()
+}
+
+/// The page's settling rule, on its own: the time of the first sample from
+/// which every later sample lies within the envelope, and whether it is the
+/// first sample at all.
+fn settle(rows: &[Vec<f64>], about: &[(f64, f64)]) -> (f64, bool) {
+    let out = |r: &Vec<f64>| {
+        about
             .iter()
-            .filter(|r| r[0] > k as f64 * w && r[0] <= (k + 1) as f64 * w)
-            .collect();
-        if inside.is_empty() {
-            continue;
-        }
-        if (0..n).any(|s| {
-            let m = inside.iter().map(|r| r[s + 1]).sum::<f64>() / inside.len() as f64;
-            (m / about[s] - 1.0).abs() > band
-        }) {
-            last_off = Some(k);
-        }
-    }
-    let settled = match last_off {
-        None => Some(0.0),
-        Some(k) if k + 1 == windows => None,
-        Some(k) => Some((k + 1) as f64 * w),
+            .enumerate()
+            .any(|(s, (m, e))| (r[s + 1] / m - 1.0).abs() > *e)
     };
-    (means, settled)
+    let first_in = (0..rows.len())
+        .find(|&k| !rows[k..].iter().any(out))
+        .expect("settled");
+    (rows[first_in][0], first_in == 0)
 }
 
 #[test]
@@ -707,7 +724,7 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
     let entry = "paper = \"p\"\npaper_hardware = \"h\"\n[[case]]\nname = \"tiny\"\n\
          example = \"tiny.chan\"\ntitle = \"tiny plates\"\nsource = \"s\"\n\
          [[case.target]]\nquantity = \"flow_rate\"\n\
-         [case.other_start]\ninitial = \"developed\"\nend_time = 0.03\nwindow = 0.005\nband = 0.02\n\
+         [case.other_start]\ninitial = \"developed\"\nend_time = 0.03\n\
          why = \"to see the start\"\n";
     std::fs::write(d.join("m.toml"), entry).unwrap();
     validate(d, false);
@@ -715,27 +732,25 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
     assert!(doc.contains("### From rest and from developed"), "{doc}");
     assert!(doc.contains("to see the start"), "{doc}");
     // Both against the longer run's (the one from rest, 0.06 s) second half.
-    let own = settle(&d.join("runs/tiny/flowrate.csv"), 0.005, 0.02, None);
-    let other = settle(
-        &d.join("runs/tiny/from_developed/flowrate.csv"),
-        0.005,
-        0.02,
-        Some(&own.0),
+    let (rest, developed) = (
+        rows(&d.join("runs/tiny/flowrate.csv")),
+        rows(&d.join("runs/tiny/from_developed/flowrate.csv")),
     );
+    let about = steady(&rest);
+    let own: Vec<f64> = about.iter().map(|s| s.0).collect();
+    let other: Vec<f64> = steady(&developed).iter().map(|s| s.0).collect();
+    let (a, b) = (settle(&rest, &about), settle(&developed, &about));
     // From rest the plates take a viscous time to fill in; the developed
-    // start is there from its first window.
-    let (a, b) = (own.1.unwrap(), other.1.unwrap());
-    assert!(a > 0.0 && b < a, "rest {a} s, developed {b} s");
+    // start is nearer the answer from the start.
+    assert!(!a.1 && b.0 < a.0, "rest {a:?}, developed {b:?}");
     let line = doc
         .lines()
         .find(|l| l.starts_with("Time to settle:"))
         .unwrap_or_else(|| panic!("{doc}"));
-    let shown = |t: f64| {
-        if t == 0.0 {
-            "within the band from the first window (≤ 5e-3 s)".to_string()
-        } else {
-            format!("{} s", chan::io::format::figure(t))
-        }
+    let fig = chan::io::format::figure;
+    let shown = |(t, first): (f64, bool)| match first {
+        true => format!("inside from its first sample (t = {} s)", fig(t)),
+        false => format!("{} s", fig(t)),
     };
     assert!(
         line.contains(&format!("from rest {} (of 0.06 s)", shown(a))),
@@ -745,19 +760,19 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
         line.contains(&format!("from developed {} (of 0.03 s)", shown(b))),
         "{line}"
     );
-    if b == 0.0 {
-        assert!(
-            line.contains(&format!("(at least {:.1}× less)", a / 0.005)),
-            "{line}"
-        );
-    }
+    let less = match (b.1, a.0 / b.0) {
+        (true, r) => format!("(at least {r:.1}× less)"),
+        (false, r) if (r - 1.0).abs() < 0.05 => "(the same)".to_string(),
+        (false, r) => format!("({r:.1}× less)"),
+    };
+    assert!(line.contains(&less), "{line}");
     // One row per station: the two means and their difference.
     for (k, x) in ["0.1 mm", "0.3 mm"].iter().enumerate() {
         let row = doc
             .lines()
             .find(|l| l.starts_with(&format!("| {x} | ")) && l.matches('±').count() == 2)
             .unwrap_or_else(|| panic!("no row for {x} in\n{doc}"));
-        let diff = other.0[k] / own.0[k] - 1.0;
+        let diff = other[k] / own[k] - 1.0;
         assert!(
             row.trim_end()
                 .ends_with(&format!("{:+.2}% |", diff * 100.0)),

@@ -439,12 +439,17 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
             figures::stations(e, &en.title),
         )?;
     }
-    if let Some(x) = en.cross_section {
+    for (k, &x) in en.cross_section.iter().enumerate() {
         let fig = match super::record::slab(base, x)? {
             Some(slab) => figures::cross_section(base, &slab, &en.title),
             None => Ok(None),
         };
-        draw(format!("{}_cross_section.svg", en.name), fig)?;
+        // One map keeps its old name; several are numbered in the list's order.
+        let name = match en.cross_section.len() {
+            1 => format!("{}_cross_section.svg", en.name),
+            _ => format!("{}_cross_section_{}.svg", en.name, k + 1),
+        };
+        draw(name, fig)?;
     }
     if !e.convergence.is_empty() {
         convergence(s, e);
@@ -521,9 +526,10 @@ fn second_half(s: &mut String, run: &Run) {
          | station | last window | mean, second half | standard deviation | reference |\n\
          |---:|---:|---:|---:|---|",
         num(0.5 * t_end),
-        rows.first().map_or(0, |r| r.3)
+        rows.first().map_or(0, |r| r.samples)
     );
-    for (k, (x, mean, sd, _)) in rows.iter().enumerate() {
+    for (k, h) in rows.iter().enumerate() {
+        let (x, mean, sd) = (&h.x, &h.mean, &h.sd);
         let rel = |v: f64| match refs.get(k).copied().flatten() {
             Some(q) if q != 0.0 => format!(" ({})", pct(v / q - 1.0)),
             _ => String::new(),
@@ -557,7 +563,7 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
         let d = r.job.case.initial.describe();
         d.split(' ').next().unwrap_or_default().to_string()
     };
-    let Some(c) = super::starts::compare(own, other, o) else {
+    let Some(c) = super::starts::compare(own, other) else {
         let _ = writeln!(
             s,
             "From {} as well: not run yet ({}).\n",
@@ -566,26 +572,22 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
         );
         return;
     };
-    let settled = |t: Option<f64>, end: f64| match t {
-        Some(0.0) => format!(
-            "within the band from the first window (≤ {} s)",
-            num(o.window)
-        ),
-        Some(t) => format!("{} s", num(t)),
+    let settled = |t: Option<super::starts::Settled>, end: f64| match t {
+        Some(t) if t.from_first => format!("inside from its first sample (t = {} s)", num(t.t)),
+        Some(t) => format!("{} s", num(t.t)),
         None => format!("not within {} s", num(end)),
     };
     let _ = writeln!(
         s,
         "### From {} and from {}\n\n{}\n\nThe same case from both starts, each station's mean over \
-         the second half of each run ± its standard deviation. Time to settle: the end of the \
-         last {} s window in which some station's mean lies more than {}% from its mean \
-         over the second half of the longer run.\n\n\
+         the second half of each run ± its standard deviation. Time to settle: the first sample \
+         from which every later sample of every station lies within the steady flow's own \
+         scatter (per station, the largest deviation of a sample from the mean over the second \
+         half of the longer run).\n\n\
          | station | from {} | from {} | difference |\n|---:|---:|---:|---:|",
         word(own),
         word(other),
         o.why.trim().replace('\n', " "),
-        num(o.window),
-        num(o.band * 100.0),
         word(own),
         word(other),
     );
@@ -602,9 +604,16 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
         );
     }
     let ratio = match c.settled {
-        (Some(a), Some(b)) if b > 0.0 => format!(" ({:.1}× less)", a / b),
-        // Settled within its first window: the rule resolves no better.
-        (Some(a), Some(_)) if a > 0.0 => format!(" (at least {:.1}× less)", a / o.window),
+        // Settled by its first sample: the rule resolves no better.
+        (Some(a), Some(b)) if !a.from_first && b.from_first => {
+            format!(" (at least {:.1}× less)", a.t / b.t)
+        }
+        (Some(a), Some(b)) if !a.from_first && !b.from_first => match a.t / b.t {
+            // Within 5% of each other: neither start settles faster.
+            r if (r - 1.0).abs() < 0.05 => " (the same)".to_string(),
+            r if r > 1.0 => format!(" ({r:.1}× less)"),
+            r => format!(" ({:.1}× more)", 1.0 / r),
+        },
         _ => String::new(),
     };
     let _ = write!(

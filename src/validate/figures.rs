@@ -316,7 +316,11 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
     let bars: Vec<f64> = e
         .baseline()
         .and_then(super::measure::second_half)
-        .map(|rows| rows.iter().flat_map(|r| [r.1 - r.2, r.1 + r.2]).collect())
+        .map(|rows| {
+            rows.iter()
+                .flat_map(|r| [r.mean - r.sd, r.mean + r.sd])
+                .collect()
+        })
         .unwrap_or_default();
     let (y0, y1) = range(
         all()
@@ -376,16 +380,18 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
         if let Some(rows) = e.baseline().and_then(super::measure::second_half) {
             let grey = RGBColor(120, 120, 120);
             chart
-                .draw_series(rows.iter().map(|&(x, m, sd, _)| {
-                    ErrorBar::new_vertical(
-                        x * 1e3,
-                        (m - sd) * sy,
-                        m * sy,
-                        (m + sd) * sy,
-                        grey.stroke_width(1),
-                        8,
-                    )
-                }))
+                .draw_series(rows.iter().map(
+                    |&super::measure::HalfMean { x, mean: m, sd, .. }| {
+                        ErrorBar::new_vertical(
+                            x * 1e3,
+                            (m - sd) * sy,
+                            m * sy,
+                            (m + sd) * sy,
+                            grey.stroke_width(1),
+                            8,
+                        )
+                    },
+                ))
                 .map_err(err)?
                 .label("second half of the run: mean ± s.d.")
                 .legend(move |(x, y)| {
@@ -433,7 +439,8 @@ fn colour(t: f64) -> RGBColor {
 }
 
 /// u(y, z) of the fluid on one cross-section (`slab`, binned on the
-/// lattice), next to eq. (15a) with the same mean.
+/// lattice), next to eq. (15a): for the force of a straight periodic duct,
+/// else carrying the stations' reference flow rate.
 pub fn cross_section(run: &Run, slab: &Slab, title: &str) -> Svg {
     let Some(r) = run.report.as_ref() else {
         return Ok(None);
@@ -457,11 +464,25 @@ pub fn cross_section(run: &Run, slab: &Slab, title: &str) -> Svg {
         return Ok(None);
     }
     let (w, h) = (reg.y.1 - reg.y.0, reg.z.1 - reg.z.0);
-    let duct = Duct {
+    // A straight periodic duct: eq. (15a) for its force, the accuracy test.
+    // Anything else: the same profile carrying the flow every station should
+    // (the inflow, or the lubrication estimate), for the shape alone.
+    let mut duct = Duct {
         width: w,
         height: h,
-        g: r.case.body_force,
+        g: 1.0,
         nu: r.case.viscosity,
+    };
+    let straight = run.job.case.is_periodic() && run.job.case.channel.segments.len() == 1;
+    let reference = if straight {
+        duct.g = r.case.body_force;
+        "eq. 15a".to_string()
+    } else {
+        let Some((q, _)) = super::measure::station_reference(run) else {
+            return Ok(None);
+        };
+        duct.g = q / duct.flow_rate();
+        format!("eq. 15a carrying Q = {} m³/s", num(q))
     };
     let centre = |j: usize, l: usize| {
         (
@@ -495,7 +516,7 @@ pub fn cross_section(run: &Run, slab: &Slab, title: &str) -> Svg {
         let (top, rest) = root.split_vertically(40);
         top.draw(&Text::new(
             format!(
-                "{title}: u(y, z) at x = {}, t = {} s (left: chan, fluid within dp of x; right: eq. 15a); max |Δu| = {:.1}% of u_max",
+                "{title}: u(y, z) at x = {}, t = {} s (left: chan, fluid within dp of x; right: {reference}); max |Δu| = {:.1}% of u_max",
                 length(x),
                 num(t),
                 worst * 100.0

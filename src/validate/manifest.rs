@@ -45,8 +45,10 @@ pub struct Entry {
     /// Further spacings for a convergence study (the entry's own is one more).
     #[serde(default)]
     pub convergence: Vec<f64>,
-    /// x of a cross-section colour map of u (Figure 13), m.
-    pub cross_section: Option<f64>,
+    /// x of each cross-section colour map of u (Figures 13, 20, 23), m: one
+    /// number or a list.
+    #[serde(default, deserialize_with = "one_or_many")]
+    pub cross_section: Vec<f64>,
     /// The same case run from another start too, compared on the page
     /// (`starts`).
     pub other_start: Option<OtherStart>,
@@ -69,11 +71,6 @@ pub struct OtherStart {
     pub end_time: Option<f64>,
     /// Why it runs and for how long.
     pub why: String,
-    /// The averaging window of the settling rule, s.
-    pub window: f64,
-    /// The settling rule's band: every later window's mean within this
-    /// fraction of the run's own second-half mean.
-    pub band: f64,
 }
 
 /// A start a comparison can use.
@@ -175,4 +172,26 @@ impl Manifest {
         }
         Ok(m)
     }
+}
+
+/// One value or a list of them, in a manifest or a record.
+#[derive(Deserialize)]
+#[serde(untagged)]
+pub(super) enum OneOrMany<T> {
+    One(T),
+    Many(Vec<T>),
+}
+
+impl<T> OneOrMany<T> {
+    pub(super) fn into_vec(self) -> Vec<T> {
+        match self {
+            OneOrMany::One(x) => vec![x],
+            OneOrMany::Many(v) => v,
+        }
+    }
+}
+
+/// A number or a list of numbers.
+fn one_or_many<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    Ok(OneOrMany::deserialize(d)?.into_vec())
 }

@@ -294,11 +294,22 @@ pub fn series(run: &Run) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
     Some((stations, rows))
 }
 
+/// One station's Q over the second half of a run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HalfMean {
+    pub x: f64,
+    pub mean: f64,
+    /// Standard deviation of the samples.
+    pub sd: f64,
+    pub samples: usize,
+    /// The largest |sample / mean − 1|: how far the flow scatters there.
+    pub worst: f64,
+}
+
 /// Per station, Q over the second half of the run, from its
-/// `flowrate.csv`: (x, mean, standard deviation, samples). The report's
-/// values are the last averaging window's; these show how much that
-/// window can differ from a longer one.
-pub fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64, usize)>> {
+/// `flowrate.csv`. The report's values are the last averaging window's;
+/// these show how much that window can differ from a longer one.
+pub fn second_half(run: &Run) -> Option<Vec<HalfMean>> {
     let (stations, rows) = series(run)?;
     let t_end = rows.last()?[0];
     let late: Vec<&Vec<f64>> = rows.iter().filter(|row| row[0] >= 0.5 * t_end).collect();
@@ -317,7 +328,17 @@ pub fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64, usize)>> {
                     .map(|row| (row[k + 1] - mean).powi(2))
                     .sum::<f64>()
                     / n;
-                (x, mean, var.sqrt(), late.len())
+                let worst = late
+                    .iter()
+                    .map(|row| (row[k + 1] / mean - 1.0).abs())
+                    .fold(0.0, f64::max);
+                HalfMean {
+                    x,
+                    mean,
+                    sd: var.sqrt(),
+                    samples: late.len(),
+                    worst,
+                }
             })
             .collect(),
     )

@@ -38,8 +38,33 @@ pub fn slab(run: &Run, x: f64) -> Result<Option<Slab>, String> {
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(None);
     };
-    let s: Slab = serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    Ok((s.x == x).then_some(s))
+    Ok(slabs(&text)
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .into_iter()
+        .find(|s| s.x == x))
+}
+
+/// The record's cross-sections: a list of them (or one, as records written
+/// before several were kept).
+fn slabs(text: &str) -> Result<Vec<Slab>, serde_json::Error> {
+    Ok(serde_json::from_str::<super::manifest::OneOrMany<Slab>>(text)?.into_vec())
+}
+
+/// Whether the run's directory still holds the report it was read back with.
+fn still_there(run: &Run) -> bool {
+    let now = std::fs::read_to_string(run.source.join("report.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<crate::report::Report>(&t).ok());
+    match (now, &run.report) {
+        // serde_json reads a float back to within an ulp, not always exactly.
+        (Some(a), Some(b)) => {
+            let same = |x: f64, y: f64| (x - y).abs() <= 1e-12 * x.abs().max(y.abs());
+            a.steps == b.steps
+                && same(a.simulated_time, b.simulated_time)
+                && same(a.wall_seconds, b.wall_seconds)
+        }
+        _ => false,
+    }
 }
 
 /// A run's profile series in `dir`, by name (so by probe number).
@@ -72,6 +97,17 @@ pub fn save(entries: &[EntryRuns], work: &Path, record: &Path) -> Result<(), Str
             let Some(dest) = place(run, work, record) else {
                 continue;
             };
+            // The work directory may have been emptied and reused by another
+            // run since it was read back (another `chan validate` at the same
+            // time): copy only what is still the run that was read.
+            if !still_there(run) {
+                eprintln!(
+                    "{}: its work directory {} no longer holds the run read back from it; its record is left as it was",
+                    run.job.case.name,
+                    run.source.display()
+                );
+                continue;
+            }
             std::fs::create_dir_all(&dest).map_err(|err| io(&dest, err))?;
             for f in FILES {
                 let (from, to) = (run.source.join(f), dest.join(f));
@@ -96,13 +132,13 @@ pub fn save(entries: &[EntryRuns], work: &Path, record: &Path) -> Result<(), Str
                 write_atomic(&to, &bytes).map_err(|err| io(&to, err))?;
             }
             let to = dest.join(SLAB);
-            let slab = match e.entry.cross_section {
-                Some(x) if e.baseline().is_some_and(|b| std::ptr::eq(b, run)) => {
-                    measure::slab(run, x)?
+            let mut kept = Vec::new();
+            if e.baseline().is_some_and(|b| std::ptr::eq(b, run)) {
+                for &x in &e.entry.cross_section {
+                    kept.extend(measure::slab(run, x)?);
                 }
-                _ => None,
-            };
-            match slab {
+            }
+            match (!kept.is_empty()).then_some(kept) {
                 Some(s) => {
                     let text = serde_json::to_string(&s).map_err(|err| err.to_string())?;
                     write_atomic(&to, text.as_bytes()).map_err(|err| io(&to, err))?

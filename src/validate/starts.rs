@@ -4,21 +4,31 @@
 //! second halves' means where both runs kept the series, else the last
 //! ones), and the simulated time each start takes to settle.
 //!
-//! The settling rule: the series is cut into consecutive windows of W from
-//! t = 0; a run has settled at the end of the last window in which some
-//! station's mean lies outside the band b around that station's mean over
-//! the second half of the longer of the two runs (the same reference for
-//! both: a short run's own second half may not be steady yet). Station
-//! samples scatter by 1–2% (the packing's columns passing a station), so W
-//! is long enough for a window's mean to be well inside b once the flow is
-//! steady.
+//! The settling rule: the steady flow is the second half of the longer of
+//! the two runs (the same for both: a short run's own second half may not be
+//! steady yet). Per station, its envelope is the largest relative deviation
+//! of any of those samples from their mean: how far the steady flow itself
+//! scatters (the packing's columns passing a station, 1–2% per sample). A
+//! run has settled at its first sample from which every later sample of
+//! every station lies within the envelope. No band or window is chosen: the
+//! rule resolves to the sampling interval, and a start that is inside from
+//! its first sample is said to be so.
 
-use super::manifest::OtherStart;
-use super::measure::series;
+use super::measure::{second_half, series, HalfMean};
 use super::Run;
 
 /// A mean over a run's second half and its standard deviation.
 pub type Mean = (f64, f64);
+
+/// When a run settled: the time of its first sample from which every later
+/// one lies within the steady envelope, and whether that is its first
+/// sample at all (then it settled no later than that: the rule's
+/// resolution).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settled {
+    pub t: f64,
+    pub from_first: bool,
+}
 
 /// The comparison of the entry's run (`own`) with its other start.
 #[derive(Debug, Clone, PartialEq)]
@@ -28,7 +38,7 @@ pub struct Comparison {
     pub stations: Vec<(f64, Mean, Mean)>,
     /// Simulated time to settle (the rule above): the entry's run, the
     /// other start's. None where the run never settled.
-    pub settled: (Option<f64>, Option<f64>),
+    pub settled: (Option<Settled>, Option<Settled>),
     /// Each run's simulated time.
     pub simulated: (f64, f64),
     /// Over the profiles both runs write: the largest difference between
@@ -50,7 +60,7 @@ impl Comparison {
 }
 
 /// The comparison, when both runs have a report and a flow-rate series.
-pub fn compare(own: &Run, other: &Run, rule: &OtherStart) -> Option<Comparison> {
+pub fn compare(own: &Run, other: &Run) -> Option<Comparison> {
     let a = second_half(own)?;
     let b = second_half(other)?;
     if a.len() != b.len() {
@@ -59,21 +69,18 @@ pub fn compare(own: &Run, other: &Run, rule: &OtherStart) -> Option<Comparison> 
     let stations = a
         .iter()
         .zip(&b)
-        .map(|(p, q)| (p.0, (p.1, p.2), (q.1, q.2)))
+        .map(|(p, q)| (p.x, (p.mean, p.sd), (q.mean, q.sd)))
         .collect();
     let (ra, rb) = (own.report.as_ref()?, other.report.as_ref()?);
-    let longer = if rb.simulated_time > ra.simulated_time {
+    // The longer run's second half is the steady flow for both.
+    let steady = if rb.simulated_time > ra.simulated_time {
         &b
     } else {
         &a
     };
-    let reference: Vec<f64> = longer.iter().map(|r| r.1).collect();
     Some(Comparison {
         stations,
-        settled: (
-            settling_time(own, &reference, rule.window, rule.band),
-            settling_time(other, &reference, rule.window, rule.band),
-        ),
+        settled: (settling_time(own, steady), settling_time(other, steady)),
         simulated: (ra.simulated_time, rb.simulated_time),
         profiles: series_difference(own, other)
             .map(|d| (d, true))
@@ -83,37 +90,30 @@ pub fn compare(own: &Run, other: &Run, rule: &OtherStart) -> Option<Comparison> 
     })
 }
 
-/// Per station over the run's second half: (x, mean, standard deviation).
-fn second_half(run: &Run) -> Option<Vec<(f64, f64, f64)>> {
-    super::measure::second_half(run).map(|rows| rows.into_iter().map(|r| (r.0, r.1, r.2)).collect())
-}
-
-/// The settling rule over the run's `flowrate.csv`, about the stations'
-/// reference means.
-pub fn settling_time(run: &Run, means: &[f64], window: f64, band: f64) -> Option<f64> {
+/// The settling rule over the run's `flowrate.csv`, about the steady
+/// flow's mean and envelope (`HalfMean::worst`) per station.
+pub fn settling_time(run: &Run, steady: &[HalfMean]) -> Option<Settled> {
     let (stations, rows) = series(run)?;
-    if means.len() != stations.len() {
+    if steady.len() != stations.len() {
         return None;
     }
-    let t_end = rows.last()?[0];
-    let windows = (t_end / window).floor() as usize;
-    let mut settled = Some(0.0);
-    for k in 0..windows {
-        let (lo, hi) = (k as f64 * window, (k + 1) as f64 * window);
-        let inside: Vec<&Vec<f64>> = rows.iter().filter(|r| r[0] > lo && r[0] <= hi).collect();
-        if inside.is_empty() {
-            continue;
-        }
-        let off = (0..stations.len()).any(|s| {
-            let m = inside.iter().map(|r| r[s + 1]).sum::<f64>() / inside.len() as f64;
-            ((m - means[s]) / means[s]).abs() > band
-        });
-        if off {
-            // The last window may still be off: then it has not settled.
-            settled = (k + 1 < windows).then_some(hi);
-        }
+    let outside = |r: &Vec<f64>| {
+        steady
+            .iter()
+            .enumerate()
+            .any(|(s, h)| (r[s + 1] / h.mean - 1.0).abs() > h.worst)
+    };
+    match rows.iter().rposition(outside) {
+        None => rows.first().map(|r| Settled {
+            t: r[0],
+            from_first: true,
+        }),
+        // The last sample is outside: it has not settled.
+        Some(k) => rows.get(k + 1).map(|r| Settled {
+            t: r[0],
+            from_first: false,
+        }),
     }
-    settled
 }
 
 /// One profile against another on the same bins (a bin's coordinate is
