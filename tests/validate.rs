@@ -724,6 +724,8 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
     let entry = "paper = \"p\"\npaper_hardware = \"h\"\n[[case]]\nname = \"tiny\"\n\
          example = \"tiny.chan\"\ntitle = \"tiny plates\"\nsource = \"s\"\n\
          [[case.target]]\nquantity = \"flow_rate\"\n\
+         [[case.target]]\nquantity = \"station_flow_rate\"\nat = 3e-4\n\
+         [[case.target]]\nquantity = \"station_spread\"\n\
          [case.other_start]\ninitial = \"developed\"\nend_time = 0.03\n\
          why = \"to see the start\"\n";
     std::fs::write(d.join("m.toml"), entry).unwrap();
@@ -766,12 +768,34 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
         (false, r) => format!("({r:.1}× less)"),
     };
     assert!(line.contains(&less), "{line}");
-    // One row per station: the two means and their difference.
+    // The standard error of a second half's mean at station k, from the
+    // means of five consecutive batches of its samples.
+    let se = |rows: &[Vec<f64>], k: usize| {
+        let end = rows.last().unwrap()[0];
+        let late: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[0] >= end / 2.0)
+            .map(|r| r[k + 1])
+            .collect();
+        let per = late.len() / 5;
+        let means: Vec<f64> = (0..5)
+            .map(|b| late[b * per..(b + 1) * per].iter().sum::<f64>() / per as f64)
+            .collect();
+        let m = means.iter().sum::<f64>() / 5.0;
+        (means.iter().map(|v| (v - m).powi(2)).sum::<f64>() / 4.0 / 5.0).sqrt()
+    };
+    // One row per station: the two means, twice the standard error of
+    // their difference, and the difference.
     for (k, x) in ["0.1 mm", "0.3 mm"].iter().enumerate() {
         let row = doc
             .lines()
             .find(|l| l.starts_with(&format!("| {x} | ")) && l.matches('±').count() == 2)
             .unwrap_or_else(|| panic!("no row for {x} in\n{doc}"));
+        let two_se = 2.0 * (se(&rest, k).powi(2) + se(&developed, k).powi(2)).sqrt() / own[k];
+        assert!(
+            row.contains(&format!("| {:.2}% |", 100.0 * two_se)),
+            "{row}: {two_se}"
+        );
         let diff = other[k] / own[k] - 1.0;
         assert!(
             row.trim_end()
@@ -779,6 +803,42 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
             "{row}: {diff}"
         );
     }
+    // The run went to its end time: its targets are judged on the second
+    // half's means, the standard deviation beside them, and the spread's
+    // floor is one particle over that half.
+    let end = rest.last().unwrap()[0];
+    let late: Vec<&Vec<f64>> = rest.iter().filter(|r| r[0] >= end / 2.0).collect();
+    let sd = (late.iter().map(|r| (r[2] - own[1]).powi(2)).sum::<f64>() / late.len() as f64).sqrt();
+    let row = doc
+        .lines()
+        .find(|l| l.starts_with("| flow rate Q at x = 0.3 mm |"))
+        .unwrap_or_else(|| panic!("{doc}"));
+    assert!(
+        row.contains(&format!("| {} ± {} m²/s |", fig(own[1]), fig(sd))),
+        "{row}: {} ± {}",
+        own[1],
+        sd
+    );
+    let mean = (own[0] + own[1]) / 2.0;
+    let spread = (own[0] - own[1]).abs() / mean;
+    let floor = 2e-5f64.powi(2) / (mean * end / 2.0);
+    let row = doc
+        .lines()
+        .find(|l| l.starts_with("| spread of Q over the stations"))
+        .unwrap_or_else(|| panic!("{doc}"));
+    assert!(
+        row.contains(&format!("| {:.3}% |", spread * 100.0))
+            && row.contains(&format!(
+                "one particle's volume over the {} s window is {:.2}% of Q",
+                fig(end / 2.0),
+                100.0 * floor
+            )),
+        "{row}: {spread}, floor {floor}"
+    );
+    assert!(
+        doc.contains("The run went to its end time, so its steady window is its second half"),
+        "{doc}"
+    );
     // Both runs kept their profile series: the profiles compare as means
     // over each run's second half.
     assert!(

@@ -30,10 +30,19 @@ fn quantity_name(q: Quantity, at: Option<f64>) -> String {
 }
 
 fn value(v: f64, unit: &str) -> String {
+    value_unit(&num(v), unit)
+}
+
+/// A time mean with the standard deviation of its samples beside it.
+fn value_sd(v: f64, sd: f64, unit: &str) -> String {
+    value_unit(&format!("{} ± {}", num(v), num(sd)), unit)
+}
+
+fn value_unit(v: &str, unit: &str) -> String {
     if unit.is_empty() {
-        num(v)
+        v.to_string()
     } else {
-        format!("{} {unit}", num(v))
+        format!("{v} {unit}")
     }
 }
 
@@ -150,6 +159,11 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
          finest that runs in about 20 minutes on 2 CPU cores). The paper's GPU times are on \
          {}; chan's wall times are for the machine and threads each run names, as measured, with \
          whatever else shared the machine at the time.\n\n\
+         A particle method's flow rates fluctuate, so the targets are judged on time means \
+         over each run's steady window, with the samples' standard deviation beside each: \
+         the window the run's steady test passed on where it stopped steady, and its second \
+         half where it went to its end time (each such section shows how much that half \
+         still drifts).\n\n\
          Rebuild this page: `cargo run --release -- validate {manifest} --reuse` writes it \
          from the runs' results, which are kept in [`{record}`](validation/runs) (each run's report, \
          station flow rates and, for a cross-section map, the binned velocities); \
@@ -379,7 +393,10 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
                 m.error.map(pct).unwrap_or_default(),
             ),
             Some(m) => (
-                value(m.value, &m.unit),
+                match m.sd {
+                    Some(sd) => value_sd(m.value, sd, &m.unit),
+                    None => value(m.value, &m.unit),
+                },
                 m.reference
                     .map(|r| format!("{} ({})", value(r, &m.unit), m.reference_is))
                     .unwrap_or_default(),
@@ -508,50 +525,95 @@ fn by_station(en: &Entry) -> bool {
     })
 }
 
-/// The stations over the second half of the run against the last window.
+/// " (1.1 s)", or nothing where the record predates the window's length.
+fn window(w: f64) -> String {
+    if w > 0.0 {
+        format!(" ({} s)", num(w))
+    } else {
+        String::new()
+    }
+}
+
+/// The stations over the second half of the run against the last window,
+/// and how much the second half still drifts (its last quarter's mean
+/// against its third quarter's).
 fn second_half(s: &mut String, run: &Run) {
-    let (Some(r), Some(rows)) = (run.report.as_ref(), measure::second_half(run)) else {
+    let (Some(r), Some(rows), Some(means), Some((_, series))) = (
+        run.report.as_ref(),
+        measure::second_half(run),
+        measure::station_means(run),
+        measure::series(run),
+    ) else {
         return;
     };
     let Some(fr) = r.final_flow_rates.as_ref() else {
         return;
     };
     let reference = measure::station_reference(run).map(|r| r.0);
-    let refs: Vec<Option<f64>> = rows.iter().map(|_| reference).collect();
-    let t_end = r.simulated_time;
+    let t_end = series.last().map_or(r.simulated_time, |row| row[0]);
+    let quarter = |k: usize, from: f64, to: f64| {
+        let v: Vec<f64> = series
+            .iter()
+            .filter(|row| row[0] >= from && row[0] < to)
+            .map(|row| row[k + 1])
+            .collect();
+        (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+    };
+    let intro = if means.second_half {
+        format!(
+            "The run went to its end time, so its steady window is its second half: the \
+             targets above are each station's mean over t ≥ {} s ({} samples from \
+             `flowrate.csv`) ± the samples' standard deviation. Beside them, the report's last \
+             window{}, and the drift: the second half's last quarter's mean against its third \
+             quarter's.",
+            num(0.5 * t_end),
+            rows.first().map_or(0, |r| r.samples),
+            window(fr.window),
+        )
+    } else {
+        format!(
+            "The targets above are the report's means over the window its steady test passed \
+             on{}. Over the second half of the run (t ≥ {} s, {} samples from \
+             `flowrate.csv`), and the drift: the second half's last quarter's mean against its \
+             third quarter's.",
+            window(fr.window),
+            num(0.5 * t_end),
+            rows.first().map_or(0, |r| r.samples),
+        )
+    };
     let _ = writeln!(
         s,
-        "The flow rates above are the report's, averaged over its last window. Over the \
-         second half of the run (t ≥ {} s, {} samples from `flowrate.csv`):\n\n\
-         | station | last window | mean, second half | standard deviation | reference |\n\
-         |---:|---:|---:|---:|---|",
-        num(0.5 * t_end),
-        rows.first().map_or(0, |r| r.samples)
+        "{intro}\n\n\
+         | station | last window | mean, second half | standard deviation | drift | reference |\n\
+         |---:|---:|---:|---:|---:|---|"
     );
     for (k, h) in rows.iter().enumerate() {
         let (x, mean, sd) = (&h.x, &h.mean, &h.sd);
-        let rel = |v: f64| match refs.get(k).copied().flatten() {
+        let rel = |v: f64| match reference {
             Some(q) if q != 0.0 => format!(" ({})", pct(v / q - 1.0)),
             _ => String::new(),
         };
-        let sd_rel = match refs.get(k).copied().flatten() {
+        let sd_rel = match reference {
             Some(q) if q != 0.0 => format!(" ({:.2}%)", sd / q.abs() * 100.0),
             _ => String::new(),
         };
+        let drift = match (
+            quarter(k, 0.5 * t_end, 0.75 * t_end),
+            quarter(k, 0.75 * t_end, f64::INFINITY),
+        ) {
+            (Some(a), Some(b)) if a != 0.0 => pct(b / a - 1.0),
+            _ => "—".into(),
+        };
         let _ = writeln!(
             s,
-            "| {} | {}{} | {}{} | {}{sd_rel} | {} |",
+            "| {} | {}{} | {}{} | {}{sd_rel} | {drift} | {} |",
             length(*x),
             num(fr.values[k]),
             rel(fr.values[k]),
             num(*mean),
             rel(*mean),
             num(*sd),
-            refs.get(k)
-                .copied()
-                .flatten()
-                .map(num)
-                .unwrap_or("—".into())
+            reference.map(num).unwrap_or("—".into())
         );
     }
     let _ = writeln!(s);
@@ -583,23 +645,28 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
          the second half of each run ± its standard deviation. Time to settle: the first sample \
          from which every later sample of every station lies within the steady flow's own \
          scatter (per station, the largest deviation of a sample from the mean over the second \
-         half of the longer run).\n\n\
-         | station | from {} | from {} | difference |\n|---:|---:|---:|---:|",
+         half of the longer run). A difference smaller than twice its standard error (from \
+         the means of {} consecutive batches of each second half, since neighbouring samples \
+         are correlated) cannot be told from zero with these runs.\n\n\
+         | station | from {} | from {} | twice the standard error | difference |\n\
+         |---:|---:|---:|---:|---:|",
         word(own),
         word(other),
         o.why.trim().replace('\n', " "),
+        measure::BATCHES,
         word(own),
         word(other),
     );
-    for (x, a, b) in &c.stations {
+    for ((x, a, b), se) in c.stations.iter().zip(&c.difference_se) {
         let _ = writeln!(
             s,
-            "| {} | {} ± {} | {} ± {} | {} |",
+            "| {} | {} ± {} | {} ± {} | {} | {} |",
             length(*x),
             num(a.0),
             num(a.1),
             num(b.0),
             num(b.1),
+            se.map_or("—".into(), |se| format!("{:.2}%", 200.0 * se)),
             pct(b.0 / a.0 - 1.0)
         );
     }
@@ -629,8 +696,13 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
     if let Some(w) = c.worst_station() {
         let _ = write!(
             s,
-            " Largest difference of the station means: {:.3}%.",
-            w * 100.0
+            " Largest difference of the station means: {:.3}%{}.",
+            w * 100.0,
+            c.worst_resolved().map_or(String::new(), |r| format!(
+                " (twice its standard error: {:.2}%{})",
+                100.0 * r,
+                if w < r { ", so not resolved" } else { "" }
+            ))
         );
     }
     match c.profiles {

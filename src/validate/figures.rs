@@ -262,7 +262,13 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
     let runs: Vec<(String, &Run)> = if e.points.is_empty() {
         e.main
             .iter()
-            .map(|r| (String::from("chan, last window"), r))
+            .map(|r| {
+                let over = match super::measure::station_means(r) {
+                    Some(m) if m.second_half => "mean over the second half",
+                    _ => "steady window",
+                };
+                (format!("chan, {over}"), r)
+            })
             .collect()
     } else {
         let pname = e.sweep.map(crate::case::SweepParam::name).unwrap_or("");
@@ -276,19 +282,15 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
         let Some(r) = run.report.as_ref() else {
             continue;
         };
-        let Some(fr) = r.final_flow_rates.as_ref() else {
+        // What the targets are judged on (measure::station_means).
+        let Some(m) = super::measure::station_means(run) else {
             continue;
         };
-        if fr.stations.len() < 2 {
+        if m.stations.len() < 2 {
             continue;
         }
         let reference = super::measure::station_reference(run).map(|r| r.0);
-        let pts: Vec<(f64, f64)> = fr
-            .stations
-            .iter()
-            .copied()
-            .zip(fr.values.iter().copied())
-            .collect();
+        let pts: Vec<(f64, f64)> = m.stations.iter().copied().zip(m.values).collect();
         series.push((name, pts, reference, r.case.dim));
     }
     if series.is_empty() {

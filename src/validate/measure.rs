@@ -20,6 +20,9 @@ pub struct Measured {
     /// value itself for spreads and linearity deviations.
     pub error: Option<f64>,
     pub unit: String,
+    /// The standard deviation of the samples the value is the mean of,
+    /// where it is a time mean of station samples.
+    pub sd: Option<f64>,
 }
 
 fn comparison(r: &Report, pred: impl Fn(&str) -> bool) -> Option<&Comparison> {
@@ -33,6 +36,59 @@ fn station(r: &Report, x: f64) -> Option<usize> {
         .stations
         .iter()
         .position(|s| (s - x).abs() < 1e-9)
+}
+
+/// The stations' flow rates the targets are judged on: each station's time
+/// mean over the run's steady window, with the samples' standard deviation.
+/// A run that stopped steady found its window itself (its steady test's
+/// last one: the report's values). A run that went to its end time did not:
+/// its steady window is its second half, where the settling rule
+/// (validate/starts.rs) and the page's drift column show it settled.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StationMeans {
+    pub stations: Vec<f64>,
+    pub values: Vec<f64>,
+    /// Per station; None in records written before the report kept it.
+    pub sd: Option<Vec<f64>>,
+    /// The window, s: from, to.
+    pub window: (f64, f64),
+    /// Whether the window is the run's second half (else the report's).
+    pub second_half: bool,
+}
+
+pub fn station_means(run: &Run) -> Option<StationMeans> {
+    let r = run.report.as_ref()?;
+    let f = r.final_flow_rates.as_ref()?;
+    if r.outcome == crate::run::Outcome::EndTime {
+        if let (Some(h), Some((_, rows))) = (second_half(run), series(run)) {
+            let t_end = rows.last()?[0];
+            return Some(StationMeans {
+                stations: h.iter().map(|h| h.x).collect(),
+                values: h.iter().map(|h| h.mean).collect(),
+                sd: Some(h.iter().map(|h| h.sd).collect()),
+                window: (0.5 * t_end, t_end),
+                second_half: true,
+            });
+        }
+    }
+    Some(StationMeans {
+        stations: f.stations.clone(),
+        values: f.values.clone(),
+        sd: f.std.clone(),
+        window: (f.time - f.window, f.time),
+        second_half: false,
+    })
+}
+
+/// (max − min)/mean over the stations.
+fn spread(q: &[f64]) -> Option<f64> {
+    let mean = q.iter().sum::<f64>() / q.len() as f64;
+    let (lo, hi) = q
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+            (lo.min(v), hi.max(v))
+        });
+    (q.len() >= 2 && mean != 0.0).then(|| (hi - lo) / mean.abs())
 }
 
 /// The reference label a comparison's name carries, "(inflow u·A)".
@@ -56,7 +112,8 @@ fn exact_name(r: &Report) -> &'static str {
 /// section there, and its reference the same way.
 fn mean_velocity(run: &Run, r: &Report, x: f64) -> Option<Measured> {
     let k = station(r, x)?;
-    let q = r.final_flow_rates.as_ref()?.values[k];
+    let means = station_means(run)?;
+    let q = means.values[k];
     let reg = run.job.set.domain.region_at(x)?;
     let area = if r.case.dim == 2 {
         reg.y.1 - reg.y.0
@@ -68,12 +125,14 @@ fn mean_velocity(run: &Run, r: &Report, x: f64) -> Option<Measured> {
         .iter()
         .filter(|c| c.name.starts_with("flow rate Q at x = "))
         .nth(k)?;
+    let reference = qc.analytic.map(|a| a / area);
     Some(Measured {
         value: q / area,
-        reference: qc.analytic.map(|a| a / area),
+        reference,
         reference_is: label(&qc.name, "reference"),
-        error: qc.rel_error,
+        error: reference.map(|v| (q / area - v) / v.abs()),
         unit: "m/s".into(),
+        sd: means.sd.map(|sd| sd[k] / area),
     })
 }
 
@@ -87,6 +146,7 @@ pub fn measure(e: &EntryRuns, q: Quantity, at: Option<f64>) -> Option<Measured> 
             reference_is: "exact f·Re".into(),
             error: Some((c - exact) / exact),
             unit: String::new(),
+            sd: None,
         });
     }
     if matches!(q, Quantity::Linearity) {
@@ -96,6 +156,7 @@ pub fn measure(e: &EntryRuns, q: Quantity, at: Option<f64>) -> Option<Measured> 
             reference_is: "Q ∝ g".into(),
             error: Some(dev),
             unit: String::new(),
+            sd: None,
         });
     }
     let run = e.baseline()?;
@@ -111,6 +172,7 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
         reference_is,
         error: c.rel_error,
         unit: c.unit.clone(),
+        sd: None,
     };
     match q {
         Quantity::FlowRate => comparison(r, |n| {
@@ -121,12 +183,8 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
         // Computed here rather than read from the report, so that runs
         // written before the estimate took the built sections compare alike.
         Quantity::Lubrication => {
-            let q = r
-                .final_flow_rates
-                .as_ref()
-                .map(|f| &f.values)
-                .filter(|v| !v.is_empty())?;
-            let mean = q.iter().sum::<f64>() / q.len() as f64;
+            let m = station_means(run).filter(|m| !m.values.is_empty())?;
+            let mean = m.values.iter().sum::<f64>() / m.values.len() as f64;
             let reference =
                 crate::analytic::lubrication(&run.job.set.domain.as_built(&run.job.case)).0;
             Some(Measured {
@@ -135,11 +193,13 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
                 reference_is: "lubrication estimate, sections as built".into(),
                 error: Some((mean - reference) / reference.abs()),
                 unit: if r.case.dim == 2 { "m²/s" } else { "m³/s" }.into(),
+                sd: None,
             })
         }
         Quantity::StationFlowRate => {
             let k = station(r, at?)?;
-            let q = r.final_flow_rates.as_ref()?.values[k];
+            let m = station_means(run)?;
+            let q = m.values[k];
             let (reference, reference_is) = station_reference(run)?;
             Some(Measured {
                 value: q,
@@ -147,14 +207,17 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
                 reference_is,
                 error: Some((q - reference) / reference.abs()),
                 unit: if r.case.dim == 2 { "m²/s" } else { "m³/s" }.into(),
+                sd: m.sd.map(|sd| sd[k]),
             })
         }
         Quantity::MeanVelocity => mean_velocity(run, r, at?),
         Quantity::StationSpread => {
-            comparison(r, |n| n.starts_with("spread of Q")).map(|c| Measured {
-                value: c.measured,
+            let m = station_means(run)?;
+            let value = spread(&m.values)?;
+            Some(Measured {
+                value,
                 reference: Some(0.0),
-                reference_is: match one_particle(r) {
+                reference_is: match one_particle(r, &m) {
                     Some((f, w)) => format!(
                         "equal Q at every station; one particle's volume over the {} s window \
                          is {:.2}% of Q",
@@ -163,8 +226,9 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
                     ),
                     None => "equal Q at every station".into(),
                 },
-                error: Some(c.measured),
+                error: Some(value),
                 unit: String::new(),
+                sd: None,
             })
         }
         Quantity::WallShear => {
@@ -196,6 +260,7 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
                     reference_is: "developed plane Poiseuille of the inflow".into(),
                     error: Some((c.measured - reference) / reference),
                     unit: c.unit.clone(),
+                    sd: None,
                 }
             })
         }
@@ -205,16 +270,16 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
 
 /// The finest spread between stations a window can resolve: one
 /// particle's volume (dp^dim) over the volume the mean flow rate carries
-/// through a station in the final window, and that window. Less than a
+/// through a station in the window, and that window. Less than a
 /// particle's mass gathering between two stations over the window moves
 /// their time means apart by up to that much, however steady the flow.
-fn one_particle(r: &Report) -> Option<(f64, f64)> {
-    let f = r.final_flow_rates.as_ref()?;
-    let q = f.values.iter().sum::<f64>() / f.values.len() as f64;
-    (f.window > 0.0 && q.abs() > 0.0).then(|| {
+fn one_particle(r: &Report, m: &StationMeans) -> Option<(f64, f64)> {
+    let q = m.values.iter().sum::<f64>() / m.values.len() as f64;
+    let window = m.window.1 - m.window.0;
+    (window > 0.0 && q.abs() > 0.0).then(|| {
         (
-            r.case.dp.powi(r.case.dim as i32) / (q.abs() * f.window),
-            f.window,
+            r.case.dp.powi(r.case.dim as i32) / (q.abs() * window),
+            window,
         )
     })
 }
@@ -250,12 +315,12 @@ pub fn f_re(e: &EntryRuns) -> Option<(f64, f64, Vec<Point>)> {
 /// The largest |(Q/g) / (Q₀/g₀) − 1| over the stations and the points
 /// after the first: how far the flow rate is from linear in the force.
 pub fn linearity(e: &EntryRuns) -> Option<f64> {
-    let (v0, r0) = e.points.first().map(|(v, r)| (*v, r.report.as_ref()))?;
-    let q0 = &r0?.final_flow_rates.as_ref()?.values;
+    let (v0, r0) = e.points.first()?;
+    let q0 = station_means(r0)?.values;
     let mut worst: Option<f64> = None;
     for (v, run) in e.points.iter().skip(1) {
-        let q = &run.report.as_ref()?.final_flow_rates.as_ref()?.values;
-        for (a, b) in q0.iter().zip(q) {
+        let q = station_means(run)?.values;
+        for (a, b) in q0.iter().zip(&q) {
             let dev = (b / v) / (a / v0) - 1.0;
             worst = Some(worst.map_or(dev, |w: f64| if dev.abs() > w.abs() { dev } else { w }));
         }
@@ -304,11 +369,22 @@ pub struct HalfMean {
     pub samples: usize,
     /// The largest |sample / mean − 1|: how far the flow scatters there.
     pub worst: f64,
+    /// The mean's standard error by batch means: the half cut into
+    /// [`BATCHES`] consecutive batches, the spread of their means over
+    /// √batches. Consecutive samples are correlated (a packing column takes
+    /// many samples to pass a station), so sd/√samples would claim too
+    /// much. None with fewer than two samples a batch.
+    pub se: Option<f64>,
 }
 
+/// Batches of a second half for its mean's standard error: few, so that
+/// each is longer than the samples' correlation.
+pub const BATCHES: usize = 5;
+
 /// Per station, Q over the second half of the run, from its
-/// `flowrate.csv`. The report's values are the last averaging window's;
-/// these show how much that window can differ from a longer one.
+/// `flowrate.csv`: the steady window of a run that went to its end time
+/// ([`station_means`]), and beside a steady-stopped run's window how much a
+/// longer one differs.
 pub fn second_half(run: &Run) -> Option<Vec<HalfMean>> {
     let (stations, rows) = series(run)?;
     let t_end = rows.last()?[0];
@@ -332,12 +408,25 @@ pub fn second_half(run: &Run) -> Option<Vec<HalfMean>> {
                     .iter()
                     .map(|row| (row[k + 1] / mean - 1.0).abs())
                     .fold(0.0, f64::max);
+                let per = late.len() / BATCHES;
+                let se = (per >= 2).then(|| {
+                    let means: Vec<f64> = late
+                        .chunks_exact(per)
+                        .take(BATCHES)
+                        .map(|b| b.iter().map(|row| row[k + 1]).sum::<f64>() / per as f64)
+                        .collect();
+                    let m = means.iter().sum::<f64>() / BATCHES as f64;
+                    let var =
+                        means.iter().map(|b| (b - m).powi(2)).sum::<f64>() / (BATCHES - 1) as f64;
+                    (var / BATCHES as f64).sqrt()
+                });
                 HalfMean {
                     x,
                     mean,
                     sd: var.sqrt(),
                     samples: late.len(),
                     worst,
+                    se,
                 }
             })
             .collect(),

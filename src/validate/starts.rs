@@ -1,6 +1,7 @@
 //! One case from two starts (the manifest's `other_start`): the stations'
 //! means over each run's second half with their standard deviations, the
-//! difference between the starts, their profiles against each other (the
+//! difference between the starts beside its standard error (batch means,
+//! `HalfMean::se`), their profiles against each other (the
 //! second halves' means where both runs kept the series, else the last
 //! ones), and the simulated time each start takes to settle.
 //!
@@ -36,6 +37,10 @@ pub struct Comparison {
     /// Per station: x, then (mean, standard deviation) over the second
     /// half of the entry's run and of the other start's.
     pub stations: Vec<(f64, Mean, Mean)>,
+    /// Per station, the standard error of the difference of the two means
+    /// (batch means, `HalfMean::se`), as a fraction of the entry's run's
+    /// mean; None where a run has too few samples.
+    pub difference_se: Vec<Option<f64>>,
     /// Simulated time to settle (the rule above): the entry's run, the
     /// other start's. None where the run never settled.
     pub settled: (Option<Settled>, Option<Settled>),
@@ -52,10 +57,27 @@ impl Comparison {
     /// The largest |difference| of the second-half means between the
     /// starts, as a fraction of the entry's run's mean.
     pub fn worst_station(&self) -> Option<f64> {
+        self.worst().map(|(_, d)| d)
+    }
+
+    /// The station of the largest |difference| and that difference.
+    fn worst(&self) -> Option<(usize, f64)> {
         self.stations
             .iter()
             .map(|(_, a, b)| ((b.0 - a.0) / a.0).abs())
-            .reduce(f64::max)
+            .enumerate()
+            .reduce(|x, y| if y.1 > x.1 { y } else { x })
+    }
+
+    /// Twice the standard error of the largest difference: a difference
+    /// below it cannot be told from zero with these runs.
+    pub fn worst_resolved(&self) -> Option<f64> {
+        let (k, _) = self.worst()?;
+        self.difference_se
+            .get(k)
+            .copied()
+            .flatten()
+            .map(|se| 2.0 * se)
     }
 }
 
@@ -71,6 +93,11 @@ pub fn compare(own: &Run, other: &Run) -> Option<Comparison> {
         .zip(&b)
         .map(|(p, q)| (p.x, (p.mean, p.sd), (q.mean, q.sd)))
         .collect();
+    let difference_se = a
+        .iter()
+        .zip(&b)
+        .map(|(p, q)| Some((p.se?.powi(2) + q.se?.powi(2)).sqrt() / p.mean.abs()))
+        .collect();
     let (ra, rb) = (own.report.as_ref()?, other.report.as_ref()?);
     // The longer run's second half is the steady flow for both.
     let steady = if rb.simulated_time > ra.simulated_time {
@@ -80,6 +107,7 @@ pub fn compare(own: &Run, other: &Run) -> Option<Comparison> {
     };
     Some(Comparison {
         stations,
+        difference_se,
         settled: (settling_time(own, steady), settling_time(other, steady)),
         simulated: (ra.simulated_time, rb.simulated_time),
         profiles: series_difference(own, other)
