@@ -1,13 +1,23 @@
-//! Particle-steps per second of the CPU and GPU backends on the paper's
-//! resolutions. Run: `cargo bench --bench engine` (CHAN_THREADS to change
-//! from 2 threads; CHAN_BACKEND=gpu for the GPU backend on the adapter wgpu
-//! finds first, CHAN_BENCH=big for a 3D duct of ≥ 2M particles).
+//! The engines' throughput on the paper's cases. Run: `cargo bench --bench
+//! engine` (CHAN_THREADS to change from 2 threads; CHAN_BACKEND=gpu for the
+//! GPU backend on the adapter wgpu finds first; CHAN_BENCH to pick cases).
 //!
-//! Cases: the 2D plates (dp = 2e-5 m) with Verlet + DBC (the configuration
-//! DualSPHysics' CPU figure is for) and with the default no-slip walls, and
-//! the 3D periodic square duct at dp = 2.98e-5 m (symplectic), and the 3D
-//! sudden expansion with its inlet and outlet (CHAN_BENCH=expansion3d; also
-//! prints the simulated time a step covers, to size the run to steady state).
+//! Per case it prints the particles, the pair work of one rate evaluation
+//! (pairs within the support 2h per fluid particle, counted from the fluid
+//! side, and the neighbour-list entries they come from), the evaluations per
+//! step, particle-steps/s, pairs/s per core (pairs within 2h × evaluations ×
+//! steps over the time and the threads) and, on x86-64, the time-stamp
+//! counter's cycles per pair per core (the TSC runs at the nominal clock, not
+//! the boosted one). The GPU backend prints particle-steps/s only.
+//!
+//! Cases (CHAN_BENCH): `2d` the 2D plates at 49 across (dp = 2e-5 m) with
+//! Verlet + DBC (the configuration DualSPHysics' CPU figure is for) and
+//! with the default symplectic no-slip walls; `3d` the 3D periodic square
+//! duct at 33 across (dp = 2.98e-5 m, the paper's) and at 15 across;
+//! `expansion3d` the 3D sudden expansion with its inlet and outlet at 10
+//! across (the validation's spacing; also prints the simulated time a step
+//! covers, to size a run); `big` the 33-across duct ten times longer (2M
+//! particles). No CHAN_BENCH runs `2d` and `3d`.
 
 use chan::engine::{cpu::CpuBackend, Backend, Params, State};
 use chan::gpu::{engine::GpuBackend, Gpu};
@@ -23,6 +33,27 @@ fn case(
     (c, set)
 }
 
+/// The case at spacing dp, its module kept whole as validation does.
+fn at_spacing(path: &str, dp: f64) -> (chan::case::Case, chan::geometry::ParticleSet) {
+    let c = chan::lang::check::load_case(path).expect("example checks");
+    let (c, _) = chan::geometry::at_spacing(&c, dp);
+    let set = chan::geometry::build(&c).expect("example builds");
+    (c, set)
+}
+
+/// The time-stamp counter, where the CPU has one.
+fn cycles() -> Option<u64> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: RDTSC exists on every x86-64 CPU and has no side effects.
+        Some(unsafe { core::arch::x86_64::_rdtsc() })
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        None
+    }
+}
+
 fn bench(
     label: &str,
     c: &chan::case::Case,
@@ -32,28 +63,60 @@ fn bench(
 ) {
     let params = Params::new(c, &set.domain);
     let gpu = std::env::var("CHAN_BACKEND").is_ok_and(|b| b == "gpu");
-    let mut b: Box<dyn Backend> = if gpu {
+    if gpu {
         let g = Gpu::new().expect("a GPU adapter");
-        Box::new(
-            GpuBackend::new(g, params, set.domain.clone(), State::from_particles(set))
-                .expect("the case fits the GPU"),
-        )
-    } else {
-        Box::new(CpuBackend::new(
-            params,
-            set.domain.clone(),
-            State::from_particles(set),
-            threads,
-        ))
-    };
+        let mut b = GpuBackend::new(g, params, set.domain.clone(), State::from_particles(set))
+            .expect("the case fits the GPU");
+        let device = b.describe();
+        // Whether the GPU sums walk lists or cells (lists that exceed the
+        // device's largest buffer are not built).
+        let device = match b.neighbours() {
+            Some(how) => format!("{device}, {how}"),
+            None => device,
+        };
+        let (best, dt) = time(&mut b, set.len(), steps);
+        println!(
+            "{label}: {} particles, {device}: {best:.3e} particle-steps/s (best of 3 × {steps} \
+             steps), dt = {dt:.3e} s",
+            set.len()
+        );
+        return;
+    }
+    let mut b = CpuBackend::new(
+        params,
+        set.domain.clone(),
+        State::from_particles(set),
+        threads,
+    );
     let device = b.describe();
-    // Whether the GPU sums walk lists or cells (lists that exceed the
-    // device's largest buffer are not built).
-    let device = match b.neighbours() {
-        Some(how) => format!("{device}, {how}"),
-        None => device,
-    };
-    // Warm-up: the first steps sort and fault in memory.
+    let e0 = b.evaluations();
+    let (s0, t0, c0) = (b.steps(), Instant::now(), cycles());
+    let (best, dt) = time(&mut b, set.len(), steps);
+    let (wall, ticks) = (t0.elapsed().as_secs_f64(), cycles().zip(c0));
+    let per_step = (b.evaluations() - e0) as f64 / (b.steps() - s0) as f64;
+    let pairs = b.pair_counts();
+    let fluid = pairs.fluid.max(1) as f64;
+    let pair_rate = best / set.len() as f64 * pairs.within as f64 * per_step / threads as f64;
+    // The TSC's rate over the whole timing, per pair per core.
+    let cpp = ticks
+        .map(|(b, a)| (b - a) as f64 / wall / pair_rate)
+        .map_or(String::new(), |c| format!(", {c:.0} TSC cycles per pair"));
+    println!(
+        "{label}: {} particles ({} fluid), {device}: {:.1} pairs within 2h per fluid particle \
+         ({:.1} listed), {:.1} wall-fit neighbours per fluid particle, {per_step:.2} evaluations \
+         per step; {best:.3e} particle-steps/s (best of 3 × {steps} steps), {pair_rate:.3e} \
+         pairs/s per core{cpp}; dt = {dt:.3e} s",
+        set.len(),
+        pairs.fluid,
+        pairs.within as f64 / fluid,
+        pairs.listed as f64 / fluid,
+        pairs.fits as f64 / fluid,
+    );
+}
+
+/// Best particle-steps/s over 3 × `steps` steps, after 3 warm-up steps (the
+/// first sort and faulting in memory), and the last dt.
+fn time(b: &mut dyn Backend, n: usize, steps: usize) -> (f64, f64) {
     for _ in 0..3 {
         b.step().expect("stable");
     }
@@ -64,13 +127,9 @@ fn bench(
         for _ in 0..steps {
             dt = b.step().expect("stable").dt;
         }
-        let rate = set.len() as f64 * steps as f64 / t.elapsed().as_secs_f64();
-        best = best.max(rate);
+        best = best.max(n as f64 * steps as f64 / t.elapsed().as_secs_f64());
     }
-    println!(
-        "{label}: {} particles, {device}: {best:.3e} particle-steps/s (best of 3 × {steps} steps), dt = {dt:.3e} s",
-        set.len()
-    );
+    (best, dt)
 }
 
 fn main() {
@@ -87,13 +146,33 @@ fn main() {
                 full_step_every: 40,
             };
         });
-        bench("2D plates, Verlet, DBC", &c, &set, 300, threads);
+        bench("2D plates 49 across, Verlet, DBC", &c, &set, 300, threads);
         let (c, set) = case("examples/plates2d_periodic.chan", &|_| {});
-        bench("2D plates, symplectic, no-slip", &c, &set, 300, threads);
+        bench(
+            "2D plates 49 across, symplectic, no-slip",
+            &c,
+            &set,
+            300,
+            threads,
+        );
     }
     if only.is_empty() || only == "3d" {
         let (c, set) = case("examples/duct3d_periodic.chan", &|_| {});
-        bench("3D duct, symplectic, no-slip", &c, &set, 5, threads);
+        bench(
+            "3D duct 33 across, symplectic, no-slip",
+            &c,
+            &set,
+            5,
+            threads,
+        );
+        let (c, set) = at_spacing("examples/duct3d_periodic.chan", 6.567e-5);
+        bench(
+            "3D duct 15 across, symplectic, no-slip",
+            &c,
+            &set,
+            40,
+            threads,
+        );
     }
     if only == "big" {
         // The periodic duct made ten times longer: 2.0M particles.
@@ -101,7 +180,7 @@ fn main() {
             c.channel.segments[0].length *= 10.0;
         });
         bench(
-            "3D duct ×10 long, symplectic, no-slip",
+            "3D duct 33 across ×10 long, symplectic, no-slip",
             &c,
             &set,
             1,
@@ -109,7 +188,13 @@ fn main() {
         );
     }
     if only == "expansion3d" {
-        let (c, set) = case("examples/expansion3d.chan", &|_| {});
-        bench("3D sudden expansion, inlet/outlet", &c, &set, 3, threads);
+        let (c, set) = at_spacing("examples/expansion3d.chan", 4.925e-5);
+        bench(
+            "3D sudden expansion 10 across, inlet/outlet",
+            &c,
+            &set,
+            5,
+            threads,
+        );
     }
 }

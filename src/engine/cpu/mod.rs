@@ -82,6 +82,25 @@ pub struct CpuBackend {
     /// refreshes them once (the time loop asks for the state several times a
     /// step).
     pressure_stale: bool,
+    /// Rate evaluations so far (benchmarks: evaluations per step). Not in
+    /// a checkpoint: it changes nothing the run computes.
+    evaluations: u64,
+}
+
+/// The pair work of one rate evaluation, from the current lists
+/// ([`CpuBackend::pair_counts`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PairCounts {
+    /// Fluid particles (the ones whose sums the pair loop does).
+    pub fluid: u64,
+    /// Their list entries (neighbours within 2h + skin at the last sort).
+    pub listed: u64,
+    /// Of those, the ones within the support 2h now: the pairs the loop
+    /// computes, each counted from the side of the fluid particle.
+    pub within: u64,
+    /// Fluid particles listed around the no-slip walls' mirror points and
+    /// the buffers' mirrors (the wall fits' sums).
+    pub fits: u64,
 }
 
 /// Maximum over the rates, for the time step.
@@ -161,6 +180,7 @@ impl CpuBackend {
             buffers: None,
             dirty: false,
             pressure_stale: true,
+            evaluations: 0,
         };
         b.buffers = Buffers::new(&b.domain, &b.params, &b.state);
         b.sort();
@@ -174,6 +194,36 @@ impl CpuBackend {
 
     pub fn params(&self) -> &Params {
         &self.params
+    }
+
+    /// Rate evaluations since the backend was made.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations
+    }
+
+    /// What one rate evaluation's pair loops walk, at the current positions.
+    pub fn pair_counts(&self) -> PairCounts {
+        let s = &self.state;
+        let r2max = self.params.kernel.support().powi(2);
+        let fluid: Vec<usize> = (0..s.len()).filter(|&i| s.kind[i] == Kind::Fluid).collect();
+        let mut c = PairCounts {
+            fluid: fluid.len() as u64,
+            listed: 0,
+            within: 0,
+            fits: self.mirror_nbr.len() as u64,
+        };
+        for &i in &fluid {
+            let list = &self.nbr[self.nbr_start[i] as usize..self.nbr_start[i + 1] as usize];
+            c.listed += list.len() as u64;
+            c.within += list
+                .iter()
+                .filter(|&&j| {
+                    let d = self.grid.separation(s.pos[i], s.pos[j as usize]);
+                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2max
+                })
+                .count() as u64;
+        }
+        c
     }
 
     /// The rates at the current state (for comparing backends), by particle.
@@ -202,6 +252,7 @@ impl CpuBackend {
     /// density gradients, continuity and momentum, and the shift's mean
     /// removed. Returns the time-step limits.
     fn rates(&mut self) -> Limits {
+        self.evaluations += 1;
         self.eos();
         self.buffer_fits();
         self.wall_fits();
