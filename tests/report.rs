@@ -277,6 +277,77 @@ fn square_duct_exact_and_perturbed() {
     assert!((v.rel_error.unwrap() - 0.01).abs() < 1e-9, "{v:?}");
 }
 
+/// The centre-line u of a duct is the value at the centre, from a fit, once
+/// per point: two probes crossing at the axis (along y and along z) give one
+/// comparison, and a uniform 1% excess reads +1% whichever way they cross
+/// (the bins next to the centre sit at different distances from it along
+/// the two lines).
+#[test]
+fn the_centre_line_value_is_fitted_once_per_point() {
+    let case = case(DUCT);
+    let (side, dp) = (1e-3, 5e-5);
+    let d = Duct {
+        width: side,
+        height: side,
+        g: case.body_force,
+        nu: case.fluid.viscosity,
+    };
+    // Along y the bins straddle the centre; along z one bin sits on it.
+    let along = |axis: &str, coord: Vec<f64>| {
+        let u: Vec<f64> = coord
+            .iter()
+            .map(|&c| {
+                let s = c - side / 2.0;
+                1.01 * if axis == "y" {
+                    d.u(s, 0.0)
+                } else {
+                    d.u(0.0, s)
+                }
+            })
+            .collect();
+        ProfileSeries {
+            x: 2.5e-4,
+            along: axis.into(),
+            through: Some((if axis == "y" { "z" } else { "y" }.into(), side / 2.0)),
+            walls: Some((0.0, side)),
+            rows: (0..coord.len()).zip(coord.iter().copied()).collect(),
+            times: vec![0.5],
+            profiles: vec![SeriesProfile {
+                bins: (0..coord.len()).collect(),
+                coord,
+                u,
+            }],
+        }
+    };
+    let z: Vec<f64> = (0..21).map(|k| k as f64 * dp).collect();
+    let r = result(
+        &case.name,
+        vec![2.5e-4],
+        d.flow_rate(),
+        vec![along("y", bins(20, dp)), along("z", z)],
+        vec![],
+    );
+    let c = comparisons(&case, &r);
+    let centre: Vec<&Comparison> = c
+        .iter()
+        .filter(|c| c.name.starts_with("centre-line u"))
+        .collect();
+    assert_eq!(centre.len(), 1, "{centre:#?}");
+    assert!(
+        centre[0].name.contains("2 profile(s)"),
+        "{}",
+        centre[0].name
+    );
+    let e = centre[0].rel_error.unwrap();
+    assert!((e - 0.01).abs() < 1e-12, "{e}");
+    assert!(
+        (centre[0].analytic.unwrap() / d.u(0.0, 0.0) - 1.0).abs() < 1e-3,
+        "{:?} against {}",
+        centre[0].analytic,
+        d.u(0.0, 0.0)
+    );
+}
+
 /// A centred 2D step whose layer difference is odd: 21 layers wide, 10
 /// narrow. fit_axis builds the narrow part 11 layers (centring needs an
 /// even difference); a plain round() of 1 mm / 0.1 mm says 10.

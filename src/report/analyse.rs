@@ -280,10 +280,14 @@ fn exact_flow(case: &Case, r: &Reference, q: f64, stations: usize, found: &mut F
     found.compare("f·Re", f(v) * re(v), Some(r.f_re()), "");
 }
 
-/// Each probe's last profile: its peak (or centre-line) u against the
-/// analytic one at the bin nearest the centre, and the largest deviation
-/// over the line; only the peak where the line has no reference.
+/// Each probe's last profile: in 2D its peak u against the analytic one at
+/// the bin nearest the centre, in 3D the centre-line u once per point
+/// (below); and the largest deviation over the line; only the peak where
+/// the line has no reference.
 fn profiles(case: &Case, result: &RunResult, reference: Option<&Reference>, found: &mut Findings) {
+    // 3D: per point of the section (x, y, z) the probes' centre values from
+    // the fit, measured and analytic, and how many probes gave them.
+    let mut centres: Vec<([f64; 3], f64, f64, usize)> = Vec::new();
     for (k, ser) in result.profiles.iter().enumerate() {
         let Some(p) = ser.profiles.last() else {
             found.notes.push(format!("profile {}: no samples", k + 1));
@@ -304,26 +308,36 @@ fn profiles(case: &Case, result: &RunResult, reference: Option<&Reference>, foun
             found.compare(format!("u_max, {at}"), max, None, "m/s");
             continue;
         };
-        // Compare like with like: the analytic value at the bin nearest the centre.
         let centre = line.centre();
-        let j = (0..p.coord.len())
-            .min_by(|&a, &b| {
-                (p.coord[a] - centre)
-                    .abs()
-                    .total_cmp(&(p.coord[b] - centre).abs())
-            })
-            .unwrap_or(0);
-        let u_an_centre = line.u(p.coord[j]);
         if case.dim == 2 {
+            // Compare like with like: the analytic value at the bin nearest the centre.
+            let j = (0..p.coord.len())
+                .min_by(|&a, &b| {
+                    (p.coord[a] - centre)
+                        .abs()
+                        .total_cmp(&(p.coord[b] - centre).abs())
+                })
+                .unwrap_or(0);
             let max = p.u.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            found.compare(format!("u_max, {at}"), max, Some(u_an_centre), "m/s");
+            found.compare(format!("u_max, {at}"), max, Some(line.u(p.coord[j])), "m/s");
         } else {
-            found.compare(
-                format!("centre-line u, {at}"),
-                p.u[j],
-                Some(u_an_centre),
-                "m/s",
-            );
+            let u_an: Vec<f64> = p.coord.iter().map(|&c| line.u(c)).collect();
+            let half = 0.25 * (line.hi - line.lo);
+            if let (Some(m), Some(a)) = (
+                centre_value(&p.coord, &p.u, centre, half),
+                centre_value(&p.coord, &u_an, centre, half),
+            ) {
+                let point = [ser.x, line.point_y(), line.point_z()];
+                let near = |q: &[f64; 3]| (0..3).all(|c| (q[c] - point[c]).abs() < 1e-9);
+                match centres.iter_mut().find(|c| near(&c.0)) {
+                    Some(c) => {
+                        c.1 += m;
+                        c.2 += a;
+                        c.3 += 1;
+                    }
+                    None => centres.push((point, m, a, 1)),
+                }
+            }
         }
         let scale = line.u(centre).abs();
         let err = p
@@ -339,6 +353,52 @@ fn profiles(case: &Case, result: &RunResult, reference: Option<&Reference>, foun
             "",
         );
     }
+    for (x, m, a, n) in centres {
+        found.compare(
+            format!(
+                "centre-line u at x = {}, y = {}, z = {} (quadratic fit over the central half, \
+                 {n} profile(s))",
+                length(x[0]),
+                length(x[1]),
+                length(x[2])
+            ),
+            m / n as f64,
+            Some(a / n as f64),
+            "m/s",
+        );
+    }
+}
+
+/// The value at `centre` of the least-squares quadratic through the bins
+/// within `half` of it: the centre-line value one measurement gives,
+/// whichever way the line crosses the section (the bin next to the centre
+/// gives a rectangular duct different errors along y and z). The analytic
+/// profile goes through the same fit, so the fit's own bias cancels. None
+/// with fewer than 3 bins there; then the bin nearest the centre.
+fn centre_value(coord: &[f64], u: &[f64], centre: f64, half: f64) -> Option<f64> {
+    let near: Vec<(f64, f64)> = coord
+        .iter()
+        .zip(u)
+        .map(|(&c, &v)| (c - centre, v))
+        .filter(|(s, v)| s.abs() <= half && v.is_finite())
+        .collect();
+    if near.len() < 3 {
+        return coord
+            .iter()
+            .zip(u)
+            .min_by(|a, b| (a.0 - centre).abs().total_cmp(&(b.0 - centre).abs()))
+            .map(|(_, &v)| v);
+    }
+    // Normal equations in s/half (well scaled) for u = a + b·t + c·t².
+    let mut m = nalgebra::Matrix3::<f64>::zeros();
+    let mut r = nalgebra::Vector3::<f64>::zeros();
+    for &(s, v) in &near {
+        let t = s / half;
+        let basis = nalgebra::Vector3::new(1.0, t, t * t);
+        m += basis * basis.transpose();
+        r += basis * v;
+    }
+    m.lu().solve(&r).map(|c| c[0])
 }
 
 /// The wall shear rate at each station, mean of both walls, against the

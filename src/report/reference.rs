@@ -112,6 +112,24 @@ impl Line {
     pub(super) fn centre(&self) -> f64 {
         0.5 * (self.lo + self.hi)
     }
+    /// The y of the line's middle point (the section's centre along a y
+    /// line, the line's y along a z line).
+    pub(super) fn point_y(&self) -> f64 {
+        self.point(true)
+    }
+    pub(super) fn point_z(&self) -> f64 {
+        self.point(false)
+    }
+    fn point(&self, y: bool) -> f64 {
+        match self.r {
+            Reference::Plates { .. } => 0.0,
+            Reference::Duct { d, y0, z0 } => match (self.along_y, y) {
+                (true, true) | (false, false) => self.centre(),
+                (true, false) => z0 + d.height / 2.0 + self.other,
+                (false, true) => y0 + d.width / 2.0 + self.other,
+            },
+        }
+    }
 }
 
 /// |du/dz| at the middle-ish of a z-wall (z = ±h/2), at `y` from the axis:
