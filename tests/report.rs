@@ -209,14 +209,19 @@ fn plates_reference_uses_the_built_gap() {
     assert!((find(&c, "f·Re").measured - 96.0).abs() < 1e-9);
 }
 
-fn duct_result(case: &Case, q_factor: f64) -> (RunResult, Duct) {
-    let (side, dp) = (1e-3, 5e-5);
-    let d = Duct {
+/// The DUCT case's square section of side `side` as eq. (15a) sees it.
+fn square_duct(case: &Case, side: f64) -> Duct {
+    Duct {
         width: side,
         height: side,
         g: case.body_force,
         nu: case.fluid.viscosity,
-    };
+    }
+}
+
+fn duct_result(case: &Case, q_factor: f64) -> (RunResult, Duct) {
+    let (side, dp) = (1e-3, 5e-5);
+    let d = square_duct(case, side);
     let coord = bins(20, dp);
     // The line along z through y = 0.5 mm, the duct's axis.
     let u: Vec<f64> = coord.iter().map(|&z| d.u(0.0, z - side / 2.0)).collect();
@@ -286,12 +291,7 @@ fn square_duct_exact_and_perturbed() {
 fn the_centre_line_value_is_fitted_once_per_point() {
     let case = case(DUCT);
     let (side, dp) = (1e-3, 5e-5);
-    let d = Duct {
-        width: side,
-        height: side,
-        g: case.body_force,
-        nu: case.fluid.viscosity,
-    };
+    let d = square_duct(&case, side);
     // Along y the bins straddle the centre; along z one bin sits on it.
     let along = |axis: &str, coord: Vec<f64>| {
         let u: Vec<f64> = coord
