@@ -311,13 +311,7 @@ fn profiles(case: &Case, result: &RunResult, reference: Option<&Reference>, foun
         let centre = line.centre();
         if case.dim == 2 {
             // Compare like with like: the analytic value at the bin nearest the centre.
-            let j = (0..p.coord.len())
-                .min_by(|&a, &b| {
-                    (p.coord[a] - centre)
-                        .abs()
-                        .total_cmp(&(p.coord[b] - centre).abs())
-                })
-                .unwrap_or(0);
+            let j = nearest_bin(&p.coord, centre);
             let max = p.u.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
             found.compare(format!("u_max, {at}"), max, Some(line.u(p.coord[j])), "m/s");
         } else {
@@ -369,6 +363,17 @@ fn profiles(case: &Case, result: &RunResult, reference: Option<&Reference>, foun
     }
 }
 
+/// The index of the bin nearest `centre` (0 for no bins).
+fn nearest_bin(coord: &[f64], centre: f64) -> usize {
+    (0..coord.len())
+        .min_by(|&a, &b| {
+            (coord[a] - centre)
+                .abs()
+                .total_cmp(&(coord[b] - centre).abs())
+        })
+        .unwrap_or(0)
+}
+
 /// The value at `centre` of the least-squares quadratic through the bins
 /// within `half` of it: the centre-line value one measurement gives,
 /// whichever way the line crosses the section (the bin next to the centre
@@ -383,11 +388,7 @@ fn centre_value(coord: &[f64], u: &[f64], centre: f64, half: f64) -> Option<f64>
         .filter(|(s, v)| s.abs() <= half && v.is_finite())
         .collect();
     if near.len() < 3 {
-        return coord
-            .iter()
-            .zip(u)
-            .min_by(|a, b| (a.0 - centre).abs().total_cmp(&(b.0 - centre).abs()))
-            .map(|(_, &v)| v);
+        return u.get(nearest_bin(coord, centre)).copied();
     }
     // Normal equations in s/half (well scaled) for u = a + b·t + c·t².
     let mut m = nalgebra::Matrix3::<f64>::zeros();
