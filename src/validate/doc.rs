@@ -538,14 +538,15 @@ fn window(w: f64) -> String {
 /// and how much the second half still drifts (its last quarter's mean
 /// against its third quarter's).
 fn second_half(s: &mut String, run: &Run) {
-    let (Some(r), Some(rows), Some(means), Some((_, series))) = (
-        run.report.as_ref(),
-        measure::second_half(run),
-        measure::station_means(run),
-        measure::series(run),
-    ) else {
+    let (Some(r), Some((stations, series))) = (run.report.as_ref(), measure::series(run)) else {
         return;
     };
+    let Some(rows) = measure::second_half_of(&stations, &series) else {
+        return;
+    };
+    // Where the series has a second half, an end-time run is judged on it
+    // (measure::station_means).
+    let judged_on_half = r.outcome == crate::run::Outcome::EndTime;
     let Some(fr) = r.final_flow_rates.as_ref() else {
         return;
     };
@@ -559,7 +560,7 @@ fn second_half(s: &mut String, run: &Run) {
             .collect();
         (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
     };
-    let intro = if means.second_half {
+    let intro = if judged_on_half {
         format!(
             "The run went to its end time, so its steady window is its second half: the \
              targets above are each station's mean over t ≥ {} s ({} samples from \

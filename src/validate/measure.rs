@@ -60,8 +60,9 @@ pub fn station_means(run: &Run) -> Option<StationMeans> {
     let r = run.report.as_ref()?;
     let f = r.final_flow_rates.as_ref()?;
     if r.outcome == crate::run::Outcome::EndTime {
-        if let (Some(h), Some((_, rows))) = (second_half(run), series(run)) {
-            let t_end = rows.last()?[0];
+        if let Some((h, t_end)) =
+            series(run).and_then(|(x, rows)| Some((second_half_of(&x, &rows)?, rows.last()?[0])))
+        {
             return Some(StationMeans {
                 stations: h.iter().map(|h| h.x).collect(),
                 values: h.iter().map(|h| h.mean).collect(),
@@ -387,6 +388,11 @@ pub const BATCHES: usize = 5;
 /// longer one differs.
 pub fn second_half(run: &Run) -> Option<Vec<HalfMean>> {
     let (stations, rows) = series(run)?;
+    second_half_of(&stations, &rows)
+}
+
+/// [`second_half`] of a series already read.
+pub fn second_half_of(stations: &[f64], rows: &[Vec<f64>]) -> Option<Vec<HalfMean>> {
     let t_end = rows.last()?[0];
     let late: Vec<&Vec<f64>> = rows.iter().filter(|row| row[0] >= 0.5 * t_end).collect();
     if late.len() < 2 {
