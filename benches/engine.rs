@@ -112,6 +112,7 @@ fn bench(
         pairs.listed as f64 / fluid,
         pairs.fits as f64 / fluid,
     );
+    println!("  time by stage: {}", b.stage_times().breakdown());
 }
 
 /// Best particle-steps/s over 3 × `steps` steps, after 3 warm-up steps (the

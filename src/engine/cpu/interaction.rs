@@ -9,6 +9,7 @@
 //! particle's own density rate is its own function.
 
 use super::buffers::is_buffer;
+use super::near::Near;
 use super::{CpuBackend, Limits};
 use crate::case::{ViscosityModel, WallModel};
 use crate::engine::grid::Grid;
@@ -70,6 +71,7 @@ impl Interaction<'_> {
     fn particle<const D: usize>(
         &self,
         i: usize,
+        near: &mut Near,
         acc_i: &mut [f64; 3],
         ddrho_i: &mut f64,
         shift_i: &mut [f64; 3],
@@ -85,37 +87,31 @@ impl Interaction<'_> {
         }
         if pi.wall {
             *acc_i = [0.0; 3];
-            *ddrho_i = self.wall_density_rate::<D>(i);
+            *ddrho_i = self.wall_density_rate::<D>(i, near);
             return Limits::default();
         }
-        self.fluid::<D>(i, acc_i, ddrho_i, shift_i, sum_i)
+        self.fluid::<D>(i, near, acc_i, ddrho_i, shift_i, sum_i)
     }
 
     /// A DBC wall particle's density rate: continuity over its non-wall
     /// neighbours (wall–wall pairs do nothing: walls are at rest), no
     /// diffusion term.
     #[inline]
-    fn wall_density_rate<const D: usize>(&self, i: usize) -> f64 {
+    fn wall_density_rate<const D: usize>(&self, i: usize, near: &mut Near) -> f64 {
         let pi = &self.props[i];
-        let xi = self.pos[i];
-        let kernel = self.kernel;
-        let r2max = kernel.support() * kernel.support();
+        let props = self.props;
+        near.gather_gradients::<D>(
+            self.grid,
+            &self.kernel,
+            self.pos,
+            self.pos[i],
+            self.list(i),
+            |j| !props[j].wall,
+        );
         let mut dr = 0.0f64;
-        for &j in self.list(i) {
-            let j = j as usize;
-            let d = self.grid.separation(xi, self.pos[j]);
-            let mut r2 = 0.0;
-            for c in 0..D {
-                r2 += d[c] * d[c];
-            }
-            if r2 >= r2max {
-                continue;
-            }
-            let pj = &self.props[j];
-            if pj.wall {
-                continue;
-            }
-            let f = kernel.grad_factor(r2.sqrt());
+        for k in 0..near.len() {
+            let (d, f) = (near.d[k], near.f[k]);
+            let pj = &props[near.j[k] as usize];
             // The prescribed wall velocity (0) in continuity.
             let mut vij_d = 0.0;
             for c in 0..D {
@@ -134,16 +130,23 @@ impl Interaction<'_> {
     fn fluid<const D: usize>(
         &self,
         i: usize,
+        near: &mut Near,
         acc_i: &mut [f64; 3],
         ddrho_i: &mut f64,
         shift_i: &mut [f64; 3],
         sum_i: &mut f64,
     ) -> Limits {
         let pi = &self.props[i];
-        let xi = self.pos[i];
         let kernel = self.kernel;
         let h = kernel.h;
-        let r2max = kernel.support() * kernel.support();
+        near.gather_gradients::<D>(
+            self.grid,
+            &kernel,
+            self.pos,
+            self.pos[i],
+            self.list(i),
+            |_| true,
+        );
         let mut a = [0.0f64; 3];
         let mut visc = [0.0f64; 3];
         let mut lap_norm = 0.0f64;
@@ -153,18 +156,9 @@ impl Interaction<'_> {
         let mut sh = [0.0f64; 3];
         let mut mw = 0.0f64;
         let p_over_i = pi.p * pi.inv_rho;
-        for &j in self.list(i) {
-            let j = j as usize;
-            let d = self.grid.separation(xi, self.pos[j]);
-            let mut r2 = 0.0;
-            for c in 0..D {
-                r2 += d[c] * d[c];
-            }
-            if r2 >= r2max {
-                continue;
-            }
-            let pj = &self.props[j];
-            let f = kernel.grad_factor(r2.sqrt());
+        for k in 0..near.len() {
+            let (d, r2, f) = (near.d[k], near.r2[k], near.f[k]);
+            let pj = &self.props[near.j[k] as usize];
             // The prescribed wall velocity (0) in continuity.
             let mut vij_d = 0.0;
             for c in 0..D {
@@ -176,7 +170,7 @@ impl Interaction<'_> {
                 for c in 0..D {
                     sh[c] += ws * d[c];
                 }
-                mw += pj.m * kernel.w(r2.sqrt());
+                mw += pj.m * kernel.w(near.r[k]);
             }
             let r2e = r2 + self.eta2;
             let rho_sum = pi.rho + pj.rho;
@@ -310,13 +304,16 @@ impl CpuBackend {
                 .zip(shift.par_iter_mut())
                 .zip(wsum.par_iter_mut())
                 .enumerate()
-                .map(|(i, (((acc_i, ddrho_i), shift_i), sum_i))| {
-                    if dim == 2 {
-                        cx.particle::<2>(i, acc_i, ddrho_i, shift_i, sum_i)
-                    } else {
-                        cx.particle::<3>(i, acc_i, ddrho_i, shift_i, sum_i)
-                    }
-                })
+                .map_init(
+                    Near::default,
+                    |near, (i, (((acc_i, ddrho_i), shift_i), sum_i))| {
+                        if dim == 2 {
+                            cx.particle::<2>(i, near, acc_i, ddrho_i, shift_i, sum_i)
+                        } else {
+                            cx.particle::<3>(i, near, acc_i, ddrho_i, shift_i, sum_i)
+                        }
+                    },
+                )
                 .reduce(Limits::default, |x, y| Limits {
                     force: x.force.max(y.force),
                     mu: x.mu.max(y.mu),

@@ -9,14 +9,17 @@
 //! evaluation `eos`, `buffer_fits`, `wall_fits`, `gradients` (module
 //! `stages`) and `interaction` (module `interaction`); module `integrate`
 //! steps with the rates, module `buffers` changes the roles at the inlet
-//! and outlet planes.
+//! and outlet planes. Every sum over neighbours starts from module `near`'s
+//! gathered pairs; module `timing` keeps the wall time of each stage.
 
 mod buffers;
 mod checkpoint;
 mod integrate;
 mod interaction;
 mod lists;
+mod near;
 mod stages;
+mod timing;
 
 use super::grid::Grid;
 use super::{
@@ -26,6 +29,8 @@ use crate::case::Integrator;
 use crate::geometry::{Domain, Kind};
 use crate::physics::shifting;
 use buffers::Buffers;
+use timing::Stage;
+pub use timing::StageTimes;
 
 pub struct CpuBackend {
     params: Params,
@@ -85,6 +90,8 @@ pub struct CpuBackend {
     /// Rate evaluations so far (benchmarks: evaluations per step). Not in
     /// a checkpoint: it changes nothing the run computes.
     evaluations: u64,
+    /// Wall time by stage (benchmarks); not in a checkpoint either.
+    times: StageTimes,
 }
 
 /// The pair work of one rate evaluation, from the current lists
@@ -181,6 +188,7 @@ impl CpuBackend {
             dirty: false,
             pressure_stale: true,
             evaluations: 0,
+            times: StageTimes::default(),
         };
         b.buffers = Buffers::new(&b.domain, &b.params, &b.state);
         b.sort();
@@ -199,6 +207,11 @@ impl CpuBackend {
     /// Rate evaluations since the backend was made.
     pub fn evaluations(&self) -> u64 {
         self.evaluations
+    }
+
+    /// Wall time spent in each stage since the backend was made.
+    pub fn stage_times(&self) -> &StageTimes {
+        &self.times
     }
 
     /// What one rate evaluation's pair loops walk, at the current positions.
@@ -253,12 +266,19 @@ impl CpuBackend {
     /// removed. Returns the time-step limits.
     fn rates(&mut self) -> Limits {
         self.evaluations += 1;
+        let t = Stage::start();
         self.eos();
+        self.times.eos += t.lap();
         self.buffer_fits();
+        self.times.buffer_fits += t.lap();
         self.wall_fits();
+        self.times.wall_fits += t.lap();
         let grad_drho = self.gradients();
+        self.times.gradients += t.lap();
         let lim = self.interaction(&grad_drho);
+        self.times.interaction += t.lap();
         self.slab_remove();
+        self.times.slab_remove += t.lap();
         lim
     }
 }
@@ -271,15 +291,23 @@ impl Backend for CpuBackend {
     fn step(&mut self) -> Result<StepInfo, StepError> {
         // Whatever happens (also a failed step, restored), rates() overwrote them.
         self.pressure_stale = true;
+        let t = Stage::start();
         if self.dirty || self.moved > 0.5 * self.skin {
             self.dirty = false;
             self.sort();
+            self.times.sorts += 1;
         }
+        self.times.sort += t.lap();
+        let rates = self.times.rates();
         let dt = match self.params.integrator {
             Integrator::Symplectic => self.symplectic()?,
             Integrator::Verlet { full_step_every } => self.verlet(full_step_every)?,
         };
+        // What the step spent outside the rates: integration and its check.
+        self.times.integrate += t.lap().saturating_sub(self.times.rates() - rates);
         self.cross_planes();
+        self.times.cross_planes += t.lap();
+        self.times.steps += 1;
         Ok(StepInfo { dt })
     }
 

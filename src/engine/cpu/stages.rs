@@ -2,6 +2,7 @@
 //! backend's entry points: `eos`, `buffer_fits`, `wall_fits`, `gradients`.
 
 use super::buffers::{is_buffer, plane_mirror};
+use super::near::Near;
 use super::CpuBackend;
 use crate::case::WallModel;
 use crate::engine::grid::Grid;
@@ -15,7 +16,6 @@ use rayon::prelude::*;
 struct FitSource<'a> {
     grid: &'a Grid,
     kernel: Kernel,
-    r2max: f64,
     pos: &'a [[f64; 3]],
     vel: &'a [[f64; 3]],
     /// Each particle's volume m/ρ, once per evaluation (not per pair).
@@ -28,20 +28,19 @@ impl FitSource<'_> {
     /// The kernel-weighted sums, at mirror point m, of the particles of
     /// `list` within the kernel's support (fluid only, if `fluid_only`), in
     /// the list's order.
-    fn fit(&self, m: [f64; 3], list: &[u32], fluid_only: bool) -> MirrorFit {
+    fn fit(&self, near: &mut Near, m: [f64; 3], list: &[u32], fluid_only: bool) -> MirrorFit {
+        let kind = self.kind;
+        near.gather::<3>(self.grid, &self.kernel, self.pos, m, list, |f| {
+            !fluid_only || kind[f] == Kind::Fluid
+        });
         let mut fit = MirrorFit::default();
-        for &f in list {
-            let f = f as usize;
-            if fluid_only && self.kind[f] != Kind::Fluid {
-                continue;
-            }
-            let d = self.grid.separation(self.pos[f], m);
-            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            if r2 >= self.r2max {
-                continue;
-            }
+        for k in 0..near.len() {
+            let f = near.j[k] as usize;
+            // r_f − m: the gathered separation is m − r_f, and a
+            // difference's negation is exact.
+            let d = near.d[k].map(|x| -x);
             fit.add(
-                self.kernel.w(r2.sqrt()) * self.vol[f],
+                self.kernel.w(near.r[k]) * self.vol[f],
                 d,
                 self.pressure[f],
                 self.vel[f],
@@ -87,7 +86,6 @@ impl CpuBackend {
         FitSource {
             grid: &self.grid,
             kernel,
-            r2max: kernel.support() * kernel.support(),
             pos: &s.pos,
             vel: &s.vel,
             vol,
@@ -117,11 +115,11 @@ impl CpuBackend {
             (0..pos.len())
                 .into_par_iter()
                 .filter(|&b| is_buffer(kind[b]))
-                .map(|b| {
+                .map_init(Near::default, |near, b| {
                     let inlet = kind[b] == Kind::InletBuffer;
                     let m = plane_mirror(pos[b], if inlet { buf.inlet_x } else { buf.outlet_x });
                     let list = &mlist[mstart[b] as usize..mstart[b + 1] as usize];
-                    let fit = source.fit(m, list, true);
+                    let fit = source.fit(near, m, list, true);
                     // The fluid's pressure field continued linearly to the buffer particle.
                     let off = grid.separation(pos[b], m);
                     if inlet {
@@ -157,10 +155,10 @@ impl CpuBackend {
             (0..pos.len())
                 .into_par_iter()
                 .filter(|&w| active[w])
-                .map(|w| {
+                .map_init(Near::default, |near, w| {
                     let m = mirror[w];
                     let list = &mlist[mstart[w] as usize..mstart[w + 1] as usize];
-                    let fit = source.fit(m, list, false);
+                    let fit = source.fit(near, m, list, false);
                     let off = grid.separation(pos[w], m);
                     let (p, v) = fit.finish(dim, off);
                     (w, p, v)
@@ -194,28 +192,27 @@ impl CpuBackend {
         let (grid, kernel, dim, rho0) = (&self.grid, prm.kernel, prm.dim, prm.eos.rho0);
         let (pos, drho, mass, kind) = (&s.pos, &s.drho, &s.mass, &s.kind);
         let (start, list) = (&self.nbr_start, &self.nbr);
-        let r2max = kernel.support() * kernel.support();
         self.pool.install(|| {
+            // Each neighbour's volume once, not once per pair (a division).
+            let vol: Vec<f64> = mass
+                .par_iter()
+                .zip(drho.par_iter())
+                .map(|(&m, &d)| m / (rho0 + d))
+                .collect();
             (0..pos.len())
                 .into_par_iter()
-                .map(|i| {
+                .map_init(Near::default, |near, i| {
                     if kind[i] != Kind::Fluid {
                         return [0.0; 3];
                     }
+                    let list = &list[start[i] as usize..start[i + 1] as usize];
+                    near.gather_gradients::<3>(grid, &kernel, pos, pos[i], list, |j| {
+                        kind[j] == Kind::Fluid
+                    });
                     let mut g = diffusion::GradientSum::default();
-                    for &j in &list[start[i] as usize..start[i + 1] as usize] {
-                        let j = j as usize;
-                        if kind[j] != Kind::Fluid {
-                            continue;
-                        }
-                        let d = grid.separation(pos[i], pos[j]);
-                        let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                        if r2 >= r2max {
-                            continue;
-                        }
-                        let f = kernel.grad_factor(r2.sqrt());
-                        let vol = mass[j] / (rho0 + drho[j]);
-                        g.add([f * d[0], f * d[1], f * d[2]], d, drho[j] - drho[i], vol);
+                    for k in 0..near.len() {
+                        let (j, d, f) = (near.j[k] as usize, near.d[k], near.f[k]);
+                        g.add([f * d[0], f * d[1], f * d[2]], d, drho[j] - drho[i], vol[j]);
                     }
                     g.finish(dim)
                 })

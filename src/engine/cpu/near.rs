@@ -1,0 +1,146 @@
+//! The neighbours of one point inside the kernel's support, gathered from
+//! its list before any physics is done with them.
+//!
+//! A pair's arithmetic waits on its distance's square root (~20 cycles of
+//! latency) and its kernel factor; inside one long loop body the CPU cannot
+//! start the next pair's root early enough to hide it, and the test
+//! against the support mispredicts for the ~15% of list entries outside
+//! it. Gathering first — separations and r² for the whole list, kept
+//! without a branch, then r and the kernel factor in a short loop of their
+//! own — takes both off the physics loops' critical path. The values are
+//! the very ones the loops computed before (the same operations in the
+//! same order), and the neighbours stay in list order, so every sum keeps
+//! its last bits.
+
+use crate::engine::grid::Grid;
+use crate::physics::kernel::Kernel;
+
+/// The neighbours of one point within the support 2h, in list order.
+#[derive(Default)]
+pub(super) struct Near {
+    /// The neighbour's index.
+    pub(super) j: Vec<u32>,
+    /// The separation r_point − r_j (minimum image).
+    pub(super) d: Vec<[f64; 3]>,
+    /// |d|² over the first D components.
+    pub(super) r2: Vec<f64>,
+    /// |d|.
+    pub(super) r: Vec<f64>,
+    /// The kernel's gradient factor F(|d|): ∇W = F d (`gather_gradients`).
+    pub(super) f: Vec<f64>,
+}
+
+impl Near {
+    /// The entries of `list` that `keep` accepts and that lie within the
+    /// support of `x`, with D components in r² (D = 3 sums a zero z in 2D,
+    /// which changes nothing).
+    #[inline]
+    pub(super) fn gather<const D: usize>(
+        &mut self,
+        grid: &Grid,
+        kernel: &Kernel,
+        pos: &[[f64; 3]],
+        x: [f64; 3],
+        list: &[u32],
+        keep: impl Fn(usize) -> bool,
+    ) {
+        let r2max = kernel.support() * kernel.support();
+        let n = list.len();
+        self.j.resize(n, 0);
+        self.d.resize(n, [0.0; 3]);
+        self.r2.resize(n, 0.0);
+        // Written at slot k, then kept by advancing k: no branch on the
+        // support (the entries it drops are overwritten).
+        let mut k = 0;
+        for &j in list {
+            if !keep(j as usize) {
+                continue;
+            }
+            let d = grid.separation(x, pos[j as usize]);
+            let mut r2 = 0.0;
+            for c in 0..D {
+                r2 += d[c] * d[c];
+            }
+            self.j[k] = j;
+            self.d[k] = d;
+            self.r2[k] = r2;
+            k += usize::from(r2 < r2max);
+        }
+        self.j.truncate(k);
+        self.d.truncate(k);
+        self.r2.truncate(k);
+        self.r.clear();
+        self.r.extend(self.r2.iter().map(|r2| r2.sqrt()));
+    }
+
+    /// `gather`, and the kernel's gradient factors F(r) too.
+    #[inline]
+    pub(super) fn gather_gradients<const D: usize>(
+        &mut self,
+        grid: &Grid,
+        kernel: &Kernel,
+        pos: &[[f64; 3]],
+        x: [f64; 3],
+        list: &[u32],
+        keep: impl Fn(usize) -> bool,
+    ) {
+        self.gather::<D>(grid, kernel, pos, x, list, keep);
+        self.f.clear();
+        self.f.extend(self.r.iter().map(|&r| kernel.grad_factor(r)));
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.j.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The gathered pairs are the list's entries inside the support that
+    /// `keep` accepts, in list order, with the values a pair loop computes
+    /// one by one (across the periodic seam too).
+    #[test]
+    fn gathers_the_list_inside_the_support_in_order() {
+        let kernel = Kernel::new(0.05, 3);
+        let grid = Grid::new(3, [0.0; 3], [1.0, 0.5, 0.3], 0.11, Some((0.0, 1.0)));
+        let pos: Vec<[f64; 3]> = (0..400)
+            .map(|k| {
+                let t = k as f64;
+                [
+                    (t * 0.618).fract(),
+                    (t * 0.414).fract() * 0.5,
+                    (t * 0.732).fract() * 0.3,
+                ]
+            })
+            .collect();
+        let x = [0.99, 0.2, 0.1];
+        let list: Vec<u32> = (0..400).rev().collect();
+        let keep = |j: usize| !j.is_multiple_of(3);
+        let mut near = Near::default();
+        // A longer gather first: the buffers must not keep its entries.
+        near.gather_gradients::<3>(&grid, &kernel, &pos, [0.5; 3], &list, |_| true);
+        near.gather_gradients::<3>(&grid, &kernel, &pos, x, &list, keep);
+        let mut expect = Vec::new();
+        for &j in &list {
+            let d = grid.separation(x, pos[j as usize]);
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            if keep(j as usize) && r2 < kernel.support() * kernel.support() {
+                expect.push((j, d, r2, r2.sqrt(), kernel.grad_factor(r2.sqrt())));
+            }
+        }
+        assert!(
+            expect.len() > 5,
+            "the test needs neighbours: {}",
+            expect.len()
+        );
+        assert_eq!(near.len(), expect.len());
+        for (k, e) in expect.iter().enumerate() {
+            assert_eq!((near.j[k], near.d[k], near.r2[k]), (e.0, e.1, e.2));
+            assert_eq!((near.r[k], near.f[k]), (e.3, e.4));
+        }
+        // Some of the neighbours are across the seam at x = 1.
+        assert!(near.d.iter().any(|d| d[0] < -0.01));
+    }
+}

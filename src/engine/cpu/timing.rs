@@ -1,0 +1,84 @@
+//! Wall time by stage, for the benchmark's breakdown of a step: which
+//! stage to make faster, and which one does not scale with the threads.
+
+use std::time::{Duration, Instant};
+
+/// Wall time spent in each stage of the CPU backend's steps.
+#[derive(Debug, Clone, Default)]
+pub struct StageTimes {
+    pub steps: u64,
+    /// Re-sorts (with their neighbour lists) and the time they took.
+    pub sorts: u64,
+    pub sort: Duration,
+    pub eos: Duration,
+    pub buffer_fits: Duration,
+    pub wall_fits: Duration,
+    pub gradients: Duration,
+    pub interaction: Duration,
+    pub slab_remove: Duration,
+    /// Predictor, corrector, density relaxation and the blow-up check.
+    pub integrate: Duration,
+    /// The role changes at the inlet and outlet planes.
+    pub cross_planes: Duration,
+}
+
+impl StageTimes {
+    /// The rate evaluations' stages summed.
+    pub fn rates(&self) -> Duration {
+        self.eos
+            + self.buffer_fits
+            + self.wall_fits
+            + self.gradients
+            + self.interaction
+            + self.slab_remove
+    }
+
+    /// Every stage, named, in the order a step runs them.
+    pub fn stages(&self) -> [(&'static str, Duration); 9] {
+        [
+            ("sort", self.sort),
+            ("eos", self.eos),
+            ("buffer_fits", self.buffer_fits),
+            ("wall_fits", self.wall_fits),
+            ("gradients", self.gradients),
+            ("interaction", self.interaction),
+            ("slab_remove", self.slab_remove),
+            ("integrate", self.integrate),
+            ("cross_planes", self.cross_planes),
+        ]
+    }
+
+    /// Each stage's share of the time so far, as "name p%" (stages under
+    /// 0.5% left out), and the sorts per step.
+    pub fn breakdown(&self) -> String {
+        let total: Duration = self.stages().iter().map(|(_, d)| *d).sum();
+        let total = total.as_secs_f64().max(f64::MIN_POSITIVE);
+        let mut parts: Vec<String> = self
+            .stages()
+            .iter()
+            .map(|(name, d)| (name, 100.0 * d.as_secs_f64() / total))
+            .filter(|(_, p)| *p >= 0.5)
+            .map(|(name, p)| format!("{name} {p:.1}%"))
+            .collect();
+        parts.push(format!(
+            "{:.3} sorts per step",
+            self.sorts as f64 / self.steps.max(1) as f64
+        ));
+        parts.join(", ")
+    }
+}
+
+/// A stopwatch whose laps are the times between successive calls.
+pub(super) struct Stage(std::cell::Cell<Instant>);
+
+impl Stage {
+    pub(super) fn start() -> Self {
+        Stage(std::cell::Cell::new(Instant::now()))
+    }
+
+    /// The time since the last lap (or the start), and a new lap begun.
+    pub(super) fn lap(&self) -> Duration {
+        let now = Instant::now();
+        now - self.0.replace(now)
+    }
+}
