@@ -28,6 +28,8 @@ pub(super) struct Near {
     pub(super) r: Vec<f64>,
     /// The kernel's gradient factor F(|d|): ∇W = F d (`gather_gradients`).
     pub(super) f: Vec<f64>,
+    /// The kernel W(|d|) (`gather_weights`).
+    pub(super) w: Vec<f64>,
 }
 
 impl Near {
@@ -71,6 +73,22 @@ impl Near {
         self.r2.truncate(k);
         self.r.clear();
         self.r.extend(self.r2.iter().map(|r2| r2.sqrt()));
+    }
+
+    /// `gather`, and the kernel's values W(r) (in `w`) too.
+    #[inline]
+    pub(super) fn gather_weights<const D: usize>(
+        &mut self,
+        grid: &Grid,
+        kernel: &Kernel,
+        pos: &[[f64; 3]],
+        x: [f64; 3],
+        list: &[u32],
+        keep: impl Fn(usize) -> bool,
+    ) {
+        self.gather::<D>(grid, kernel, pos, x, list, keep);
+        self.w.clear();
+        self.w.extend(self.r.iter().map(|&r| kernel.w(r)));
     }
 
     /// `gather`, and the kernel's gradient factors F(r) too.

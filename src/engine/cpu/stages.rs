@@ -30,7 +30,7 @@ impl FitSource<'_> {
     /// the list's order.
     fn fit(&self, near: &mut Near, m: [f64; 3], list: &[u32], fluid_only: bool) -> MirrorFit {
         let kind = self.kind;
-        near.gather::<3>(self.grid, &self.kernel, self.pos, m, list, |f| {
+        near.gather_weights::<3>(self.grid, &self.kernel, self.pos, m, list, |f| {
             !fluid_only || kind[f] == Kind::Fluid
         });
         let mut fit = MirrorFit::default();
@@ -39,12 +39,7 @@ impl FitSource<'_> {
             // r_f − m: the gathered separation is m − r_f, and a
             // difference's negation is exact.
             let d = near.d[k].map(|x| -x);
-            fit.add(
-                self.kernel.w(near.r[k]) * self.vol[f],
-                d,
-                self.pressure[f],
-                self.vel[f],
-            );
+            fit.add(near.w[k] * self.vol[f], d, self.pressure[f], self.vel[f]);
         }
         fit
     }
