@@ -100,7 +100,7 @@ impl Interaction<'_> {
     fn wall_density_rate<const D: usize>(&self, i: usize, near: &mut Near) -> f64 {
         let pi = &self.props[i];
         let props = self.props;
-        near.gather_gradients::<D>(
+        near.gather::<D>(
             self.grid,
             &self.kernel,
             self.pos,
@@ -108,6 +108,7 @@ impl Interaction<'_> {
             self.list(i),
             |j| !props[j].wall,
         );
+        near.grad_factors(&self.kernel);
         let mut dr = 0.0f64;
         for k in 0..near.len() {
             let (d, f) = (near.d[k], near.f[k]);
@@ -139,7 +140,7 @@ impl Interaction<'_> {
         let pi = &self.props[i];
         let kernel = self.kernel;
         let h = kernel.h;
-        near.gather_gradients::<D>(
+        near.gather::<D>(
             self.grid,
             &kernel,
             self.pos,
@@ -147,6 +148,10 @@ impl Interaction<'_> {
             self.list(i),
             |_| true,
         );
+        near.grad_factors(&kernel);
+        if self.pb > 0.0 {
+            near.weights(&kernel);
+        }
         let mut a = [0.0f64; 3];
         let mut visc = [0.0f64; 3];
         let mut lap_norm = 0.0f64;
@@ -170,7 +175,7 @@ impl Interaction<'_> {
                 for c in 0..D {
                     sh[c] += ws * d[c];
                 }
-                mw += pj.m * kernel.w(near.r[k]);
+                mw += pj.m * near.w[k];
             }
             let r2e = r2 + self.eta2;
             let rho_sum = pi.rho + pj.rho;

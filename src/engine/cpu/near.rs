@@ -26,9 +26,9 @@ pub(super) struct Near {
     pub(super) r2: Vec<f64>,
     /// |d|.
     pub(super) r: Vec<f64>,
-    /// The kernel's gradient factor F(|d|): ∇W = F d (`gather_gradients`).
+    /// The kernel's gradient factor F(|d|): ∇W = F d (`grad_factors`).
     pub(super) f: Vec<f64>,
-    /// The kernel W(|d|) (`gather_weights`).
+    /// The kernel W(|d|) (`weights`).
     pub(super) w: Vec<f64>,
 }
 
@@ -75,36 +75,18 @@ impl Near {
         self.r.extend(self.r2.iter().map(|r2| r2.sqrt()));
     }
 
-    /// `gather`, and the kernel's values W(r) (in `w`) too.
+    /// The kernel's gradient factors F(r) of the gathered pairs, into `f`.
     #[inline]
-    pub(super) fn gather_weights<const D: usize>(
-        &mut self,
-        grid: &Grid,
-        kernel: &Kernel,
-        pos: &[[f64; 3]],
-        x: [f64; 3],
-        list: &[u32],
-        keep: impl Fn(usize) -> bool,
-    ) {
-        self.gather::<D>(grid, kernel, pos, x, list, keep);
-        self.w.clear();
-        self.w.extend(self.r.iter().map(|&r| kernel.w(r)));
-    }
-
-    /// `gather`, and the kernel's gradient factors F(r) too.
-    #[inline]
-    pub(super) fn gather_gradients<const D: usize>(
-        &mut self,
-        grid: &Grid,
-        kernel: &Kernel,
-        pos: &[[f64; 3]],
-        x: [f64; 3],
-        list: &[u32],
-        keep: impl Fn(usize) -> bool,
-    ) {
-        self.gather::<D>(grid, kernel, pos, x, list, keep);
+    pub(super) fn grad_factors(&mut self, kernel: &Kernel) {
         self.f.clear();
         self.f.extend(self.r.iter().map(|&r| kernel.grad_factor(r)));
+    }
+
+    /// The kernel's values W(r) of the gathered pairs, into `w`.
+    #[inline]
+    pub(super) fn weights(&mut self, kernel: &Kernel) {
+        self.w.clear();
+        self.w.extend(self.r.iter().map(|&r| kernel.w(r)));
     }
 
     pub(super) fn len(&self) -> usize {
@@ -138,14 +120,19 @@ mod tests {
         let keep = |j: usize| !j.is_multiple_of(3);
         let mut near = Near::default();
         // A longer gather first: the buffers must not keep its entries.
-        near.gather_gradients::<3>(&grid, &kernel, &pos, [0.5; 3], &list, |_| true);
-        near.gather_gradients::<3>(&grid, &kernel, &pos, x, &list, keep);
+        near.gather::<3>(&grid, &kernel, &pos, [0.5; 3], &list, |_| true);
+        near.grad_factors(&kernel);
+        near.weights(&kernel);
+        near.gather::<3>(&grid, &kernel, &pos, x, &list, keep);
+        near.grad_factors(&kernel);
+        near.weights(&kernel);
         let mut expect = Vec::new();
         for &j in &list {
             let d = grid.separation(x, pos[j as usize]);
             let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
             if keep(j as usize) && r2 < kernel.support() * kernel.support() {
-                expect.push((j, d, r2, r2.sqrt(), kernel.grad_factor(r2.sqrt())));
+                let r = r2.sqrt();
+                expect.push((j, d, r2, r, kernel.grad_factor(r), kernel.w(r)));
             }
         }
         assert!(
@@ -156,7 +143,7 @@ mod tests {
         assert_eq!(near.len(), expect.len());
         for (k, e) in expect.iter().enumerate() {
             assert_eq!((near.j[k], near.d[k], near.r2[k]), (e.0, e.1, e.2));
-            assert_eq!((near.r[k], near.f[k]), (e.3, e.4));
+            assert_eq!((near.r[k], near.f[k], near.w[k]), (e.3, e.4, e.5));
         }
         // Some of the neighbours are across the seam at x = 1.
         assert!(near.d.iter().any(|d| d[0] < -0.01));

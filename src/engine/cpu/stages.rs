@@ -30,9 +30,10 @@ impl FitSource<'_> {
     /// the list's order.
     fn fit(&self, near: &mut Near, m: [f64; 3], list: &[u32], fluid_only: bool) -> MirrorFit {
         let kind = self.kind;
-        near.gather_weights::<3>(self.grid, &self.kernel, self.pos, m, list, |f| {
+        near.gather::<3>(self.grid, &self.kernel, self.pos, m, list, |f| {
             !fluid_only || kind[f] == Kind::Fluid
         });
+        near.weights(&self.kernel);
         let mut fit = MirrorFit::default();
         for k in 0..near.len() {
             let f = near.j[k] as usize;
@@ -201,9 +202,8 @@ impl CpuBackend {
                         return [0.0; 3];
                     }
                     let list = &list[start[i] as usize..start[i + 1] as usize];
-                    near.gather_gradients::<3>(grid, &kernel, pos, pos[i], list, |j| {
-                        kind[j] == Kind::Fluid
-                    });
+                    near.gather::<3>(grid, &kernel, pos, pos[i], list, |j| kind[j] == Kind::Fluid);
+                    near.grad_factors(&kernel);
                     let mut g = diffusion::GradientSum::default();
                     for k in 0..near.len() {
                         let (j, d, f) = (near.j[k] as usize, near.d[k], near.f[k]);
