@@ -8,7 +8,9 @@
 //! step, particle-steps/s, pairs/s per core (pairs within 2h × evaluations ×
 //! steps over the time and the threads) and, on x86-64, the time-stamp
 //! counter's cycles per pair per core (the TSC runs at the nominal clock, not
-//! the boosted one). The GPU backend prints particle-steps/s only.
+//! the boosted one), then the step's wall time by stage. The GPU backend
+//! prints particle-steps/s, evaluations per step and pairs/s (its pairs
+//! counted by the CPU backend's lists for the same particles).
 //!
 //! Cases (CHAN_BENCH): `2d` the 2D plates at 49 across (dp = 2e-5 m) with
 //! Verlet + DBC (the configuration DualSPHysics' CPU figure is for) and
@@ -74,10 +76,24 @@ fn bench(
             Some(how) => format!("{device}, {how}"),
             None => device,
         };
+        let (e0, s0) = (b.evaluations(), b.steps());
         let (best, dt) = time(&mut b, set.len(), steps);
+        let per_step = (b.evaluations() - e0) as f64 / (b.steps() - s0) as f64;
+        // The pairs the GPU's sums compute are those inside 2h of each
+        // fluid particle, whether it walks lists or cells: the CPU
+        // backend's lists count them for the same particles.
+        let cpu = CpuBackend::new(
+            Params::new(c, &set.domain),
+            set.domain.clone(),
+            State::from_particles(set),
+            1,
+        );
+        let pairs = cpu.pair_counts();
+        let pair_rate = best / set.len() as f64 * pairs.within as f64 * per_step;
         println!(
             "{label}: {} particles, {device}: {best:.3e} particle-steps/s (best of 3 × {steps} \
-             steps), dt = {dt:.3e} s",
+             steps), {per_step:.2} evaluations per step, {pair_rate:.3e} pairs/s (pairs within \
+             2h, from the fluid side, at the start), dt = {dt:.3e} s",
             set.len()
         );
         return;

@@ -187,6 +187,8 @@ pub struct GpuBackend {
     m0: f64,
     /// The last downloaded state, until the next step.
     cache: Option<State>,
+    /// Rate evaluations recorded so far (benchmarks: evaluations per step).
+    evaluations: std::cell::Cell<u64>,
 }
 
 fn storage(gpu: &Gpu, label: &str, bytes: u64) -> Result<wgpu::Buffer, GpuError> {
@@ -367,6 +369,7 @@ impl GpuBackend {
             skin,
             moved: 0.0,
             verlet_count: 0,
+            evaluations: std::cell::Cell::new(0),
             mass,
             cache: None,
         };
@@ -552,6 +555,7 @@ impl GpuBackend {
 
     /// Pressures, wall extrapolation, then continuity and momentum.
     fn record_rates(&self, enc: &mut wgpu::CommandEncoder) {
+        self.evaluations.set(self.evaluations.get() + 1);
         self.dispatch(enc, &self.pipes.eos);
         if self.exchange.is_some() {
             self.dispatch(enc, &self.pipes.buffer_fits);
@@ -598,6 +602,11 @@ impl GpuBackend {
     pub fn set_lists(&mut self, allow: bool) -> Result<(), GpuError> {
         self.allow_lists = allow;
         self.sort()
+    }
+
+    /// Rate evaluations recorded since the backend was made.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations.get()
     }
 
     /// The rates at the current state (for comparing backends), by particle.

@@ -82,3 +82,27 @@ impl Stage {
         now - self.0.replace(now)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_breakdown_gives_each_stage_its_share_and_drops_the_small_ones() {
+        let ms = Duration::from_millis;
+        let t = StageTimes {
+            steps: 8,
+            sorts: 2,
+            sort: ms(10),
+            interaction: ms(750),
+            wall_fits: ms(238),
+            eos: ms(2),
+            ..StageTimes::default()
+        };
+        assert_eq!(t.rates(), ms(990));
+        assert_eq!(
+            t.breakdown(),
+            "sort 1.0%, wall_fits 23.8%, interaction 75.0%, 0.250 sorts per step"
+        );
+    }
+}
