@@ -196,37 +196,42 @@ impl CpuBackend {
             &self.drho_prev,
             &self.shift,
         );
-        // New state into fresh arrays, so a failed step leaves the old one.
-        let next: Vec<([f64; 3], [f64; 3], f64, f64)> = self.pool.install(|| {
-            (0..s.len())
-                .into_par_iter()
-                .map(|i| {
+        // New state into fresh arrays, so a failed step leaves the old one;
+        // written in parallel (a clone of the state and a serial scatter
+        // took 12% of a 2D DBC step).
+        let n = s.len();
+        let mut pos = vec![[0.0; 3]; n];
+        let mut vel = vec![[0.0; 3]; n];
+        let mut drho = vec![0.0; n];
+        let vmax = self.pool.install(|| {
+            pos.par_iter_mut()
+                .zip(vel.par_iter_mut())
+                .zip(drho.par_iter_mut())
+                .enumerate()
+                .map(|(i, ((np, nv), nd))| {
                     let (p, v, d) = (s.pos[i], s.vel[i], s.drho[i]);
                     let wall = s.kind[i] == Kind::Wall;
                     if is_buffer(s.kind[i]) {
-                        let np = [p[0] + dt * v[0], p[1] + dt * v[1], p[2] + dt * v[2]];
-                        return (
-                            np,
-                            v,
-                            d,
-                            v.iter().fold(0.0f64, |m, x| m.max(x.abs())) * 3f64.sqrt(),
-                        );
+                        *np = [p[0] + dt * v[0], p[1] + dt * v[1], p[2] + dt * v[2]];
+                        *nv = v;
+                        *nd = d;
+                        return v.iter().fold(0.0f64, |m, x| m.max(x.abs())) * 3f64.sqrt();
                     }
                     let (base_v, base_d, k) = if full {
                         (v, d, dt)
                     } else {
                         (vel_prev[i], drho_prev[i], 2.0 * dt)
                     };
-                    let nd = if !wall || dbc {
+                    *nd = if !wall || dbc {
                         base_d + k * ddrho[i]
                     } else {
                         d
                     };
+                    *np = p;
+                    *nv = v;
                     if wall {
-                        return (p, v, nd, 0.0);
+                        return 0.0;
                     }
-                    let mut np = p;
-                    let mut nv = v;
                     let mut vm = 0.0f64;
                     for c in 0..3 {
                         np[c] = p[c] + dt * v[c] + 0.5 * dt * dt * (acc[i][c] + shift[i][c]);
@@ -235,28 +240,26 @@ impl CpuBackend {
                             .max(nv[c].abs())
                             .max(v[c].abs() + (0.5 * dt * (acc[i][c] + shift[i][c])).abs());
                     }
-                    (np, nv, nd, vm * 3f64.sqrt())
+                    vm * 3f64.sqrt()
                 })
-                .collect()
+                .reduce(|| 0.0, f64::max)
         });
-        let mut trial = self.state.clone();
-        let mut vmax = 0.0f64;
-        for (i, (p, v, d, vm)) in next.into_iter().enumerate() {
-            trial.pos[i] = p;
-            trial.vel[i] = v;
-            trial.drho[i] = d;
-            vmax = vmax.max(vm);
-        }
-        trial.time += dt;
-        trial.step += 1;
-        Relaxation::new(&self.params, &self.wsum, dt).apply(&self.pool, &mut trial);
-        let old = std::mem::replace(&mut self.state, trial);
+        let (time, step) = (self.state.time, self.state.step);
+        let old_pos = std::mem::replace(&mut self.state.pos, pos);
+        let old_vel = std::mem::replace(&mut self.state.vel, vel);
+        let old_drho = std::mem::replace(&mut self.state.drho, drho);
+        self.state.time += dt;
+        self.state.step += 1;
+        Relaxation::new(&self.params, &self.wsum, dt).apply(&self.pool, &mut self.state);
         if let Some(f) = self.check() {
-            self.state = old;
+            self.state.pos = old_pos;
+            self.state.vel = old_vel;
+            self.state.drho = old_drho;
+            (self.state.time, self.state.step) = (time, step);
             return Err(f);
         }
-        self.vel_prev = old.vel;
-        self.drho_prev = old.drho;
+        self.vel_prev = old_vel;
+        self.drho_prev = old_drho;
         self.moved += vmax * dt;
         Ok(dt)
     }
