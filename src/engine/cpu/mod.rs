@@ -29,8 +29,8 @@ use crate::case::Integrator;
 use crate::geometry::{Domain, Kind};
 use crate::physics::shifting;
 use buffers::Buffers;
-use timing::Stage;
 pub use timing::StageTimes;
+use timing::Stopwatch;
 
 pub struct CpuBackend {
     params: Params,
@@ -266,7 +266,7 @@ impl CpuBackend {
     /// removed. Returns the time-step limits.
     fn rates(&mut self) -> Limits {
         self.evaluations += 1;
-        let t = Stage::start();
+        let mut t = Stopwatch::start();
         self.eos();
         self.times.eos += t.lap();
         self.buffer_fits();
@@ -291,7 +291,7 @@ impl Backend for CpuBackend {
     fn step(&mut self) -> Result<StepInfo, StepError> {
         // Whatever happens (also a failed step, restored), rates() overwrote them.
         self.pressure_stale = true;
-        let t = Stage::start();
+        let mut t = Stopwatch::start();
         if self.dirty || self.moved > 0.5 * self.skin {
             self.dirty = false;
             self.sort();

@@ -69,17 +69,17 @@ impl StageTimes {
 }
 
 /// A stopwatch whose laps are the times between successive calls.
-pub(super) struct Stage(std::cell::Cell<Instant>);
+pub(super) struct Stopwatch(Instant);
 
-impl Stage {
+impl Stopwatch {
     pub(super) fn start() -> Self {
-        Stage(std::cell::Cell::new(Instant::now()))
+        Stopwatch(Instant::now())
     }
 
     /// The time since the last lap (or the start), and a new lap begun.
-    pub(super) fn lap(&self) -> Duration {
+    pub(super) fn lap(&mut self) -> Duration {
         let now = Instant::now();
-        now - self.0.replace(now)
+        now - std::mem::replace(&mut self.0, now)
     }
 }
 
