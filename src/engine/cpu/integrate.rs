@@ -197,8 +197,8 @@ impl CpuBackend {
             &self.shift,
         );
         // New state into fresh arrays, so a failed step leaves the old one;
-        // written in parallel (a clone of the state and a serial scatter
-        // took 12% of a 2D DBC step).
+        // written in parallel (with a clone of the whole state and a serial
+        // scatter, integration was 13.5% of a 2D DBC step; 10% without).
         let n = s.len();
         let mut pos = vec![[0.0; 3]; n];
         let mut vel = vec![[0.0; 3]; n];

@@ -217,7 +217,6 @@ impl CpuBackend {
     /// What one rate evaluation's pair loops walk, at the current positions.
     pub fn pair_counts(&self) -> PairCounts {
         let s = &self.state;
-        let r2max = self.params.kernel.support().powi(2);
         let fluid: Vec<usize> = (0..s.len()).filter(|&i| s.kind[i] == Kind::Fluid).collect();
         let mut c = PairCounts {
             fluid: fluid.len() as u64,
@@ -225,16 +224,20 @@ impl CpuBackend {
             within: 0,
             fits: self.mirror_nbr.len() as u64,
         };
+        // The pair loop's own gather, so the count is what it computes.
+        let mut near = near::Near::default();
         for &i in &fluid {
             let list = &self.nbr[self.nbr_start[i] as usize..self.nbr_start[i + 1] as usize];
             c.listed += list.len() as u64;
-            c.within += list
-                .iter()
-                .filter(|&&j| {
-                    let d = self.grid.separation(s.pos[i], s.pos[j as usize]);
-                    d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < r2max
-                })
-                .count() as u64;
+            near.gather::<3>(
+                &self.grid,
+                &self.params.kernel,
+                &s.pos,
+                s.pos[i],
+                list,
+                |_| true,
+            );
+            c.within += near.len() as u64;
         }
         c
     }
