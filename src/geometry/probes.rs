@@ -5,6 +5,14 @@ use super::model::{Domain, Region};
 use crate::case::{Axis, Case, Probe, Span};
 use crate::io::format::mm;
 
+/// The flow-rate filter's standard deviation, in spacings: a station's flow
+/// rate weighs the particles within [`FLUX_REACH`] spacings of it by a
+/// Gaussian (`run::probes` says why).
+pub const FLUX_SIGMA: f64 = 1.5;
+/// The flow-rate filter's half-width, in spacings: four standard
+/// deviations, where the Gaussian is e⁻⁸ ≈ 3e-4 of its peak.
+pub const FLUX_REACH: f64 = 4.0 * FLUX_SIGMA;
+
 /// Probes must measure inside the built fluid: stations within the channel,
 /// profile lines strictly inside the section.
 pub(super) fn check_probes(case: &Case, domain: &Domain) -> Result<(), GeometryError> {
@@ -69,6 +77,29 @@ pub(super) fn check_probes(case: &Case, domain: &Domain) -> Result<(), GeometryE
             Probe::FlowRate { stations, span } => {
                 for &x in stations {
                     station(x, *span, "flow-rate").map_err(at)?;
+                    // The filter must see fluid on both sides: an open end
+                    // (a buffer, or no fluid) inside it would read low.
+                    let reach = FLUX_REACH * domain.dp;
+                    let (a, b) = domain.channel_x();
+                    if domain.periodic_x.is_none() && (x - a < reach || b - x < reach) {
+                        return Err(GeometryError::new(
+                            format!(
+                                "flow-rate station x = {} is within {} of the channel's end: a station's \
+                                 flow rate averages the fluid {} ({} spacings) either side of it",
+                                mm(x),
+                                mm(reach),
+                                mm(reach),
+                                FLUX_REACH
+                            ),
+                            Some(*span),
+                            format!(
+                                "choose a station between {} and {}",
+                                mm(a + reach),
+                                mm(b - reach)
+                            ),
+                        )
+                        .at(At::Probe(i)));
+                    }
                 }
             }
             Probe::WallShear { x, span } => {

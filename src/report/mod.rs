@@ -107,6 +107,7 @@ pub fn write_report(
             values: v.clone(),
             std: fr.final_mean.as_ref().and(fr.final_std.clone()),
             window: fr.final_window,
+            filter: crate::run::probes::flow_filter(),
         });
 
     // Plots first, so that the report lists only those written.

@@ -116,6 +116,11 @@ pub struct FinalFlowRates {
     /// The final window, s (0 in records written before it was kept).
     #[serde(default)]
     pub window: f64,
+    /// The filter the station flow rates were measured with
+    /// (`run::probes::flow_filter`); empty in records written before the
+    /// Gaussian, whose stations weighed by a hat one dp wide.
+    #[serde(default)]
+    pub filter: String,
 }
 
 /// The last averaged profile of a probe, with the analytic one at its bins.

@@ -1,23 +1,37 @@
 //! Measurements on the particle state: velocity profiles, flow rates and wall
 //! shear at stations along x.
 //!
-//! Method: weighted slab averages. A station x weighs the fluid particles by
-//! the hat function w(Δx) = max(0, 1 − |Δx|/dp) (the minimum image in a
-//! periodic domain): on a lattice row the weights of the particles sum to 1
-//! wherever the row stands, so particles streaming through the station add no
-//! sampling noise, and a station on a lattice column sees that column alone.
-//! A profile bins them by their coordinate across the channel in bins one dp
-//! wide, centred on the lattice rows, and takes the weighted mean of u in each
-//! bin (in 3D also weighted by the hat of the distance to the line's other
-//! coordinate). The flow rate is Σ uᵢVᵢ w(Δxᵢ) / dp (Vᵢ = mᵢ/ρᵢ), per unit
-//! depth in 2D. Slab averages, unlike SPH interpolation, have no kernel
-//! truncation bias next to the walls, which is where the wall shear is read.
+//! Profiles: weighted slab averages. A profile weighs the fluid particles by
+//! the hat function w(Δx) = max(0, 1 − |Δx|/dp) of their distance to the
+//! station (the minimum image in a periodic domain), bins them by their
+//! coordinate across the channel in bins one dp wide, centred on the lattice
+//! rows, and takes the weighted mean of u in each bin (in 3D also weighted by
+//! the hat of the distance to the line's other coordinate). Slab averages,
+//! unlike SPH interpolation, have no kernel truncation bias next to the
+//! walls, which is where the wall shear is read.
+//!
+//! Flow rates: the mass flux through the station over ρ0,
+//! Σ uᵢmᵢ g(Δxᵢ) / ρ0, with g a smooth filter of unit integral along x
+//! (`geometry::FLUX_SIGMA`, `geometry::FLUX_REACH`). Its time mean over an interval is the
+//! mass that crossed the station in it, each particle counted by how far its
+//! filtered position moved: a whole particle once it has passed the filter,
+//! a part while inside it. A hat one dp wide counts that part exactly only
+//! while the particles keep a spacing of dp along x; where the flow stretches
+//! or shears the packing (a contraction, a step) the part is off by a
+//! fraction of a particle per row, so the station's mean over a window was
+//! quantised by about one particle's volume. The Gaussian (σ = 1.5 dp, cut
+//! smoothly at 6 dp) counts rows of any spacing from 0.8 to 1.6 dp to within
+//! 4e-5 of a particle at every phase (its transform at the packing's
+//! wavelength, exp(−2π²σ²/s²), is below 1e-5 there; the cut adds the rest),
+//! so what is left is the flow's own unsteadiness. In a steady incompressible flow Q is the same at every x, so
+//! the filter's width does not bias the mean even across a step.
+//!
 //! Every probe is accumulated over many samples and averaged over the output
 //! interval.
 
 use crate::case::Axis;
 use crate::engine::State;
-use crate::geometry::{Domain, Kind};
+use crate::geometry::{Domain, Kind, FLUX_REACH, FLUX_SIGMA};
 
 fn axis_index(a: Axis) -> usize {
     match a {
@@ -177,20 +191,70 @@ impl ProfileProbe {
     }
 }
 
+/// The flow-rate filter at distance u (in spacings) from the station, per
+/// spacing: the Gaussian less the parabola that meets it in value and slope
+/// at the reach, so it ends smoothly there (a kink would alias the packing
+/// at 4e-5 of a particle), scaled to unit integral.
+fn flux_filter(u: f64, norm: f64) -> f64 {
+    let two_var = 2.0 * FLUX_SIGMA * FLUX_SIGMA;
+    if u.abs() >= FLUX_REACH {
+        return 0.0;
+    }
+    let edge = (-FLUX_REACH * FLUX_REACH / two_var).exp();
+    let taper = edge * (1.0 + (FLUX_REACH * FLUX_REACH - u * u) / two_var);
+    ((-u * u / two_var).exp() - taper) / norm
+}
+
+/// ∫ of the unscaled filter over its support, in spacings (Simpson's rule on
+/// 2000 intervals: exact to rounding for this smooth a function).
+fn flux_norm() -> f64 {
+    let n = 2000;
+    let h = 2.0 * FLUX_REACH / n as f64;
+    let s: f64 = (0..=n)
+        .map(|k| {
+            let w = if k == 0 || k == n {
+                1.0
+            } else if k % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            w * flux_filter(-FLUX_REACH + k as f64 * h, 1.0)
+        })
+        .sum();
+    s * h / 3.0
+}
+
+/// The flow-rate filter in words, for the report.
+pub fn flow_filter() -> String {
+    format!("Gaussian along x, σ = {FLUX_SIGMA} dp, cut smoothly at {FLUX_REACH} dp")
+}
+
 /// Flow rate through the section at x: the mass flux over ρ0,
-/// Σ uᵢmᵢ w(Δxᵢ) / (ρ0 dp), the volume rate of the incompressible fluid
-/// the weakly compressible one stands for. Mass is what the particles
-/// conserve exactly (the inlet feeds ρ0·V·A); the SPH volumes mᵢ/ρᵢ carry
-/// the compressibility instead: where the pressure drop raises ρ by 0.5%,
-/// Σ uᵢVᵢ reads 0.5% low though the same mass passes.
+/// Σ uᵢmᵢ g(Δxᵢ) / ρ0 (g the filter of the module's doc, per metre), the
+/// volume rate of the incompressible fluid the weakly compressible one
+/// stands for. Mass is what the particles conserve exactly (the inlet feeds
+/// ρ0·V·A); the SPH volumes mᵢ/ρᵢ carry the compressibility instead: where
+/// the pressure drop raises ρ by 0.5%, Σ uᵢVᵢ reads 0.5% low though the same
+/// mass passes. A periodic module shorter than the filter wraps it onto
+/// itself (every image counted).
 pub fn flow_rate(domain: &Domain, s: &State, x: f64) -> f64 {
     let dp = domain.dp;
+    let norm = flux_norm();
+    let images = match domain.periodic_x {
+        Some((a, b)) => (FLUX_REACH * dp / (b - a)).ceil() as i64,
+        None => 0,
+    };
+    let period = domain.periodic_x.map_or(0.0, |(a, b)| b - a);
     let mut q = 0.0;
     for i in 0..s.len() {
         if s.kind[i] != Kind::Fluid {
             continue;
         }
-        let w = hat(dx(domain, s.pos[i][0], x), dp);
+        let d = dx(domain, s.pos[i][0], x);
+        let w: f64 = (-images..=images)
+            .map(|k| flux_filter((d + k as f64 * period) / dp, norm))
+            .sum();
         if w > 0.0 {
             q += w * s.vel[i][0] * s.mass[i];
         }

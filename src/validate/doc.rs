@@ -163,7 +163,9 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
          over each run's steady window, with the samples' standard deviation beside each: \
          the window the run's steady test passed on where it stopped steady, and its second \
          half where it went to its end time (each such section shows how much that half \
-         still drifts).\n\n\
+         still drifts). A station's flow rate is the mass flux through it, the particles \
+         weighed by a smooth filter along x (`run::probes`; each section names the filter \
+         its record used).\n\n\
          Rebuild this page: `cargo run --release -- validate {manifest} --reuse` writes it \
          from the runs' results, which are kept in [`{record}`](validation/runs) (each run's report, \
          station flow rates and, for a cross-section map, the binned velocities); \
@@ -582,9 +584,16 @@ fn second_half(s: &mut String, run: &Run) {
             rows.first().map_or(0, |r| r.samples),
         )
     };
+    let filter = if fr.filter.is_empty() {
+        "a hat one spacing wide (this record predates the Gaussian: the hat counts a particle \
+         inside it exactly only on rows one spacing apart)"
+            .to_string()
+    } else {
+        fr.filter.clone()
+    };
     let _ = writeln!(
         s,
-        "{intro}\n\n\
+        "{intro} Station filter: {filter}.\n\n\
          | station | last window | mean, second half | standard deviation | drift | reference |\n\
          |---:|---:|---:|---:|---:|---|"
     );
@@ -759,10 +768,13 @@ fn convergence(s: &mut String, e: &EntryRuns) {
             .collect::<std::collections::BTreeSet<_>>()
             .len()
     );
+    const ROUNDING: f64 = 1e-12;
     let mut prev: Option<(f64, Quantity, f64)> = None;
     for &(dp, n, q, err) in &rows {
         let order = match prev {
-            Some((dp0, q0, e0)) if q0 == q && e0 != 0.0 && err != 0.0 => {
+            // Errors at rounding level (a spread of stations the filter
+            // sees as one) have no order: their ratio is noise.
+            Some((dp0, q0, e0)) if q0 == q && e0.abs() > ROUNDING && err.abs() > ROUNDING => {
                 format!("{:.2}", (e0.abs() / err.abs()).ln() / (dp0 / dp).ln())
             }
             _ => String::new(),
