@@ -1185,3 +1185,47 @@ fn sections_as_built_are_the_layers_the_fill_laid() {
         s.notes
     );
 }
+
+/// A flow-rate station averages the fluid within the filter's reach either
+/// side of it: with an inlet or outlet, a station nearer an end than that
+/// would read the buffer's missing fluid as a low flow rate, so it is
+/// refused with the range that works.
+#[test]
+fn flow_rate_stations_keep_a_filter_reach_from_open_ends() {
+    let dp = 2e-5;
+    let mut c = case(
+        2,
+        dp,
+        &[seg(60.0 * dp, 10.0 * dp, 10.0 * dp)],
+        Align::Bottom,
+        2,
+        inlet_outlet(3.4e-5, 3, 3),
+    );
+    let span = (3, 9);
+    let reach = chan::geometry::FLUX_REACH * dp;
+    let with = |x: f64| {
+        let mut c = c.clone();
+        c.output.probes = vec![Probe::FlowRate {
+            stations: vec![30.0 * dp, x],
+            span,
+        }];
+        c
+    };
+    let (x0, x1) = built(&with(30.0 * dp)).domain.channel_x();
+    assert!(build(&with(x0 + reach + 0.1 * dp)).is_ok());
+    assert!(build(&with(x1 - reach - 0.1 * dp)).is_ok());
+    for x in [x0 + 0.5 * dp, x1 - reach + 0.1 * dp] {
+        let e = err(&with(x));
+        assert_eq!(e.span, Some(span));
+        assert!(e.message.contains("of the channel's end"), "{}", e.message);
+        assert!(e.help.contains("between"), "{}", e.help);
+    }
+    // Periodic: no end, any station inside the module.
+    c.x_boundary = periodic();
+    c.body_force = 1e-3;
+    c.output.probes = vec![Probe::FlowRate {
+        stations: vec![0.5 * dp],
+        span,
+    }];
+    assert!(build(&c).is_ok());
+}

@@ -264,14 +264,35 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         let svg = std::fs::read_to_string(d.join("docs/validation").join(f)).unwrap();
         assert!(svg.starts_with("<svg") || svg.starts_with("<?xml"), "{f}");
     }
-    // The spread between stations: the Gaussian filter has no floor of one
-    // particle per window, so none is put beside it.
+    // Each section names the filter its stations were measured with.
+    assert!(
+        doc.contains("Station filter: Gaussian along x, σ = 1.5 dp"),
+        "{doc}"
+    );
+    // The spread between stations, beside the finest a window resolves:
+    // one particle's volume dp² over what the mean Q carries in the window.
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("runs/tiny/report.json")).unwrap())
+            .unwrap();
+    let f = &r["final_flow_rates"];
+    let q: Vec<f64> = f["values"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let window = f["window"].as_f64().unwrap();
+    let floor = 2e-5f64.powi(2) / (q.iter().sum::<f64>() / q.len() as f64 * window);
     let spread = doc
         .lines()
         .find(|l| l.starts_with("| spread of Q over the stations"))
         .unwrap();
     assert!(
-        spread.contains("| equal Q at every station |") && !spread.contains("one particle"),
+        spread.contains(&format!(
+            "one particle's volume over the {} s window is {:.2}% of Q",
+            chan::io::format::num(window),
+            100.0 * floor
+        )),
         "{spread}"
     );
     // Linear in the force (Stokes flow), within the 1% target.
@@ -307,52 +328,6 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         .modified()
         .unwrap();
     assert_eq!(stamp, stamp2);
-
-    // A record from before the Gaussian (no `filter`) measured its stations
-    // with the hat: its spread is shown beside that filter's floor, one
-    // particle's volume dp² over what the mean Q carries in the window.
-    for rec in [
-        "runs/tiny/report.json",
-        "docs/validation/runs/tiny/report.json",
-    ] {
-        let path = d.join(rec);
-        if !path.is_file() {
-            continue;
-        }
-        let mut r: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-        r["final_flow_rates"]
-            .as_object_mut()
-            .unwrap()
-            .remove("filter");
-        std::fs::write(&path, serde_json::to_string(&r).unwrap()).unwrap();
-    }
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(d.join("runs/tiny/report.json")).unwrap())
-            .unwrap();
-    let f = &r["final_flow_rates"];
-    let q: Vec<f64> = f["values"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
-    let window = f["window"].as_f64().unwrap();
-    let floor = 2e-5f64.powi(2) / (q.iter().sum::<f64>() / q.len() as f64 * window);
-    validate(d, true);
-    let old = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
-    let spread = old
-        .lines()
-        .find(|l| l.starts_with("| spread of Q over the stations"))
-        .unwrap();
-    assert!(
-        spread.contains(&format!(
-            "one particle's volume over the {} s window is {:.2}% of Q (the hat filter's floor)",
-            chan::io::format::num(window),
-            100.0 * floor
-        )),
-        "{spread}"
-    );
 
     // A report of the same case with another density diffusion is not
     // read back: that run is made again, the others are reused. (Both the
@@ -834,8 +809,8 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
         );
     }
     // The run went to its end time: its targets are judged on the second
-    // half's means, the standard deviation beside them; the Gaussian
-    // filter puts no floor of one particle beside the spread.
+    // half's means, the standard deviation beside them, and the spread's
+    // floor is one particle over that half.
     let end = rest.last().unwrap()[0];
     let late: Vec<&Vec<f64>> = rest.iter().filter(|r| r[0] >= end / 2.0).collect();
     let sd = (late.iter().map(|r| (r[2] - own[1]).powi(2)).sum::<f64>() / late.len() as f64).sqrt();
@@ -851,13 +826,19 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
     );
     let mean = (own[0] + own[1]) / 2.0;
     let spread = (own[0] - own[1]).abs() / mean;
+    let floor = 2e-5f64.powi(2) / (mean * end / 2.0);
     let row = doc
         .lines()
         .find(|l| l.starts_with("| spread of Q over the stations"))
         .unwrap_or_else(|| panic!("{doc}"));
     assert!(
-        row.contains(&format!("| {:.3}% |", spread * 100.0)) && !row.contains("one particle"),
-        "{row}: {spread}"
+        row.contains(&format!("| {:.3}% |", spread * 100.0))
+            && row.contains(&format!(
+                "one particle's volume over the {} s window is {:.2}% of Q",
+                fig(end / 2.0),
+                100.0 * floor
+            )),
+        "{row}: {spread}, floor {floor}"
     );
     assert!(
         doc.contains("The run went to its end time, so its steady window is its second half"),

@@ -17,9 +17,9 @@
 //! filtered position moved: a whole particle once it has passed the filter,
 //! a part while inside it. A hat one dp wide counts that part exactly only
 //! while the particles keep a spacing of dp along x; where the flow stretches
-//! or shears the packing (a contraction, a step) the part is off by a
-//! fraction of a particle per row, so the station's mean over a window was
-//! quantised by about one particle's volume. The Gaussian (σ = 1.5 dp, cut
+//! the packing (a contraction, a step) it is off by up to a fraction of a
+//! particle per row (29% of the row's flux at some phases on rows 1.3 dp
+//! apart). The Gaussian (σ = 1.5 dp, cut
 //! smoothly at 6 dp) counts rows of any spacing from 0.8 to 1.6 dp to within
 //! 4e-5 of a particle at every phase (its transform at the packing's
 //! wavelength, exp(−2π²σ²/s²), is below 1e-5 there; the cut adds the rest),

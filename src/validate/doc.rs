@@ -585,7 +585,7 @@ fn second_half(s: &mut String, run: &Run) {
         )
     };
     let filter = if fr.filter.is_empty() {
-        "a hat one spacing wide (this record predates the Gaussian: the hat counts a particle \
+        "a hat one spacing wide (a record from before the Gaussian; the hat counts a particle \
          inside it exactly only on rows one spacing apart)"
             .to_string()
     } else {

@@ -221,7 +221,7 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
                 reference_is: match one_particle(r, &m) {
                     Some((f, w)) => format!(
                         "equal Q at every station; one particle's volume over the {} s window \
-                         is {:.2}% of Q (the hat filter's floor)",
+                         is {:.2}% of Q",
                         crate::io::format::num(w),
                         100.0 * f
                     ),
@@ -269,17 +269,12 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
     }
 }
 
-/// The finest spread between stations a window could resolve with the hat
-/// filter of records written before the Gaussian (empty `filter`): one
+/// The finest spread between stations a window can resolve: one
 /// particle's volume (dp^dim) over the volume the mean flow rate carries
-/// through a station in the window, and that window. The hat counted a
-/// particle inside it by a fraction that is right only on rows one dp
-/// apart, so the means of two stations could part by that much however
-/// steady the flow. None for the Gaussian, which has no such floor.
+/// through a station in the window, and that window. Less than a
+/// particle's mass gathering between two stations over the window moves
+/// their time means apart by up to that much, however steady the flow.
 fn one_particle(r: &Report, m: &StationMeans) -> Option<(f64, f64)> {
-    if !r.final_flow_rates.as_ref()?.filter.is_empty() {
-        return None;
-    }
     let q = m.values.iter().sum::<f64>() / m.values.len() as f64;
     let window = m.window.1 - m.window.0;
     (window > 0.0 && q.abs() > 0.0).then(|| {

@@ -79,6 +79,7 @@ impl CpuBackend {
         // Corrector with the rates at n + ½.
         self.rates();
         let vmax = self.correct(dt);
+        let (time0, moved0) = (self.state.time, self.moved);
         self.moved += vmax * dt;
         self.state.time += dt;
         self.state.step += 1;
@@ -87,7 +88,9 @@ impl CpuBackend {
             std::mem::swap(&mut self.state.pos, &mut self.pos0);
             std::mem::swap(&mut self.state.vel, &mut self.vel0);
             std::mem::swap(&mut self.state.drho, &mut self.drho0);
-            self.state.time -= dt;
+            // The exact time of the last good state (t + dt − dt need not be t).
+            self.state.time = time0;
+            self.moved = moved0;
             self.state.step -= 1;
             return Err(f);
         }
