@@ -283,13 +283,14 @@ time { end 1 s }
 
 /// A developing square duct, 10 particles across, Re = 2: the mean velocity
 /// in the developed part (0.25, 0.35 mm) is the inlet's within 1.5%, and
-/// within 1% at 0.05–0.15 mm, where the packing still changes along x. This
+/// within 1% at 0.12–0.15 mm, where the packing still changes along x. This
 /// is the cross section of the 3D expansion's narrow part (whose own test
 /// is a validation run): there a shift with a streamwise mean carried the
-/// particles upstream of u, and these stations read +1.45/+1.41/+1.33%
-/// (+1.05/+0.81% further on). Measured: −0.09/−0.51/−0.07% and
-/// +0.63/+0.77% (mass flux; the SPH volumes read ~0.3% less, the density
-/// being above ρ0 there).
+/// particles upstream of u, and stations at 0.05–0.15 mm read
+/// +1.45/+1.41/+1.33% (+1.05/+0.81% further on). Measured with the
+/// Gaussian filter: +0.06/+0.16% and +0.66/+0.86% (with the hat, at
+/// 0.05/0.1/0.15 mm: −0.09/−0.51/−0.07% and +0.63/+0.77%; mass flux, the SPH
+/// volumes read ~0.3% less, the density being above ρ0 there).
 #[test]
 fn developing_duct_3d_keeps_the_mean_velocity() {
     let mut sim = Sim::new(
@@ -304,7 +305,9 @@ physics { sound 0.5 m/s }
 time { end 1 s }
 ",
     );
-    let stations = [0.05e-3, 0.1e-3, 0.15e-3, 0.25e-3, 0.35e-3];
+    // The first station is the flow-rate filter's reach (6 dp) from the
+    // inlet: nearer, the filter would count the buffer's missing fluid.
+    let stations = [0.12e-3, 0.15e-3, 0.25e-3, 0.35e-3];
     let win = sim.run(0.01, 10.0, &stations, &mut []);
     for (x, q) in stations.iter().zip(&win.q) {
         let e = q / sim.q_in - 1.0;
@@ -366,7 +369,7 @@ time { end 1 s }
 /// the stations carry the inflow, with the examples' density diffusion.
 /// Measured: steady at 1.2 s (0.81 s under the single-sample steady test
 /// before the window means), and to 12 s the count per passage stays
-/// within 0.255% of 600 (0.25% without diffusion; without the shifting of
+/// within 0.224% of 600 (0.255% at an earlier commit; 0.25% without diffusion; without the shifting of
 /// physics/shifting.rs it drained by 3.3%: a void next to the walls just
 /// downstream of the inlet, where the plug inflow meets the no-slip wall;
 /// before that shifting, δ = 0.1 piled the fluid up there instead).
@@ -376,7 +379,7 @@ time { end 1 s }
 /// (1%) is above the flow rate's scatter over the monitor's chunks (which a
 /// tighter one would wait on by chance). The stations read +0.094/+0.023/
 /// +0.050% over the run after steady (+0.03/+0.01/+0.07% without
-/// diffusion, measured to 8.1 s). ~4 min on 2 cores.
+/// diffusion, measured to 8.1 s; both with the hat filter). ~4 min on 2 cores.
 #[test]
 fn ten_times_the_time_to_steady_keeps_the_particle_count() {
     use chan::run::Outcome;

@@ -49,7 +49,7 @@ outlet {{ pressure 0 Pa  buffer 4 layers }}
 particles {{ spacing 2e-5 m }}
 physics {{ sound 1 m/s  diffusion 0.1 }}
 time {{ integrator {integrator}  end 0.006 s  steady 1e-12 over 0.002 s }}
-output \"res\" {{ vtk every 0.0015 s  profile at x = 0.3 mm along y  flowrate at x = 0.1 mm, 0.35 mm }}
+output \"res\" {{ vtk every 0.0015 s  profile at x = 0.3 mm along y  flowrate at x = 0.15 mm, 0.35 mm }}
 "
     )
 }

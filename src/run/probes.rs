@@ -206,8 +206,14 @@ fn flux_filter(u: f64, norm: f64) -> f64 {
 }
 
 /// ∫ of the unscaled filter over its support, in spacings (Simpson's rule on
-/// 2000 intervals: exact to rounding for this smooth a function).
+/// 2000 intervals: exact to rounding for this smooth a function), computed
+/// once: the probes sample every step.
 fn flux_norm() -> f64 {
+    static NORM: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    *NORM.get_or_init(flux_norm_quadrature)
+}
+
+fn flux_norm_quadrature() -> f64 {
     let n = 2000;
     let h = 2.0 * FLUX_REACH / n as f64;
     let s: f64 = (0..=n)
