@@ -10,21 +10,21 @@
 //! unlike SPH interpolation, have no kernel truncation bias next to the
 //! walls, which is where the wall shear is read.
 //!
-//! Flow rates: the mass flux through the station over ρ0,
-//! Σ uᵢmᵢ g(Δxᵢ) / ρ0, with g a smooth filter of unit integral along x
-//! (`geometry::FLUX_SIGMA`, `geometry::FLUX_REACH`). Its time mean over an interval is the
-//! mass that crossed the station in it, each particle counted by how far its
-//! filtered position moved: a whole particle once it has passed the filter,
-//! a part while inside it. A hat one dp wide counts that part exactly only
-//! while the particles keep a spacing of dp along x; where the flow stretches
-//! the packing (a contraction, a step) it is off by up to a fraction of a
+//! Flow rates: the mass flux through the station over ρ0, Σ uᵢmᵢ g(Δxᵢ)/ρ0,
+//! with g a smooth filter of unit integral along x (`geometry::FLUX_SIGMA`,
+//! `geometry::FLUX_REACH`). Its time mean over an interval is the mass that
+//! crossed the station in it, each particle counted by how far its filtered
+//! position moved: a whole particle once it has passed the filter, a part
+//! while inside it. A hat one dp wide counts that part exactly only while
+//! the particles keep a spacing of dp along x; where the flow stretches the
+//! packing (a contraction, a step) it is off by up to a fraction of a
 //! particle per row (29% of the row's flux at some phases on rows 1.3 dp
-//! apart). The Gaussian (σ = 1.5 dp, cut
-//! smoothly at 6 dp) counts rows of any spacing from 0.8 to 1.6 dp to within
-//! 4e-5 of a particle at every phase (its transform at the packing's
-//! wavelength, exp(−2π²σ²/s²), is below 1e-5 there; the cut adds the rest),
-//! so what is left is the flow's own unsteadiness. In a steady incompressible flow Q is the same at every x, so
-//! the filter's width does not bias the mean even across a step.
+//! apart). The Gaussian (σ = 1.5 dp, cut smoothly at 6 dp) counts rows of
+//! any spacing from 0.8 to 1.6 dp to within 4e-5 of a particle at every
+//! phase (its transform at the packing's wavelength, exp(−2π²σ²/s²), is
+//! below 1e-5 there; the cut adds the rest), so what is left is the flow's
+//! own unsteadiness. In a steady incompressible flow Q is the same at every
+//! x, so the filter's width does not bias the mean, even across a step.
 //!
 //! Every probe is accumulated over many samples and averaged over the output
 //! interval.
@@ -193,8 +193,8 @@ impl ProfileProbe {
 
 /// The flow-rate filter at distance u (in spacings) from the station, per
 /// spacing: the Gaussian less the parabola that meets it in value and slope
-/// at the reach, so it ends smoothly there (a kink would alias the packing
-/// at 4e-5 of a particle), scaled to unit integral.
+/// at the reach, so it ends smoothly there (with a kink, rows one dp apart
+/// would read up to 4e-5 off; without, 4e-6), scaled to unit integral.
 fn flux_filter(u: f64, norm: f64) -> f64 {
     let two_var = 2.0 * FLUX_SIGMA * FLUX_SIGMA;
     if u.abs() >= FLUX_REACH {
