@@ -247,8 +247,11 @@ pub fn flow_filter() -> String {
 pub fn flow_rate(domain: &Domain, s: &State, x: f64) -> f64 {
     let dp = domain.dp;
     let norm = flux_norm();
+    // |Δx| ≤ L/2 after the minimum image, so the images k with
+    // |Δx + kL| < reach are |k| ≤ reach/L + ½: none but the nearest in a
+    // module longer than the filter.
     let images = match domain.periodic_x {
-        Some((a, b)) => (FLUX_REACH * dp / (b - a)).ceil() as i64,
+        Some((a, b)) => (FLUX_REACH * dp / (b - a) + 0.5).floor() as i64,
         None => 0,
     };
     let period = domain.periodic_x.map_or(0.0, |(a, b)| b - a);
