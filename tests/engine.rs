@@ -346,11 +346,13 @@ fn run_stops_at_steady_state_and_writes_outputs() {
 }
 
 /// A station's flow rate counts the mass through it whatever the packing's
-/// spacing along x: rows stretched to 1.3 dp (as in a contraction) and moved
-/// through the station in twenty steps read the row flux m·u/(ρ0·s) to 2e-5
-/// at every phase (1e-5 measured: the filter's cut at 4σ; a 0.1% target is
-/// fifty times coarser). A hat one dp wide, the previous filter, reads up to
-/// several % off at some phases on such rows (printed for comparison).
+/// spacing along x: rows compressed to 0.8 dp or stretched to 1.6 dp (as in a
+/// contraction, or on a step) and moved through the station in twenty steps
+/// read the row flux m·u/(ρ0·s) to 1e-6 at every phase (1.8e-7 the worst
+/// measured, at 1.5 dp), and rows one dp apart exactly (2e-15: the filter's
+/// sum over them telescopes to 1). A hat one dp wide, the first filter,
+/// reads 29% off at some phases on rows 1.3 dp apart, 58% at 1.6 dp
+/// (printed for comparison).
 #[test]
 fn flow_rate_counts_stretched_rows_at_every_phase() {
     let n = 10;
@@ -359,41 +361,49 @@ fn flow_rate_counts_stretched_rows_at_every_phase() {
     let d = &set.domain;
     let (x0, x1) = d.periodic_x.expect("periodic");
     let dp = d.dp;
-    let cols = 100; // 130 dp / 100 = 1.3 dp between particles along x
-    let s = (x1 - x0) / cols as f64;
     let u = 1e-4;
     let m = d.particle_mass;
+    let station = x0 + 37.3 * dp;
     let mut st = State::from_particles(&set);
     let fluid: Vec<usize> = (0..st.len())
         .filter(|&i| st.kind[i] == Kind::Fluid)
         .collect();
     assert_eq!(fluid.len(), n * 130);
-    let station = x0 + 37.3 * dp;
-    let exact = m * u * n as f64 / (d.rho0 * s);
-    let mut worst_hat: f64 = 0.0;
-    for phase in 0..20 {
-        // n rows of `cols` particles; the rest parked as walls.
-        for (k, &i) in fluid.iter().enumerate() {
-            if k < n * cols {
-                let (row, col) = (k / cols, k % cols);
-                st.pos[i][0] = x0 + (col as f64 + phase as f64 / 20.0) * s;
-                st.pos[i][1] = (row as f64 + 0.5) * dp;
-                st.vel[i] = [u, 0.0, 0.0];
-            } else {
-                st.kind[i] = Kind::Wall;
+    // 130 dp over `cols` particles: 0.8, 1, 1.1, 1.3, 1.5, 1.6 dp along x.
+    for cols in [163, 130, 118, 100, 87, 81] {
+        let s = (x1 - x0) / cols as f64;
+        // As many whole rows as the fluid particles make (7 at 0.8 dp).
+        let rows = n.min(fluid.len() / cols);
+        let exact = m * u * rows as f64 / (d.rho0 * s);
+        let (mut worst, mut worst_hat): (f64, f64) = (0.0, 0.0);
+        for phase in 0..20 {
+            // `rows` rows of `cols` particles; the rest parked as walls.
+            for (k, &i) in fluid.iter().enumerate() {
+                if k < rows * cols {
+                    let (row, col) = (k / cols, k % cols);
+                    st.kind[i] = Kind::Fluid;
+                    st.pos[i][0] = x0 + (col as f64 + phase as f64 / 20.0) * s;
+                    st.pos[i][1] = (row as f64 + 0.5) * dp;
+                    st.vel[i] = [u, 0.0, 0.0];
+                } else {
+                    st.kind[i] = Kind::Wall;
+                }
             }
+            let q = probes::flow_rate(d, &st, station);
+            worst = worst.max((q / exact - 1.0).abs());
+            let hat: f64 = (0..st.len())
+                .filter(|&i| st.kind[i] == Kind::Fluid)
+                .map(|i| (1.0 - (st.pos[i][0] - station).abs() / dp).max(0.0) * m * u)
+                .sum::<f64>()
+                / (d.rho0 * dp);
+            worst_hat = worst_hat.max((hat / exact - 1.0).abs());
         }
-        let q = probes::flow_rate(d, &st, station);
-        assert!(
-            (q / exact - 1.0).abs() < 2e-5,
-            "phase {phase}: {q} vs {exact}"
+        let spacing = s / dp;
+        eprintln!(
+            "rows {spacing:.2} dp apart, worst phase: filter {worst:.1e} off, hat {:.2}% off",
+            100.0 * worst_hat
         );
-        let hat: f64 = (0..st.len())
-            .filter(|&i| st.kind[i] == Kind::Fluid)
-            .map(|i| (1.0 - (st.pos[i][0] - station).abs() / dp).max(0.0) * m * u)
-            .sum::<f64>()
-            / (d.rho0 * dp);
-        worst_hat = worst_hat.max((hat / exact - 1.0).abs());
+        let bound = if cols == 130 { 1e-13 } else { 1e-6 };
+        assert!(worst < bound, "rows {spacing} dp apart: {worst} off");
     }
-    eprintln!("worst phase: hat filter {:.2}% off", 100.0 * worst_hat);
 }

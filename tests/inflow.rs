@@ -212,8 +212,11 @@ time { end 1 s }
 /// corners behind the step recirculate, and no fluid enters a wall (checked
 /// every 10 steps by `Sim::run`). With the examples' density diffusion
 /// (δ = 0.1) the pressure carries no odd-even pattern. Measured: stations
-/// +0.009/+0.016/+0.041%, odd-even part 0.046 of the pressure's rms; without
-/// diffusion +0.06/+0.13/+0.21% and 0.51 (the checkerboard of
+/// −0.005/+0.030/+0.068%, odd-even part 0.043 of the pressure's rms (the
+/// run stops when the stations are steady, so the filter sets the frame it
+/// ends on: 0.046 measured earlier; the hat's stations read
+/// +0.009/+0.016/+0.041%); without
+/// diffusion, hat, +0.06/+0.13/+0.21% and 0.51 (the checkerboard of
 /// docs/physics.md, "Density diffusion"); no fluid particle went past a
 /// wall surface. The sound speed keeps the viscous drop at 1% of ρ0c²
 /// (auto: 0.2%, 2.2× more steps); conservation does not depend on it.
@@ -288,7 +291,8 @@ time { end 1 s }
 /// is a validation run): there a shift with a streamwise mean carried the
 /// particles upstream of u, and stations at 0.05–0.15 mm read
 /// +1.45/+1.41/+1.33% (+1.05/+0.81% further on). Measured with the
-/// Gaussian filter: +0.06/+0.16% and +0.66/+0.86% (with the hat, at
+/// tapered Gaussian filter: +0.04/+0.15% and +0.66/+0.86% (the first
+/// Gaussian: +0.06/+0.16%; with the hat, at
 /// 0.05/0.1/0.15 mm: −0.09/−0.51/−0.07% and +0.63/+0.77%; mass flux, the SPH
 /// volumes read ~0.3% less, the density being above ρ0 there).
 #[test]
@@ -377,9 +381,10 @@ time { end 1 s }
 /// each column passage, since a whole inlet layer enters at once (a
 /// sawtooth of one layer, 20 of 600 particles here). The steady tolerance
 /// (1%) is above the flow rate's scatter over the monitor's chunks (which a
-/// tighter one would wait on by chance). The stations read +0.094/+0.023/
-/// +0.050% over the run after steady (+0.03/+0.01/+0.07% without
-/// diffusion, measured to 8.1 s; both with the hat filter). ~4 min on 2 cores.
+/// tighter one would wait on by chance). The stations read +0.144/+0.005/
+/// +0.056% over the run after steady (+0.094/+0.023/+0.050% with the hat
+/// filter; +0.03/+0.01/+0.07% without diffusion, hat, measured to 8.1 s).
+/// ~4 min on 2 cores.
 #[test]
 fn ten_times_the_time_to_steady_keeps_the_particle_count() {
     use chan::run::Outcome;

@@ -215,7 +215,7 @@ fn developed_expansion_pressure_is_linear_per_segment_and_carries_the_inflow() {
     // inflow's u·A.
     let inflow = 3.125e-5 * (d.segments[0].y.1 - d.segments[0].y.0);
     let state = State::from_particles(&set);
-    for x in [0.3e-3, 0.9e-3, 1.5e-3, 2.4e-3, 2.97e-3] {
+    for x in [0.3e-3, 0.9e-3, 1.5e-3, 2.4e-3, 2.82e-3] {
         let q = chan::run::probes::flow_rate(d, &state, x);
         assert!(
             (q / inflow - 1.0).abs() < 1e-3,

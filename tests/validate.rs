@@ -266,7 +266,7 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     }
     // Each section names the filter its stations were measured with.
     assert!(
-        doc.contains("Station filter: Gaussian along x, σ = 1.5 dp"),
+        doc.contains("Station filter: Gaussian along x, σ = 1.7 dp"),
         "{doc}"
     );
     // The spread between stations, beside the finest a window resolves:

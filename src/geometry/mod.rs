@@ -29,7 +29,7 @@ mod probes;
 pub use error::{At, GeometryError};
 pub use lattice::{at_spacing, sweep_point};
 pub use model::{parry_point, Domain, Kind, KindCounts, Lattice, ParticleSet, Region};
-pub use probes::{FLUX_REACH, FLUX_SIGMA};
+pub use probes::{FLUX_REACH, FLUX_SIGMA, FLUX_TAPER};
 
 use crate::case::Case;
 use crate::io::format::mm;

@@ -5,13 +5,17 @@ use super::model::{Domain, Region};
 use crate::case::{Axis, Case, Probe, Span};
 use crate::io::format::mm;
 
-/// The flow-rate filter's standard deviation, in spacings: a station's flow
-/// rate weighs the particles within [`FLUX_REACH`] spacings of it by a
-/// Gaussian (`run::probes` says why).
-pub const FLUX_SIGMA: f64 = 1.5;
-/// The flow-rate filter's half-width, in spacings: four standard
-/// deviations, where the Gaussian is e⁻⁸ ≈ 3e-4 of its peak.
-pub const FLUX_REACH: f64 = 4.0 * FLUX_SIGMA;
+/// The flow-rate filter's Gaussian, its standard deviation in spacings: a
+/// station's flow rate weighs the particles within [`FLUX_REACH`] spacings
+/// of it by a tapered Gaussian averaged over one spacing (`run::probes` says
+/// why).
+pub const FLUX_SIGMA: f64 = 1.7;
+/// The taper's power: the Gaussian times (1 − s²/r²)^FLUX_TAPER ends at r
+/// with its first four derivatives zero.
+pub const FLUX_TAPER: i32 = 5;
+/// The flow-rate filter's half-width, in spacings: the taper's r plus the
+/// half spacing of the average.
+pub const FLUX_REACH: f64 = 6.0;
 
 /// Probes must measure inside the built fluid: stations within the channel,
 /// profile lines strictly inside the section.

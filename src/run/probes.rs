@@ -12,26 +12,30 @@
 //!
 //! Flow rates: the mass flux through the station over ρ0, Σ uᵢmᵢ g(Δxᵢ)/ρ0,
 //! with g a smooth filter of unit integral along x (`geometry::FLUX_SIGMA`,
-//! `geometry::FLUX_REACH`). Its time mean over an interval is the mass that
-//! crossed the station in it, each particle counted by how far its filtered
-//! position moved: a whole particle once it has passed the filter, a part
-//! while inside it. A hat one dp wide counts that part exactly only while
-//! the particles keep a spacing of dp along x; where the flow stretches the
-//! packing (a contraction, a step) it is off by up to a fraction of a
+//! `FLUX_TAPER`, `FLUX_REACH`). Its time mean over an interval is the mass
+//! that crossed the station in it, each particle counted by how far its
+//! filtered position moved: a whole particle once it has passed the filter,
+//! a part while inside it. A hat one dp wide counts that part exactly only
+//! while the particles keep a spacing of dp along x; where the flow stretches
+//! the packing (a contraction, a step) it is off by up to a fraction of a
 //! particle per row (29% of the row's flux at some phases on rows 1.3 dp
-//! apart). The Gaussian (σ = 1.5 dp, cut smoothly at 6 dp) counts rows of
-//! any spacing from 0.8 to 1.6 dp to within 4e-5 of a particle at every
-//! phase (its transform at the packing's wavelength, exp(−2π²σ²/s²), is
-//! below 1e-5 there; the cut adds the rest), so what is left is the flow's
-//! own unsteadiness. In a steady incompressible flow Q is the same at every
-//! x, so the filter's width does not bias the mean, even across a step.
+//! apart). The filter is a Gaussian (σ = 1.7 dp) tapered to zero at 5.5 dp
+//! and averaged over one dp: the average makes its sum over rows one dp
+//! apart exactly 1 at every phase (it telescopes), as the hat's was, and the
+//! Gaussian, whose transform at the packing's wavelength is small, reads
+//! rows of any spacing from 0.8 to 1.6 dp to 2e-7 of a particle at every
+//! phase, so what is left is the flow's own unsteadiness. (A Gaussian of
+//! σ = 1.5 dp less a parabola at 6 dp, this filter's predecessor, read rows
+//! one dp apart 4e-6 off and stretched ones 2e-5.) In a steady
+//! incompressible flow Q is the same at every x, so the filter's width does
+//! not bias the mean, even across a step.
 //!
 //! Every probe is accumulated over many samples and averaged over the output
 //! interval.
 
 use crate::case::Axis;
 use crate::engine::State;
-use crate::geometry::{Domain, Kind, FLUX_REACH, FLUX_SIGMA};
+use crate::geometry::{Domain, Kind, FLUX_REACH, FLUX_SIGMA, FLUX_TAPER};
 
 fn axis_index(a: Axis) -> usize {
     match a {
@@ -192,48 +196,109 @@ impl ProfileProbe {
 }
 
 /// The flow-rate filter at distance u (in spacings) from the station, per
-/// spacing: the Gaussian less the parabola that meets it in value and slope
-/// at the reach, so it ends smoothly there (with a kink, rows one dp apart
-/// would read up to 4e-5 off; without, 4e-6), scaled to unit integral.
-fn flux_filter(u: f64, norm: f64) -> f64 {
-    let two_var = 2.0 * FLUX_SIGMA * FLUX_SIGMA;
+/// spacing: the window's mean over the one-dp interval around u,
+/// F(u + ½) − F(u − ½) with F the window's normalized running integral. On
+/// rows one dp apart the sum over the rows telescopes to F(∞) − F(−∞) = 1 at
+/// every phase, as the hat's did; the window's smoothness is what reads
+/// stretched rows.
+fn flux_filter(u: f64) -> f64 {
     if u.abs() >= FLUX_REACH {
         return 0.0;
     }
-    let edge = (-FLUX_REACH * FLUX_REACH / two_var).exp();
-    let taper = edge * (1.0 + (FLUX_REACH * FLUX_REACH - u * u) / two_var);
-    ((-u * u / two_var).exp() - taper) / norm
+    let f = flux_cdf();
+    f.at(u + 0.5) - f.at(u - 0.5)
 }
 
-/// ∫ of the unscaled filter over its support, in spacings (Simpson's rule on
-/// 2000 intervals: exact to rounding for this smooth a function), computed
-/// once: the probes sample every step.
-fn flux_norm() -> f64 {
-    static NORM: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
-    *NORM.get_or_init(flux_norm_quadrature)
+/// Half-width of the window in spacings: the filter's reach less the half
+/// spacing the mean over one dp adds.
+const WINDOW_HALF_WIDTH: f64 = FLUX_REACH - 0.5;
+
+/// The window: a Gaussian of σ = `FLUX_SIGMA` dp times (1 − s²/r²)^taper,
+/// r = `WINDOW_HALF_WIDTH`, which ends at r with its first `FLUX_TAPER` − 1
+/// derivatives zero (a bare cut would alias into a lattice's sum).
+fn window(s: f64) -> f64 {
+    if s.abs() >= WINDOW_HALF_WIDTH {
+        return 0.0;
+    }
+    let t = 1.0 - (s / WINDOW_HALF_WIDTH).powi(2);
+    (-s * s / (2.0 * FLUX_SIGMA * FLUX_SIGMA)).exp() * t.powi(FLUX_TAPER)
 }
 
-fn flux_norm_quadrature() -> f64 {
-    let n = 2000;
-    let h = 2.0 * FLUX_REACH / n as f64;
-    let s: f64 = (0..=n)
-        .map(|k| {
-            let w = if k == 0 || k == n {
-                1.0
-            } else if k % 2 == 1 {
-                4.0
-            } else {
-                2.0
-            };
-            w * flux_filter(-FLUX_REACH + k as f64 * h, 1.0)
-        })
-        .sum();
-    s * h / 3.0
+/// The window's running integral from the centre, normalized so that
+/// F(t) = ½ ± it, tabulated once (the probes sample every step) and read by
+/// cubic Hermite interpolation with the window itself as the slope: 2048
+/// intervals make it exact to ~1e-14.
+struct FluxCdf {
+    step: f64,
+    half: Vec<f64>,
+    slope: Vec<f64>,
+}
+
+impl FluxCdf {
+    const INTERVALS: usize = 2048;
+
+    fn tabulate() -> Self {
+        // Four-point Gauss–Legendre per interval: exact to rounding for
+        // this smooth a window on intervals 0.003 dp long.
+        const NODES: [(f64, f64); 4] = [
+            (-0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
+            (-0.339_981_043_584_856_3, 0.652_145_154_862_546_1),
+            (0.339_981_043_584_856_3, 0.652_145_154_862_546_1),
+            (0.861_136_311_594_052_6, 0.347_854_845_137_453_9),
+        ];
+        let n = Self::INTERVALS;
+        let step = WINDOW_HALF_WIDTH / n as f64;
+        let mut half = Vec::with_capacity(n + 1);
+        let mut sum = 0.0;
+        half.push(0.0);
+        for k in 0..n {
+            let mid = (k as f64 + 0.5) * step;
+            sum += NODES
+                .iter()
+                .map(|&(x, w)| w * window(mid + 0.5 * step * x))
+                .sum::<f64>()
+                * 0.5
+                * step;
+            half.push(sum);
+        }
+        // ∫ over the whole window is 2·sum: F runs from 0 to 1.
+        let total = 2.0 * sum;
+        half.iter_mut().for_each(|v| *v /= total);
+        let slope = (0..=n).map(|k| window(k as f64 * step) / total).collect();
+        FluxCdf { step, half, slope }
+    }
+
+    /// F(t): 0 below −r, 1 above r.
+    fn at(&self, t: f64) -> f64 {
+        let a = t.abs();
+        let h = if a >= WINDOW_HALF_WIDTH {
+            0.5
+        } else {
+            let k = ((a / self.step) as usize).min(Self::INTERVALS - 1);
+            let s = a / self.step - k as f64;
+            let (y0, y1) = (self.half[k], self.half[k + 1]);
+            let (m0, m1) = (self.slope[k] * self.step, self.slope[k + 1] * self.step);
+            let (s2, s3) = (s * s, s * s * s);
+            (2.0 * s3 - 3.0 * s2 + 1.0) * y0
+                + (s3 - 2.0 * s2 + s) * m0
+                + (-2.0 * s3 + 3.0 * s2) * y1
+                + (s3 - s2) * m1
+        };
+        0.5 + h.copysign(t)
+    }
+}
+
+fn flux_cdf() -> &'static FluxCdf {
+    static CDF: std::sync::OnceLock<FluxCdf> = std::sync::OnceLock::new();
+    CDF.get_or_init(FluxCdf::tabulate)
 }
 
 /// The flow-rate filter in words, for the report.
 pub fn flow_filter() -> String {
-    format!("Gaussian along x, σ = {FLUX_SIGMA} dp, cut smoothly at {FLUX_REACH} dp")
+    format!(
+        "Gaussian along x, σ = {FLUX_SIGMA} dp, tapered to zero at {WINDOW_HALF_WIDTH} dp and \
+         averaged over one dp (reach {FLUX_REACH} dp; exact on rows one dp apart)"
+    )
 }
 
 /// Flow rate through the section at x: the mass flux over ρ0,
@@ -246,7 +311,6 @@ pub fn flow_filter() -> String {
 /// itself (every image counted).
 pub fn flow_rate(domain: &Domain, s: &State, x: f64) -> f64 {
     let dp = domain.dp;
-    let norm = flux_norm();
     // |Δx| ≤ L/2 after the minimum image, so the images k with
     // |Δx + kL| < reach are |k| ≤ reach/L + ½: none but the nearest in a
     // module longer than the filter.
@@ -262,7 +326,7 @@ pub fn flow_rate(domain: &Domain, s: &State, x: f64) -> f64 {
         }
         let d = dx(domain, s.pos[i][0], x);
         let w: f64 = (-images..=images)
-            .map(|k| flux_filter((d + k as f64 * period) / dp, norm))
+            .map(|k| flux_filter((d + k as f64 * period) / dp))
             .sum();
         if w > 0.0 {
             q += w * s.vel[i][0] * s.mass[i];
