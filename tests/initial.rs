@@ -545,6 +545,62 @@ fn an_inlet_outlet_run_starts_warm_and_the_cli_flag_overrides_the_file() {
     assert_eq!(out.status.code(), Some(2));
 }
 
+/// A warm start from a run without the packing shift into one with it is
+/// warned about (the relaxation erases a pressure its packing does not
+/// carry: a surge before the run settles); the same packing, or the shift
+/// turned off, is not.
+#[test]
+fn a_warm_start_that_turns_the_packing_on_is_warned_about() {
+    let base = tempfile::tempdir().unwrap();
+    let a = base.path().join("a");
+    let text = plates(
+        20,
+        "initial developed\noutput \"out\" { vtk every 0.001 s flowrate at x = 0.2 mm }",
+    )
+    .replace("end 1 s", "end 0.001 s");
+    finished_run(&text, &a);
+    let run_from_a = |physics: &str, name: &str| {
+        let file = base.path().join(format!("{name}.chan"));
+        std::fs::write(
+            &file,
+            format!("{text}physics {{ {physics} }}\n")
+                .replace("initial developed", "initial from \"a\"")
+                .replace("output \"out\"", &format!("output \"{name}\"")),
+        )
+        .unwrap();
+        let out = support::chan(
+            &["run", &format!("{name}.chan"), "--backend", "cpu", "-q"],
+            base.path(),
+        );
+        let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(out.status.success(), "{stderr}");
+        stderr
+    };
+    let on = run_from_a("shifting on", "on");
+    assert!(
+        on.contains("warning: the run in a had `shifting off`"),
+        "{on}"
+    );
+    assert!(on.contains("initial developed"), "{on}");
+    let same = run_from_a("shifting off", "same");
+    assert!(!same.contains("warning:"), "{same}");
+    // From the run that had it on, into one without: its packing carries
+    // its pressure, and the continuity densities keep it.
+    let text_on = std::fs::read_to_string(base.path().join("on.chan")).unwrap();
+    std::fs::write(
+        base.path().join("off.chan"),
+        text_on
+            .replace("initial from \"a\"", "initial from \"on\"")
+            .replace("shifting on", "shifting off")
+            .replace("output \"on\"", "output \"off\""),
+    )
+    .unwrap();
+    let out = support::chan(&["run", "off.chan", "--backend", "cpu", "-q"], base.path());
+    let off = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{off}");
+    assert!(!off.contains("warning:"), "{off}");
+}
+
 #[test]
 fn a_force_sweep_from_a_developed_start_chains_its_points() {
     let base = tempfile::tempdir().unwrap();

@@ -209,6 +209,9 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
     if case.initial != crate::case::Initial::Rest {
         eprintln!("start: {}", case.initial.describe());
     }
+    if let Some(w) = crate::initial::start_warning(case) {
+        eprintln!("warning: {w}");
+    }
     if params.shifting {
         eprintln!(
             "packing: transport-velocity shifting (p_b = {} Pa, no net shift through a cross section) and relaxation toward the summation density",

@@ -41,6 +41,15 @@ impl InitialError {
     }
 }
 
+/// A warning for a start that will not begin where it seems to (a warm
+/// start whose run packed its particles otherwise: `warm::packing_change`).
+pub fn start_warning(case: &Case) -> Option<String> {
+    match &case.initial {
+        Initial::From { dir, .. } => warm::packing_change(dir, case.relaxes_density()),
+        _ => None,
+    }
+}
+
 /// Writes the case's initial state into the built set. `rest` leaves it as
 /// built, bit for bit.
 pub fn apply(case: &Case, set: &mut ParticleSet, eos: &Eos) -> Result<(), InitialError> {

@@ -102,6 +102,34 @@ fn report(dir: &Path) -> Option<serde_json::Value> {
     serde_json::from_str(&text).ok()
 }
 
+/// Why a warm start from `dir` will not start where `dir`'s run stopped:
+/// `dir`'s run had the packing off and this case has it on. Such a run's
+/// pressure lives in its densities, not in its packing (an uncompressed
+/// one), and the relaxation toward the summation density erases it within
+/// ~1000 steps: the module's resistance goes with it, and the flow surges
+/// until a compressed packing carries the pressure again. None where the
+/// packings agree, where this case has none, or where `dir` has no report
+/// to say.
+pub fn packing_change(dir: &Path, shifting_here: bool) -> Option<String> {
+    let r = report(dir)?;
+    let c = &r["case"];
+    // Reports before `shifting` was recorded had it on with an inlet only.
+    let there = c["shifting"]
+        .as_bool()
+        .or_else(|| c["periodic"].as_bool().map(|p| !p))?;
+    (shifting_here && !there).then(|| {
+        format!(
+            "the run in {} had `shifting off`: its pressure lives in its densities, which this run's \
+             relaxation toward the summation density erases within ~1000 steps, so the flow surges \
+             before it settles (the 3D expansion/contraction module: the wide part's flow rate up 90% \
+             at 0.15 s, within 1.3% of the narrow part's at 1.7 s); start from a run with \
+             `shifting on`, or from `initial developed`, which lays a packing compressed to carry its \
+             pressure",
+            dir.display()
+        )
+    })
+}
+
 fn mismatch(dir: &Path, what: String) -> InitialError {
     InitialError::new(
         format!(
