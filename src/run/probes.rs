@@ -226,8 +226,8 @@ fn window(s: f64) -> f64 {
 
 /// The window's running integral from the centre, normalized so that
 /// F(t) = ½ ± it, tabulated once (the probes sample every step) and read by
-/// cubic Hermite interpolation with the window itself as the slope: 2048
-/// intervals make it exact to ~1e-14.
+/// cubic Hermite interpolation with the window itself as the slope: on 2048
+/// intervals it reads the integral to 3e-14 (`tests`, against Simpson's rule).
 struct FluxCdf {
     step: f64,
     half: Vec<f64>,
@@ -401,5 +401,39 @@ mod tests {
         let exact = 0.5 * g * gap;
         assert!((lo / exact - 1.0).abs() < 1e-9, "{lo} vs {exact}");
         assert!((hi / exact - 1.0).abs() < 1e-9);
+    }
+
+    /// The tabulated running integral against Simpson's rule on 40,000
+    /// intervals of the window itself, at points between the table's nodes.
+    #[test]
+    fn flux_cdf_table_matches_the_window_integral() {
+        let r = WINDOW_HALF_WIDTH;
+        let simpson = |a: f64, b: f64| {
+            let n = 40_000;
+            let h = (b - a) / n as f64;
+            let s: f64 = (0..=n)
+                .map(|k| {
+                    let w = if k == 0 || k == n {
+                        1.0
+                    } else {
+                        [2.0, 4.0][k % 2]
+                    };
+                    w * window(a + k as f64 * h)
+                })
+                .sum();
+            s * h / 3.0
+        };
+        let total = simpson(-r, r);
+        let f = flux_cdf();
+        let mut worst: f64 = 0.0;
+        for t in [
+            -5.49, -3.3331, -1.7, -0.41, 0.0, 0.123_456, 1.0, 2.71, 4.9, 5.499,
+        ] {
+            worst = worst.max((f.at(t) - simpson(-r, t) / total).abs());
+        }
+        eprintln!("table vs quadrature: {worst:.1e}");
+        assert!(worst < 1e-12, "{worst}");
+        assert_eq!(f.at(-r), 0.0);
+        assert_eq!(f.at(r), 1.0);
     }
 }
