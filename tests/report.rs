@@ -7,7 +7,9 @@ use chan::analytic::{Duct, Plates};
 use chan::case::Case;
 use chan::report::{comparisons, write_report, Comparison};
 use chan::run::probes::{wall_shear_rate, Profile};
-use chan::run::{FlowRates, Outcome, ProfileSeries, RunResult, SeriesProfile, ShearResult};
+use chan::run::{
+    FlowRates, Outcome, Packing, ProfileSeries, RunResult, SeriesProfile, ShearResult,
+};
 use support::checked_case as case;
 
 const PLATES: &str = "case plates_test
@@ -92,6 +94,7 @@ fn result(
         profiles,
         shear,
         frames: vec![],
+        packing: vec![],
         exchange: None,
         fluid_final: 800,
         inflow: None,
@@ -504,6 +507,63 @@ fn a_blown_up_run_still_gets_a_report() {
         serde_json::from_str(&std::fs::read_to_string(dir.path().join("report.json")).unwrap())
             .unwrap();
     assert!(json["final_flow_rates"]["values"][0].is_null());
+}
+
+/// The packing series becomes a note (the end and the closest over the
+/// run); a collapse below half a spacing is a warning that says when and
+/// where.
+#[test]
+fn the_report_says_how_the_packing_held_and_warns_when_it_collapsed() {
+    let dir = tempfile::tempdir().unwrap();
+    let case = case(PLATES);
+    let mut r = plates_result(&case, 1.0);
+    let at = |time: f64, closest: f64, x: f64, close_fraction: f64| Packing {
+        time,
+        closest,
+        at: [x, 5e-4, 0.0],
+        close_fraction,
+    };
+    r.packing = vec![
+        at(0.0, 1.0, 1e-4, 0.0),
+        at(0.25, 0.83, 2e-4, 0.001),
+        at(0.5, 0.78, 3e-4, 0.012),
+    ];
+    let report = write_report(dir.path(), &case, &r, None).unwrap();
+    let note = report
+        .notes
+        .iter()
+        .find(|n| n.starts_with("packing (packing.csv)"))
+        .unwrap_or_else(|| panic!("{:#?}", report.notes));
+    assert!(
+        note.contains("closest fluid pair is 0.78 dp apart (at x = 0.3 mm)")
+            && note.contains("1.20% of the fluid particles")
+            && note.contains("the closest over the run, 0.78 dp, at t = 0.5 s"),
+        "{note}"
+    );
+    assert!(
+        !report.notes.iter().any(|n| n.starts_with("warning:")),
+        "{:#?}",
+        report.notes
+    );
+
+    // It collapses at 0.25 s and recovers a little by the end.
+    r.packing = vec![
+        at(0.0, 1.0, 1e-4, 0.0),
+        at(0.25, 0.31, 2e-4, 0.03),
+        at(0.5, 0.42, 3e-4, 0.05),
+    ];
+    let report = write_report(dir.path(), &case, &r, None).unwrap();
+    let warning = report
+        .notes
+        .iter()
+        .find(|n| n.starts_with("warning: the packing collapsed"))
+        .unwrap_or_else(|| panic!("{:#?}", report.notes));
+    assert!(
+        warning.contains("by t = 0.25 s two fluid particles were 0.31 dp apart (at x = 0.2 mm)"),
+        "{warning}"
+    );
+    let md = std::fs::read_to_string(dir.path().join("report.md")).unwrap();
+    assert!(md.contains("warning: the packing collapsed"), "{md}");
 }
 
 /// The counts name the buffer particles (console and report alike), and the

@@ -174,6 +174,10 @@ fn resumes_bit_for_bit(src: &str, stop: u64) {
     assert_eq!(ra.last_dt.to_bits(), rb.last_dt.to_bits());
     assert_eq!(ra.exchange, rb.exchange);
     assert_eq!(ra.frames, rb.frames);
+    // The packing series carries over the checkpoint: the start's sample
+    // and every output's, once each.
+    assert!(ra.packing.len() >= 2, "{:?}", ra.packing);
+    assert_eq!(ra.packing, rb.packing);
     assert_eq!(ra.flow_rates.times, rb.flow_rates.times);
     assert_eq!(ra.flow_rates.values, rb.flow_rates.values);
     assert_eq!(ra.flow_rates.final_mean, rb.flow_rates.final_mean);

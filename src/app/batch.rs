@@ -325,6 +325,24 @@ fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String
             e.created, e.entered, e.left, e.removed, result.fluid, result.fluid_final
         );
     }
+    if let Some(p) = result
+        .packing
+        .iter()
+        .min_by(|a, b| a.closest.total_cmp(&b.closest))
+    {
+        let _ = writeln!(
+            s,
+            "  packing: closest fluid pair {:.2} dp (x = {} mm, t = {} s); at the end {:.2}% closer than {} dp",
+            p.closest,
+            num(p.at[0] * 1e3),
+            num(p.time),
+            100.0 * result.packing.last().map_or(0.0, |e| e.close_fraction),
+            crate::run::packing::CLOSE,
+        );
+    }
+    for w in report.notes.iter().filter(|n| n.starts_with("warning:")) {
+        let _ = writeln!(s, "  {w}");
+    }
     let _ = writeln!(
         s,
         "{}: t = {} s in {} steps, {} s wall, {} particle-steps/s; results in {}",

@@ -125,7 +125,7 @@ pub fn lock(dir: &Path) -> Result<Lock, String> {
 pub const CHECKPOINT: &str = "checkpoint.bin";
 
 /// Whether `name` is a file a run writes (besides the frames): the report,
-/// the flow-rate CSV and plot, profile plots and CSVs.
+/// the flow-rate CSV and plot, the packing CSV, profile plots and CSVs.
 fn run_output(name: &str) -> bool {
     let profile_svg = name
         .strip_prefix("profile_")
@@ -133,7 +133,7 @@ fn run_output(name: &str) -> bool {
         .is_some_and(|k| !k.is_empty() && k.bytes().all(|b| b.is_ascii_digit()));
     matches!(
         name,
-        "report.json" | "report.md" | "flowrate.csv" | "flowrate.svg" | CHECKPOINT
+        "report.json" | "report.md" | "flowrate.csv" | "flowrate.svg" | "packing.csv" | CHECKPOINT
     ) || profile_svg
         || (name.contains("_profile") && name.contains("_x=") && name.ends_with("m.csv"))
 }

@@ -72,7 +72,7 @@ pub(super) fn analyse(case: &Case, result: &RunResult) -> Analysis {
     let reference = domain
         .as_ref()
         .and_then(|d| reference(case, d, result, &mut found.notes));
-    packing_note(case, &mut found.notes);
+    packing_note(case, result, &mut found.notes);
     let q_reference = flow_rate_reference(
         case,
         domain.as_ref(),
@@ -111,17 +111,52 @@ fn flow_rate_unit(case: &Case) -> &'static str {
     }
 }
 
-/// With an inlet, how the particles are kept packed.
-fn packing_note(case: &Case, notes: &mut Vec<String>) {
-    // Params::new turns the shifting on exactly for these cases.
-    if !case.is_periodic() {
+/// How the particles are kept packed, and how well that held.
+fn packing_note(case: &Case, result: &RunResult, notes: &mut Vec<String>) {
+    // Params::new turns the shifting on exactly where `relaxes_density` says.
+    if case.relaxes_density() {
         notes.push(
-            "with an inlet, particles are shifted by a transport velocity (background pressure \
-             ρ0c0², its mean along the channel removed over each cross section, so it carries no \
-             flow) and densities relax slowly toward the summation density, so the void the \
-             plug inflow opens at the walls fills (docs/physics.md, \"Packing\")"
+            "particles are shifted by a transport velocity (background pressure ρ0c0², its mean \
+             along the channel removed over each cross section, so it carries no flow) and \
+             densities relax slowly toward the summation density, so voids fill \
+             (docs/physics.md, \"Packing\")"
                 .into(),
         );
+    }
+    let (Some(end), Some(worst)) = (
+        result.packing.last(),
+        result
+            .packing
+            .iter()
+            .min_by(|a, b| a.closest.total_cmp(&b.closest)),
+    ) else {
+        return;
+    };
+    notes.push(format!(
+        "packing ({}): at the end the closest fluid pair is {:.2} dp apart (at x = {} mm) and \
+         {:.2}% of the fluid particles have a neighbour closer than {} dp; the closest over the \
+         run, {:.2} dp, at t = {} s",
+        crate::run::packing::CSV,
+        end.closest,
+        num(end.at[0] * 1e3),
+        100.0 * end.close_fraction,
+        crate::run::packing::CLOSE,
+        worst.closest,
+        num(worst.time),
+    ));
+    if let Some(first) = result
+        .packing
+        .iter()
+        .find(|p| p.closest < crate::run::packing::COLLAPSED)
+    {
+        notes.push(format!(
+            "warning: the packing collapsed: by t = {} s two fluid particles were {:.2} dp apart \
+             (at x = {} mm); particles clump there and what the run measured after that is not \
+             to be trusted (docs/physics.md, \"Packing\")",
+            num(first.time),
+            first.closest,
+            num(first.at[0] * 1e3),
+        ));
     }
 }
 

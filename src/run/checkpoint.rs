@@ -28,7 +28,7 @@ use std::time::Duration;
 pub const FILE: &str = crate::io::outdir::CHECKPOINT;
 const MAGIC: &[u8; 8] = b"CHANCKPT";
 /// Changed with every change of what is stored.
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// Where a run's case came from: what `chan run --resume` rebuilds it from.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -68,6 +68,8 @@ pub(super) struct LoopState {
     pub sampler: SamplerState,
     pub frames: Vec<(f64, String)>,
     pub last_frame_step: Option<u64>,
+    /// The packing series so far (version 2).
+    pub packing: Vec<super::Packing>,
     pub last_dt: f64,
     pub started_utc: String,
     /// Wall time the run took before this checkpoint, s.

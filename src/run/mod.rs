@@ -10,6 +10,7 @@
 
 pub mod checkpoint;
 mod frames;
+pub mod packing;
 pub mod probes;
 mod progress;
 mod result;
@@ -19,6 +20,7 @@ mod setup;
 pub mod signals;
 
 pub use checkpoint::{Checkpoint, Checkpointing, Origin};
+pub use packing::Packing;
 pub use result::{FlowRates, Outcome, ProfileSeries, RunResult, SeriesProfile, ShearResult};
 pub use series::profile_csv_name;
 pub use setup::scheduled;
@@ -122,6 +124,7 @@ pub fn run_with(
     let Loop {
         sampler,
         frames,
+        packing,
         started,
         started_utc,
         wall_before,
@@ -158,6 +161,7 @@ pub fn run_with(
         profiles,
         shear,
         frames: frames.written,
+        packing,
         exchange,
         fluid_final: s.kind.iter().filter(|&&k| k == Kind::Fluid).count(),
         inflow: params
@@ -176,6 +180,8 @@ struct Loop<'a> {
     schedule: Schedule,
     sampler: Sampler<'a>,
     frames: Frames,
+    /// The packing at the start and at every output (`packing.csv`).
+    packing: Vec<Packing>,
     progress: Progress,
     started: Instant,
     started_utc: String,
@@ -205,6 +211,14 @@ impl<'a> Loop<'a> {
         if schedule.want_vtk && first_frame {
             frames.emit(backend.state(), 0.0, domain)?;
         }
+        // A resumed run takes its series from the checkpoint.
+        let packing = if first_frame {
+            packing::measure(backend.state(), domain)
+                .into_iter()
+                .collect()
+        } else {
+            Vec::new()
+        };
         Ok(Loop {
             case,
             set,
@@ -214,6 +228,7 @@ impl<'a> Loop<'a> {
             schedule,
             sampler,
             frames,
+            packing,
             progress: Progress::new(opts.progress),
             started: Instant::now(),
             started_utc: crate::io::provenance::now_utc(),
@@ -232,6 +247,7 @@ impl<'a> Loop<'a> {
             .map_err(RunError::Checkpoint)?;
         self.schedule = run.schedule;
         self.frames.restore(run.frames, run.last_frame_step);
+        self.packing = run.packing;
         self.started_utc = run.started_utc;
         self.wall_before = run.wall_seconds;
         Ok(run.last_dt)
@@ -262,6 +278,7 @@ impl<'a> Loop<'a> {
                 sampler: self.sampler.save(),
                 frames: self.frames.written.clone(),
                 last_frame_step: self.frames.last_step,
+                packing: self.packing.clone(),
                 last_dt,
                 started_utc: self.started_utc.clone(),
                 wall_seconds: self.wall_before + self.started.elapsed().as_secs_f64(),
@@ -332,11 +349,13 @@ impl<'a> Loop<'a> {
                     self.frames.emit(backend.state(), label, self.domain)?;
                 }
                 self.sampler.output(label, t, is_steady);
+                self.measure_packing(backend.state());
                 write_series(
                     self.out,
                     self.name,
                     &self.sampler.flow,
                     self.sampler.profiles(),
+                    &self.packing,
                 )?;
             }
             let steps = backend.steps();
@@ -376,12 +395,21 @@ impl<'a> Loop<'a> {
             _ => self.schedule.interval.min(0.5 * t),
         };
         self.sampler.finish(t, label, final_window);
+        if self.packing.last().is_none_or(|p| p.time != t) {
+            self.measure_packing(backend.state());
+        }
         write_series(
             self.out,
             self.name,
             &self.sampler.flow,
             self.sampler.profiles(),
+            &self.packing,
         )
+    }
+
+    /// The packing of the state now, appended to the series.
+    fn measure_packing(&mut self, s: &crate::engine::State) {
+        self.packing.extend(packing::measure(s, self.domain));
     }
 }
 

@@ -156,6 +156,8 @@ pub struct RunResult {
     pub profiles: Vec<ProfileSeries>,
     pub shear: Vec<ShearResult>,
     pub frames: Vec<(f64, String)>,
+    /// The packing at the start, at every output and at the end.
+    pub packing: Vec<super::Packing>,
     /// Inlet/outlet cases: particles created, converted and removed, and the
     /// fluid count at the end.
     pub exchange: Option<crate::engine::Exchange>,

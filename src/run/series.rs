@@ -1,4 +1,4 @@
-//! The run's CSV series: `flowrate.csv` and one CSV per profile probe,
+//! The run's CSV series: `flowrate.csv`, `packing.csv` and one CSV per profile probe,
 //! rewritten whole at every output so that an interrupted run leaves
 //! complete files.
 
@@ -62,7 +62,12 @@ pub(super) fn write_series<'s>(
     name: &str,
     flow: &FlowRates,
     profiles: impl Iterator<Item = &'s ProfileSeries>,
+    packing: &[super::Packing],
 ) -> Result<(), RunError> {
+    if !packing.is_empty() {
+        let path = out.join(super::packing::CSV);
+        write_atomic(&path, super::packing::csv(packing).as_bytes()).map_err(io(&path))?;
+    }
     if !flow.stations.is_empty() {
         let path = out.join("flowrate.csv");
         write_atomic(&path, flow_csv(flow).as_bytes()).map_err(io(&path))?;
