@@ -535,8 +535,7 @@ fn the_report_says_how_the_packing_held_and_warns_when_it_collapsed() {
         .find(|n| n.starts_with("packing (packing.csv)"))
         .unwrap_or_else(|| panic!("{:#?}", report.notes));
     assert!(
-        note.contains("closest fluid pair is 0.78 dp apart (at x = 0.3 mm)")
-            && note.contains("1.20% of the fluid particles")
+        note.contains("closest fluid pair 0.78 dp apart (at x = 0.3 mm), and 1.20% of the fluid")
             && note.contains("the closest over the run, 0.78 dp, at t = 0.5 s"),
         "{note}"
     );

@@ -332,9 +332,8 @@ fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String
     {
         let _ = writeln!(
             s,
-            "  packing: closest fluid pair {:.2} dp (x = {} mm, t = {} s); at the end {:.2}% closer than {} dp",
-            p.closest,
-            num(p.at[0] * 1e3),
+            "  packing: closest fluid pair {} at t = {} s; at the end {:.2}% closer than {} dp",
+            p.closest_text(),
             num(p.time),
             100.0 * result.packing.last().map_or(0.0, |e| e.close_fraction),
             crate::run::packing::CLOSE,

@@ -133,12 +133,10 @@ fn packing_note(case: &Case, result: &RunResult, notes: &mut Vec<String>) {
         return;
     };
     notes.push(format!(
-        "packing ({}): at the end the closest fluid pair is {:.2} dp apart (at x = {} mm) and \
-         {:.2}% of the fluid particles have a neighbour closer than {} dp; the closest over the \
-         run, {:.2} dp, at t = {} s",
+        "packing ({}): at the end the closest fluid pair {}, and {:.2}% of the fluid particles \
+         have a neighbour closer than {} dp; the closest over the run, {:.2} dp, at t = {} s",
         crate::run::packing::CSV,
-        end.closest,
-        num(end.at[0] * 1e3),
+        end.closest_text(),
         100.0 * end.close_fraction,
         crate::run::packing::CLOSE,
         worst.closest,

@@ -40,6 +40,22 @@ pub struct Packing {
     pub close_fraction: f64,
 }
 
+impl Packing {
+    /// "0.78 dp apart (at x = 4.2 mm)", or "none closer than 1 dp" where no
+    /// pair is.
+    pub fn closest_text(&self) -> String {
+        if self.at[0].is_finite() {
+            format!(
+                "{:.2} dp apart (at x = {} mm)",
+                self.closest,
+                crate::io::format::num(self.at[0] * 1e3)
+            )
+        } else {
+            "none closer than 1 dp".into()
+        }
+    }
+}
+
 /// The packing of the fluid in `s` (None without fluid). Periodic in x
 /// where the domain is; a cell list of cells at least dp wide, so every pair
 /// closer than dp is found.
@@ -206,6 +222,16 @@ mod tests {
         let p = measure(&state(lattice(6)), 3, None).unwrap();
         assert!((p.closest - 1.0).abs() < 1e-12, "{p:?}");
         assert_eq!(p.close_fraction, 0.0);
+        // Twice as sparse: no pair within a spacing, and the text says so.
+        let sparse: Vec<[f64; 3]> = lattice(4).iter().map(|q| q.map(|c| 2.0 * c)).collect();
+        let q = measure(&state(sparse), 3, None).unwrap();
+        assert_eq!((q.closest, q.close_fraction), (1.0, 0.0));
+        assert_eq!(q.closest_text(), "none closer than 1 dp");
+        assert!(
+            p.closest_text().starts_with("1.00 dp apart (at x = "),
+            "{}",
+            p.closest_text()
+        );
     }
 
     #[test]
