@@ -325,11 +325,7 @@ fn summary(result: &RunResult, report: &Report, out: &std::path::Path) -> String
             e.created, e.entered, e.left, e.removed, result.fluid, result.fluid_final
         );
     }
-    if let Some(p) = result
-        .packing
-        .iter()
-        .min_by(|a, b| a.closest.total_cmp(&b.closest))
-    {
+    if let Some(p) = crate::run::packing::closest(&result.packing) {
         let _ = writeln!(
             s,
             "  packing: closest fluid pair {} at t = {} s; at the end {:.2}% closer than {} dp",

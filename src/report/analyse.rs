@@ -125,10 +125,7 @@ fn packing_note(case: &Case, result: &RunResult, notes: &mut Vec<String>) {
     }
     let (Some(end), Some(worst)) = (
         result.packing.last(),
-        result
-            .packing
-            .iter()
-            .min_by(|a, b| a.closest.total_cmp(&b.closest)),
+        crate::run::packing::closest(&result.packing),
     ) else {
         return;
     };
@@ -148,12 +145,11 @@ fn packing_note(case: &Case, result: &RunResult, notes: &mut Vec<String>) {
         .find(|p| p.closest < crate::run::packing::COLLAPSED)
     {
         notes.push(format!(
-            "warning: the packing collapsed: by t = {} s two fluid particles were {:.2} dp apart \
-             (at x = {} mm); particles clump there and what the run measured after that is not \
-             to be trusted (docs/physics.md, \"Packing\")",
+            "warning: the packing collapsed: by t = {} s two fluid particles were {}; particles \
+             clump there and what the run measured after that is not to be trusted \
+             (docs/physics.md, \"Packing\")",
             num(first.time),
-            first.closest,
-            num(first.at[0] * 1e3),
+            first.closest_text(),
         ));
     }
 }

@@ -56,6 +56,11 @@ impl Packing {
     }
 }
 
+/// The sample with the closest pair of a series (the first of equals).
+pub fn closest(series: &[Packing]) -> Option<&Packing> {
+    series.iter().min_by(|a, b| a.closest.total_cmp(&b.closest))
+}
+
 /// The packing of the fluid in `s` (None without fluid). Periodic in x
 /// where the domain is; a cell list of cells at least dp wide, so every pair
 /// closer than dp is found.
@@ -172,7 +177,7 @@ fn measure_in(s: &State, dp: f64, dim: usize, periodic_x: Option<(f64, f64)>) ->
 
 /// The CSV text of a packing series.
 pub fn csv(series: &[Packing]) -> String {
-    let mut s = String::from("t_s,closest_pair_dp,x_m,y_m,z_m,fraction_closer_than_0.8dp\n");
+    let mut s = format!("t_s,closest_pair_dp,x_m,y_m,z_m,fraction_closer_than_{CLOSE}dp\n");
     for p in series {
         s.push_str(&format!(
             "{:e},{:e},{:e},{:e},{:e},{:e}\n",
