@@ -301,6 +301,9 @@ impl SweepParam {
 pub struct Sweep {
     pub param: SweepParam,
     pub values: Vec<f64>,
+    /// `independent`: every point from the case's own start, never from
+    /// the point before (a chain passes on the packing's history too).
+    pub independent: bool,
 }
 
 impl Case {
@@ -413,13 +416,14 @@ impl Case {
         self.physics.shifting.unwrap_or(!self.is_periodic())
     }
 
-    /// Whether a sweep of `param` runs its points one after another, each
-    /// from the last frame of the one before scaled by the ratio of their
-    /// values: a force or inflow sweep (Stokes flow is linear in its drive)
-    /// whose case does not start at rest and writes frames. A sweep from rest
-    /// runs its points side by side, each from rest.
-    pub fn points_chain(&self, param: SweepParam) -> bool {
-        matches!(param, SweepParam::Force | SweepParam::Velocity)
+    /// Whether `sweep` runs its points one after another, each from the
+    /// last frame of the one before scaled by the ratio of their values: a
+    /// force or inflow sweep (Stokes flow is linear in its drive), not
+    /// `independent`, whose case does not start at rest and writes frames.
+    /// Any other runs its points side by side, each from the case's start.
+    pub fn points_chain(&self, sweep: &Sweep) -> bool {
+        !sweep.independent
+            && matches!(sweep.param, SweepParam::Force | SweepParam::Velocity)
             && self.initial != Initial::Rest
             && self.output.vtk_every.is_some()
     }

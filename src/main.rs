@@ -519,7 +519,7 @@ fn run(
         checkpoints: a.checkpoints(chan::app::batch::Resume::Never),
         input: Some(path.to_path_buf()),
     };
-    let runs = match chan::app::chain::run(&mut sweep_points, &outs, 0, sweep.param, &settings) {
+    let runs = match chan::app::chain::run(&mut sweep_points, &outs, 0, &sweep, &settings) {
         Ok(r) => r,
         Err(u) => {
             let e = &u.error;

@@ -236,7 +236,8 @@ fn an_inlet_without_density_diffusion_is_a_warning() {
 
 /// A force sweep from a developed start without frames cannot chain its
 /// points: warned about at the sweep's first value, with the fix; with
-/// frames, or from rest, not. The summary says how the points run.
+/// frames, from rest, or `independent`, not. The summary says how the
+/// points run.
 #[test]
 fn a_sweep_that_cannot_chain_is_a_warning() {
     let check = |src: &str| {
@@ -264,6 +265,13 @@ fn a_sweep_that_cannot_chain_is_a_warning() {
     assert!(summary.contains("side by side"), "{summary}");
     let (w, _) = check(&without.replace("initial developed\n", ""));
     assert!(w.is_empty(), "{w:#?}");
+    // `independent` asks for side by side: said, with frames or without.
+    let sweep = src.lines().find(|l| l.starts_with("sweep force")).unwrap();
+    for text in [&src, &without] {
+        let (w, summary) = check(&text.replace(sweep, &format!("{sweep} independent")));
+        assert!(w.is_empty(), "{w:#?}");
+        assert!(summary.contains("side by side"), "{summary}");
+    }
 }
 
 /// `physics { shifting on|off }` decides the packing; without it, on with an

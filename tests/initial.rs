@@ -647,7 +647,7 @@ fn a_force_sweep_from_a_developed_start_chains_its_points() {
         checkpoints: chan::app::batch::Checkpoints::fresh(),
         input: None,
     };
-    let ran = chan::app::chain::run(&mut points, &outs, 0, sweep.param, &settings)
+    let ran = chan::app::chain::run(&mut points, &outs, 0, &sweep, &settings)
         .unwrap_or_else(|u| panic!("{}", u.error));
     assert_eq!(ran.len(), 3);
     for (k, r) in ran.iter().enumerate() {
@@ -665,6 +665,42 @@ fn a_force_sweep_from_a_developed_start_chains_its_points() {
             );
         }
     }
+    // `independent`: every point from the developed start, side by side;
+    // the first point is the chain's first, the others are not.
+    std::fs::write(
+        base.path().join("ind.chan"),
+        text.replace("3e-3 m/s2", "3e-3 m/s2 independent")
+            .replace("\"sw\"", "\"ind\""),
+    )
+    .unwrap();
+    let out = support::chan(&["run", "ind.chan", "--backend", "cpu", "-q"], base.path());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("one after another"), "{stderr}");
+    let md = std::fs::read_to_string(base.path().join("ind/sweep.md")).unwrap();
+    assert_eq!(
+        md.matches("| developed (the lubrication estimate) |")
+            .count(),
+        3,
+        "{md}"
+    );
+    let q = |dir: &str, k: usize| {
+        std::fs::read(
+            base.path()
+                .join(dir)
+                .join(&points[k].dir)
+                .join("flowrate.csv"),
+        )
+        .unwrap()
+    };
+    assert!(
+        q("ind", 0) == q("sw", 0),
+        "the first point starts as the chain's"
+    );
+    assert!(
+        q("ind", 2) != q("sw", 2),
+        "the last point starts from its own start"
+    );
     // The same sweep from rest runs its points each from rest.
     std::fs::write(
         base.path().join("rest.chan"),

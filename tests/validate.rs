@@ -490,6 +490,39 @@ fn frame(d: &Path, point: &str, last: bool) -> chan::io::vtk::ParticleArrays {
     chan::io::vtk::read_particles(&dir.join(file)).unwrap()
 }
 
+/// `sweep_independent = true`: the manifest's force sweep runs every point
+/// from the example's own start, none chained.
+#[test]
+fn an_independent_sweep_runs_each_point_from_the_examples_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("fre.chan"), DEVELOPED).unwrap();
+    let manifest = |independent: &str| {
+        format!(
+            "paper = \"p\"\npaper_hardware = \"h\"\n[[case]]\nname = \"fre\"\n\
+             example = \"fre.chan\"\ntitle = \"two forces\"\nsource = \"s\"\n\
+             sweep_force = [0.01, 0.02]\n{independent}"
+        )
+    };
+    let plan = |text: String| {
+        std::fs::write(d.join("m.toml"), text).unwrap();
+        let m = Manifest::load(&d.join("m.toml")).unwrap();
+        chan::validate::plan(&m.cases[0], d, Path::new("runs")).unwrap()
+    };
+    let chained = plan(manifest(""));
+    assert!(chained.chained);
+    assert!(matches!(
+        chained.points[1].1.job.case.initial,
+        chan::case::Initial::From { .. }
+    ));
+    let independent = plan(manifest("sweep_independent = true\n"));
+    assert!(!independent.chained);
+    for (g, run) in &independent.points {
+        assert_eq!(run.job.case.initial, chan::case::Initial::Developed, "{g}");
+        assert_eq!(run.job.case.body_force, *g);
+    }
+}
+
 #[test]
 fn validate_chains_a_force_sweep_that_does_not_start_at_rest_and_resumes_a_point() {
     let dir = tempfile::tempdir().unwrap();
@@ -566,6 +599,22 @@ fn validate_chains_a_force_sweep_that_does_not_start_at_rest_and_resumes_a_point
             "| 0.03 | from the last frame of runs/fre/force_2, velocities and pressures × 1.5 |"
         ),
         "{doc}"
+    );
+    // And how each point's packing held, from its report.
+    let packing = doc
+        .lines()
+        .find(|l| l.starts_with("Packing (`packing.csv`"))
+        .unwrap_or_else(|| panic!("{doc}"));
+    for g in ["0.01", "0.02", "0.03"] {
+        assert!(
+            packing.contains(&format!("force {g}: at the end the closest fluid pair ")),
+            "{packing}"
+        );
+    }
+    assert!(
+        d.join("docs/validation/runs/fre/force_3/packing.csv")
+            .exists(),
+        "the record keeps the packing's series"
     );
     // Read back, warm starts and all.
     let stderr = validate(d, true);

@@ -8,7 +8,7 @@
 
 use super::batch::{self, Checkpoints, Done, Job, Where};
 use super::pipeline::{self, BuildError, SweepPoint};
-use crate::case::SweepParam;
+use crate::case::Sweep;
 use std::path::PathBuf;
 
 /// How the points' runs are made and run.
@@ -36,13 +36,13 @@ pub struct Ran {
     pub result: Result<Done, String>,
 }
 
-/// Whether the sweep of `param` over `points` chains them (the rule of
+/// Whether `sweep` chains its `points` (the rule of
 /// `pipeline::sweep_chains`, on the sweep's first point: every point has
 /// the case's start and output, only its value differs).
-pub fn chains(points: &[SweepPoint], param: SweepParam) -> bool {
+pub fn chains(points: &[SweepPoint], sweep: &Sweep) -> bool {
     points
         .first()
-        .is_some_and(|p| pipeline::sweep_chains(&p.case, param))
+        .is_some_and(|p| pipeline::sweep_chains(&p.case, sweep))
 }
 
 /// Whether the sweep chains; when it does, every point after the first is
@@ -50,9 +50,9 @@ pub fn chains(points: &[SweepPoint], param: SweepParam) -> bool {
 /// `outs[k - 1]`), scaled by the ratio of their values (`pipeline::chain`).
 /// The run before need not have run yet: the start is built when its point
 /// runs.
-pub fn starts(points: &mut [SweepPoint], outs: &[PathBuf], param: SweepParam) -> bool {
+pub fn starts(points: &mut [SweepPoint], outs: &[PathBuf], sweep: &Sweep) -> bool {
     assert_eq!(points.len(), outs.len(), "one directory per point");
-    if !chains(points, param) {
+    if !chains(points, sweep) {
         return false;
     }
     for k in 1..points.len() {
@@ -75,10 +75,11 @@ pub fn run(
     points: &mut [SweepPoint],
     outs: &[PathBuf],
     from: usize,
-    param: SweepParam,
+    sweep: &Sweep,
     s: &Settings,
 ) -> Result<Vec<Ran>, Unbuilt> {
-    let chained = starts(points, outs, param);
+    let param = sweep.param;
+    let chained = starts(points, outs, sweep);
     let job = |k: usize, point: &SweepPoint| -> Result<Job, Unbuilt> {
         let set =
             pipeline::build(&point.case, true).map_err(|error| Unbuilt { point: k, error })?;

@@ -3,7 +3,7 @@
 //! expands into. `chan check`, `compile`, `run` and `validate` all go
 //! through it, so they accept and refuse the same cases.
 
-use crate::case::{Case, Initial, Span, SweepParam};
+use crate::case::{Case, Initial, Span, Sweep, SweepParam};
 use crate::geometry::{self, GeometryError, ParticleSet};
 use crate::initial::InitialError;
 use crate::lang::check::{self, Checked};
@@ -115,8 +115,8 @@ pub fn sweep_points(case: &Case, base: &str, param: SweepParam, values: &[f64]) 
 /// Whether a sweep runs its points one after another, each from the last
 /// frame of the one before scaled by the ratio of their values
 /// ([`Case::points_chain`]).
-pub fn sweep_chains(case: &Case, param: SweepParam) -> bool {
-    case.points_chain(param)
+pub fn sweep_chains(case: &Case, sweep: &Sweep) -> bool {
+    case.points_chain(sweep)
 }
 
 /// The start of `next` in a chain: the last frame of `prev`, whose run went

@@ -151,7 +151,7 @@ pub fn case_summary(case: &Case) -> String {
         None => size_and_cost(&mut o, case, "  "),
         Some(sw) => {
             let name = sw.param.name();
-            let how = if case.points_chain(sw.param) {
+            let how = if case.points_chain(sw) {
                 "one after another, each from the last frame of the one before, scaled"
             } else {
                 "side by side, each from its own start"

@@ -122,6 +122,8 @@ fn start(e: &EntryRuns, initial: &str) -> String {
     };
     if e.chained && e.points.len() > 1 {
         format!("{word}; each later point from the one before")
+    } else if e.entry.sweep_independent && e.points.len() > 1 {
+        format!("{word}, every point")
     } else {
         word.to_string()
     }
@@ -375,9 +377,10 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
                 .join(", ")
         );
     }
-    if e.chained {
+    if e.chained || e.entry.sweep_independent {
         chain(s, e);
     }
+    packing(s, e);
 
     let _ = writeln!(
         s,
@@ -486,15 +489,24 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
     Ok(())
 }
 
-/// A chained sweep's points: the start each ran from and the simulated
-/// time it took.
+/// A chained or independent sweep's points: the start each ran from and
+/// the simulated time it took.
 fn chain(s: &mut String, e: &EntryRuns) {
     let name = e.sweep.map(crate::case::SweepParam::name).unwrap_or("");
+    let how = if e.chained {
+        format!(
+            "one after another, each from the last frame of the one before, its velocities \
+             and pressures scaled by the ratio of the {name}s (Stokes flow is linear in its drive)"
+        )
+    } else {
+        "side by side, each from the example's own start, none from another point (the \
+         manifest's `sweep_independent`: a chain would pass on the packing's history as well \
+         as the flow)"
+            .to_string()
+    };
     let _ = writeln!(
         s,
-        "The runs went one after another, each from the last frame of the one before, its \
-         velocities and pressures scaled by the ratio of the {name}s (Stokes flow is \
-         linear in its drive):\n\n| {name} | started from | simulated | stopped |\n|---:|---|---:|---|"
+        "The runs went {how}:\n\n| {name} | started from | simulated | stopped |\n|---:|---|---:|---|"
     );
     for (v, run) in &e.points {
         let (start, t, why) = match &run.report {
@@ -512,6 +524,46 @@ fn chain(s: &mut String, e: &EntryRuns) {
         let _ = writeln!(s, "| {} | {start} | {t} | {why} |", num(*v));
     }
     let _ = writeln!(s);
+}
+
+/// How the packing held in the main run or each sweep point, from their
+/// reports' packing notes (`report::analyse`); nothing for a record from
+/// before the packing was measured.
+fn packing(s: &mut String, e: &EntryRuns) {
+    let head = format!("packing ({}): ", crate::run::packing::CSV);
+    let said = |run: &Run| -> Option<String> {
+        let notes = &run.report.as_ref()?.notes;
+        let mut text = notes
+            .iter()
+            .find_map(|n| n.strip_prefix(&head))?
+            .to_string();
+        if let Some(w) = notes
+            .iter()
+            .find_map(|n| n.strip_prefix("warning: the packing collapsed: "))
+        {
+            text = format!("{text}; **the packing collapsed**: {w}");
+        }
+        Some(text)
+    };
+    let name = e.sweep.map(crate::case::SweepParam::name).unwrap_or("");
+    let lines: Vec<String> = match &e.main {
+        Some(run) => said(run).into_iter().collect(),
+        None => e
+            .points
+            .iter()
+            .filter_map(|(v, run)| Some(format!("{name} {}: {}", num(*v), said(run)?)))
+            .collect(),
+    };
+    if lines.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "Packing (`{}`, the closest pair of fluid particles at the start, every frame and the \
+         end): {}.\n",
+        crate::run::packing::CSV,
+        lines.join("; ")
+    );
 }
 
 /// Whether the entry's targets are about the stations' flow rates.

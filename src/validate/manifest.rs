@@ -42,6 +42,10 @@ pub struct Entry {
     /// Body forces to sweep when the example has no sweep of its own.
     #[serde(default)]
     pub sweep_force: Vec<f64>,
+    /// Run `sweep_force`'s points each from the example's own start, not
+    /// chained (`sweep ... independent`).
+    #[serde(default)]
+    pub sweep_independent: bool,
     /// Further spacings for a convergence study (the entry's own is one more).
     #[serde(default)]
     pub convergence: Vec<f64>,

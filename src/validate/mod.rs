@@ -27,7 +27,7 @@ pub mod starts;
 use crate::app::batch::{self, Job, Where};
 use crate::app::chain;
 use crate::app::pipeline::{self, SweepPoint};
-use crate::case::{Case, Initial, SweepParam};
+use crate::case::{Case, Initial, Sweep, SweepParam};
 use crate::report::Report;
 use manifest::{Entry, Manifest};
 use std::path::{Path, PathBuf};
@@ -373,7 +373,13 @@ fn execute(
                         input: None,
                     };
                     let mut points = points.lock().unwrap();
-                    Ran::Chain(chain::run(&mut points, outs, *from, *param, &settings))
+                    // Only a chained sweep is a chain task.
+                    let sweep = Sweep {
+                        param: *param,
+                        values: points.iter().map(|p| p.value).collect(),
+                        independent: false,
+                    };
+                    Ran::Chain(chain::run(&mut points, outs, *from, &sweep, &settings))
                 }
             }
         },
@@ -450,18 +456,22 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
         other_start: None,
     };
     let sweep = match (&case.sweep, entry.sweep_force.is_empty()) {
-        (Some(s), _) => Some((s.param, s.values.clone())),
-        (None, false) => Some((SweepParam::Force, entry.sweep_force.clone())),
+        (Some(s), _) => Some(s.clone()),
+        (None, false) => Some(Sweep {
+            param: SweepParam::Force,
+            values: entry.sweep_force.clone(),
+            independent: entry.sweep_independent,
+        }),
         (None, true) => None,
     };
     let mut single = case.clone();
     single.sweep = None;
     single.name = entry.name.clone();
-    if let Some((param, values)) = sweep {
-        out.sweep = Some(param);
-        let mut points = pipeline::sweep_points(&single, &entry.name, param, &values);
+    if let Some(sweep) = sweep {
+        out.sweep = Some(sweep.param);
+        let mut points = pipeline::sweep_points(&single, &entry.name, sweep.param, &sweep.values);
         let outs: Vec<PathBuf> = points.iter().map(|p| dir.join(&p.dir)).collect();
-        out.chained = chain::starts(&mut points, &outs, param);
+        out.chained = chain::starts(&mut points, &outs, &sweep);
         for ((k, p), out_dir) in points.into_iter().enumerate().zip(outs) {
             let r = if out.chained && k > 0 {
                 // Its start is a run not made yet: the planned particles

@@ -25,7 +25,9 @@ pub fn place(run: &Run, work: &Path, record: &Path) -> Option<PathBuf> {
         .map(|rel| record.join(rel))
 }
 
-const FILES: [&str; 2] = ["report.json", "flowrate.csv"];
+// The report, the stations' series and the packing's (which a record from
+// before it lacks).
+const FILES: [&str; 3] = ["report.json", "flowrate.csv", crate::run::packing::CSV];
 const SLAB: &str = "cross_section.json";
 
 /// The cross-section at `x` of a run read back from its work directory

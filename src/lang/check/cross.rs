@@ -140,13 +140,14 @@ impl Checker {
     /// A force or inflow sweep that does not start at rest chains its points
     /// only when the case writes frames (`Case::points_chain`); without
     /// them each point starts on its own, which a user asking for a
-    /// developed or warm start most likely did not mean.
+    /// developed or warm start most likely did not mean (unless the sweep
+    /// says `independent`).
     pub(super) fn sweep_without_frames(&mut self, case: &Case) {
         let (Some(sw), Some(&at)) = (&case.sweep, self.spans.sweep.first()) else {
             return;
         };
         let drive = matches!(sw.param, SweepParam::Force | SweepParam::Velocity);
-        if !drive || case.initial == Initial::Rest || case.points_chain(sw.param) {
+        if !drive || sw.independent || case.initial == Initial::Rest || case.points_chain(sw) {
             return;
         }
         self.report(

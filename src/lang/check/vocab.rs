@@ -184,6 +184,7 @@ const MARKERS: &[&str] = &[
     "x",
     "from",
     "scale",
+    "independent",
 ];
 
 /// The value an argument word stands for in `table`; the grammar admits

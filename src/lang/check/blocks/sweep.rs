@@ -1,5 +1,5 @@
-//! `sweep <parameter> <value>, <value>, ...`: one parameter over a list of
-//! values.
+//! `sweep <parameter> <value>, <value>, ... [independent]`: one parameter
+//! over a list of values.
 
 use crate::case::{Case, Sweep, SweepParam};
 use crate::lang::check::vocab::{self, SWEEP_PARAMS};
@@ -13,7 +13,9 @@ impl Checker {
     pub(in crate::lang::check) fn sweep(&mut self, item: Pair<'_, Rule>, case: &mut Case) -> bool {
         let mut args = syntax::after_keyword(item);
         let name = args.next().expect("the grammar gives a sweep a parameter");
-        let written: Vec<Pair<'_, Rule>> = args.collect();
+        let (independent, written): (Vec<_>, Vec<_>) =
+            args.partition(|p| p.as_rule() == Rule::k_independent);
+        let independent = !independent.is_empty();
         self.spans.sweep = written.iter().map(syntax::span).collect();
         let word = name.as_str();
         let Some(&(_, param, dim)) = SWEEP_PARAMS.iter().find(|(n, _, _)| *n == word) else {
@@ -56,7 +58,11 @@ impl Checker {
                 None => ok = false,
             }
         }
-        case.sweep = Some(Sweep { param, values });
+        case.sweep = Some(Sweep {
+            param,
+            values,
+            independent,
+        });
         ok
     }
 }
