@@ -8,6 +8,7 @@
 // Diagnostics are returned by value; they are rare and not on a hot path.
 #![allow(clippy::result_large_err)]
 
+pub mod accuracy;
 pub mod analytic;
 pub mod app;
 pub mod case;

@@ -87,6 +87,8 @@ fn check_exits_0_on_an_example_and_prints_the_summary() {
     for want in [
         "h = 1 × √2 × dp",
         "49 across the narrowest section",
+        "accuracy   ≈ +",
+        "in Q at 49 across (chan's periodic plates: ",
         "4 layers given, 3 needed",
         "periodic in x",
         "examples/plates2d_periodic.chan: ok",
@@ -178,6 +180,27 @@ fn ten_to_nineteen_particles_across_is_a_warning() {
     assert_eq!(coarse.len(), 1, "{:#?}", checked.diagnostics);
     assert_eq!(coarse[0].severity, Severity::Warning);
     assert!(coarse[0].message.contains("only 16 particles across"));
+    // With the error chan measured at 16 across, and at 20 (the help's
+    // spacing), from its convergence study of the plates.
+    let plates = chan::accuracy::Convergence::for_dim(2);
+    let want = format!(
+        "expect the flow rate about {:+.1}% off (chan's periodic plates at 16 across)",
+        100.0 * plates.at(985.0 / 60.0)
+    );
+    assert!(coarse[0].message.ends_with(&want), "{}", coarse[0].message);
+    let help = coarse[0].help.as_deref().unwrap();
+    let want = format!("20 across (about {:+.1}%)", 100.0 * plates.at(20.0));
+    assert!(help.ends_with(&want), "{help}");
+    // DBC walls: not what was measured, so no figure.
+    let dbc = check_source(&coarse_case().replace("boundary noslip", "boundary dbc"));
+    let d = dbc.diagnostics.iter().find(|d| d.code == "chan::coarse");
+    assert!(
+        d.unwrap()
+            .message
+            .ends_with("expect errors of several percent"),
+        "{:#?}",
+        dbc.diagnostics
+    );
     assert!(!checked.has_errors(), "{:#?}", checked.diagnostics);
     assert_eq!(
         checked

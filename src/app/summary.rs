@@ -73,6 +73,7 @@ pub fn case_summary(case: &Case) -> String {
         2.0 * h / dp,
         case.particles_across()
     );
+    let _ = writeln!(o, "  accuracy   {}", crate::accuracy::expected_text(case));
     let _ = writeln!(
         o,
         "  walls      {} layers given, {} needed (layers·dp ≥ 2h)",

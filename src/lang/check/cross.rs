@@ -51,18 +51,30 @@ impl Checker {
                 )),
             );
         } else if n < 20 {
+            // The error chan measured at this resolution, and at 20 across.
+            let (here, there) = match crate::accuracy::expected(case) {
+                Some((e, study)) => (
+                    format!(
+                        "expect the flow rate about {:+.1}% off (chan's {} at {n} across)",
+                        100.0 * e,
+                        study.what
+                    ),
+                    format!(" (about {:+.1}%)", 100.0 * study.at(20.0)),
+                ),
+                None => (
+                    "expect errors of several percent".to_string(),
+                    String::new(),
+                ),
+            };
             self.report(
                 Diagnostic::warning(
                     "chan::coarse",
-                    format!(
-                        "only {n} particles across segment `{}`: expect errors of several percent",
-                        seg.name
-                    ),
+                    format!("only {n} particles across segment `{}`: {here}", seg.name),
                     section,
                 )
                 .label(format!("{n} particles across"))
                 .help(format!(
-                    "a spacing of {:.4e} m gives 20 across",
+                    "a spacing of {:.4e} m gives 20 across{there}",
                     seg.section.narrowest() / 20.0
                 )),
             );
