@@ -21,6 +21,7 @@ pub mod io;
 pub mod lang;
 pub mod numerics;
 pub mod physics;
+pub mod reference;
 pub mod report;
 pub mod run;
 pub mod validate;

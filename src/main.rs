@@ -102,6 +102,14 @@ enum Command {
         )]
         scale: f64,
     },
+    /// The continuum reference of a 2D case: its steady Stokes flow as
+    /// built, by finite elements on three meshes, with their convergence.
+    Reference {
+        file: PathBuf,
+        /// Override an item of the case, as for `run` (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Reproduce the paper: run the cases a manifest lists and write
     /// validation.md with its figures from their reports.
     Validate {
@@ -174,6 +182,10 @@ fn main() -> ExitCode {
             Err(code) => ExitCode::from(code),
         },
         Command::Compile { file, output } => compile(&file, output, color),
+        Command::Reference { file, set } => match overrides(&set) {
+            Ok(sets) => reference(&file, color, &sets),
+            Err(code) => ExitCode::from(code),
+        },
         Command::Run {
             file,
             out,
@@ -350,6 +362,36 @@ fn compile(path: &Path, output: Option<PathBuf>, color: bool) -> ExitCode {
         out.display(),
         t.elapsed().as_secs_f64()
     );
+    ExitCode::SUCCESS
+}
+
+/// `chan reference`: the case's steady Stokes flow on three meshes, each
+/// figure with its mesh convergence, beside the lubrication estimate.
+fn reference(path: &Path, color: bool, sets: &[chan::lang::overrides::Override]) -> ExitCode {
+    let (case, _) = match load(path, color, false, sets, None) {
+        Ok(x) => x,
+        Err(code) => return ExitCode::from(code),
+    };
+    let as_built = match chan::geometry::as_built(&case) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(EXIT_CASE);
+        }
+    };
+    let t = std::time::Instant::now();
+    let r = match chan::reference::compute(&case) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(EXIT_CASE);
+        }
+    };
+    print!(
+        "{}",
+        chan::reference::summary(&case, &r, chan::analytic::lubrication(&as_built).0)
+    );
+    println!("({:.1} s)", t.elapsed().as_secs_f64());
     ExitCode::SUCCESS
 }
 

@@ -351,3 +351,40 @@ fn deny_warnings_turns_a_warning_into_exit_1() {
     ]);
     assert_eq!(out.status.code(), Some(0));
 }
+
+/// `chan reference`: on the periodic plates the steady Stokes flow is plane
+/// Poiseuille through the gap as built, to rounding; a 3D case is refused.
+#[test]
+fn reference_solves_the_plates_as_built_and_refuses_3d() {
+    let out = chan(&["reference", "examples/plates2d_periodic.chan"]);
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", text(&out.stderr));
+    let case = chan::validate::load(&root().join("examples/plates2d_periodic.chan")).unwrap();
+    let built = chan::geometry::as_built(&case).unwrap();
+    let chan::case::Section::Gap(gap) = built.channel.segments[0].section else {
+        panic!("plates")
+    };
+    let exact = case.body_force * gap.powi(3) / (12.0 * case.fluid.viscosity);
+    let line = stdout
+        .lines()
+        .find(|l| l.contains("mean over the channel"))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    let q: f64 = line
+        .split(": ")
+        .nth(1)
+        .and_then(|v| v.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert!((q / exact - 1.0).abs() < 1e-7, "{q} against {exact}");
+    assert_eq!(
+        stdout.matches("cells across the narrowest section").count(),
+        3
+    );
+    let out = chan(&["reference", "examples/duct3d_periodic.chan"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        text(&out.stderr).contains("2D only"),
+        "{}",
+        text(&out.stderr)
+    );
+}
