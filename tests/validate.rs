@@ -205,6 +205,9 @@ quantity = "wall_shear"
 [[case.target]]
 quantity = "station_spread"
 
+[[case.target]]
+quantity = "continuum"
+
 [[case]]
 name = "tiny_fre"
 example = "tiny.chan"
@@ -243,6 +246,26 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     // The summary, both sections, the targets, the paper's value, the
     // convergence table and the figures.
+    // The continuum reference of straight plates is plane Poiseuille
+    // through the gap as built: the same reference, to the digits shown.
+    let references: Vec<&str> = doc
+        .lines()
+        .filter(|l| l.starts_with("| flow rate Q (mean over stations) |"))
+        .map(|l| l.split(" | ").nth(2).unwrap())
+        .filter(|r| r.contains(" m²/s ("))
+        .collect();
+    assert_eq!(references.len(), 2, "{doc}");
+    let number = |r: &str| r.split(' ').next().unwrap().to_string();
+    assert!(references[0].contains("plane Poiseuille"), "{references:?}");
+    assert!(
+        references[1].contains("chan's continuum reference"),
+        "{references:?}"
+    );
+    assert_eq!(
+        number(references[0]),
+        number(references[1]),
+        "{references:?}"
+    );
     for want in [
         "| [tiny plates](#tiny) |",
         "## tiny plates, two forces",

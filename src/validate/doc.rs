@@ -25,7 +25,7 @@ fn quantity_name(q: Quantity, at: Option<f64>) -> String {
         Quantity::WallShear => "velocity derivative at the wall, du/dn".into(),
         Quantity::FRe => "f·Re, least-squares fit f = C/Re".into(),
         Quantity::Linearity => "Q/g against the first force's, worst station".into(),
-        Quantity::Lubrication => "flow rate Q (mean over stations)".into(),
+        Quantity::Lubrication | Quantity::Continuum => "flow rate Q (mean over stations)".into(),
     }
 }
 
@@ -575,6 +575,7 @@ fn by_station(en: &Entry) -> bool {
                 | Quantity::StationSpread
                 | Quantity::Linearity
                 | Quantity::Lubrication
+                | Quantity::Continuum
         )
     })
 }

@@ -145,6 +145,8 @@ pub enum Quantity {
     Linearity,
     /// Q against the lubrication estimate (a series of developed sections).
     Lubrication,
+    /// Q against chan's continuum reference (`chan reference`, 2D).
+    Continuum,
 }
 
 impl Quantity {
@@ -159,6 +161,7 @@ impl Quantity {
             Quantity::FRe => "f·Re",
             Quantity::Linearity => "linearity",
             Quantity::Lubrication => "against lubrication",
+            Quantity::Continuum => "against the continuum reference",
         }
     }
 }

@@ -164,6 +164,27 @@ pub fn measure(e: &EntryRuns, q: Quantity, at: Option<f64>) -> Option<Measured> 
     measure_run(run, q, at)
 }
 
+/// The continuum reference's mean flow rate of a case, solved once per
+/// case as run (the page asks for it more than once; a solve takes tens of
+/// seconds); None for what it does not cover (3D).
+fn continuum(case: &crate::case::Case) -> Option<crate::reference::Converged> {
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+    static SOLVED: Mutex<Option<HashMap<String, crate::reference::Converged>>> = Mutex::new(None);
+    let key = serde_json::to_string(case).ok()?;
+    if let Some(c) = SOLVED
+        .lock()
+        .unwrap()
+        .get_or_insert_with(HashMap::new)
+        .get(&key)
+    {
+        return Some(*c);
+    }
+    let c = crate::reference::compute(case).ok()?.mean();
+    SOLVED.lock().unwrap().as_mut().unwrap().insert(key, c);
+    Some(c)
+}
+
 /// A quantity of a single run (not the sweep ones).
 pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> {
     let r = run.report.as_ref()?;
@@ -193,6 +214,23 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
                 reference: Some(reference),
                 reference_is: "lubrication estimate, sections as built".into(),
                 error: Some((mean - reference) / reference.abs()),
+                unit: if r.case.dim == 2 { "m²/s" } else { "m³/s" }.into(),
+                sd: None,
+            })
+        }
+        Quantity::Continuum => {
+            let m = station_means(run).filter(|m| !m.values.is_empty())?;
+            let mean = m.values.iter().sum::<f64>() / m.values.len() as f64;
+            let c = continuum(&run.job.case)?;
+            Some(Measured {
+                value: mean,
+                reference: Some(c.value),
+                reference_is: format!(
+                    "chan's continuum reference: Stokes flow as built, finite elements, ±{:.1e} \
+                     relative by their mesh convergence (`chan reference`)",
+                    c.error / c.value.abs()
+                ),
+                error: Some((mean - c.value) / c.value.abs()),
                 unit: if r.case.dim == 2 { "m²/s" } else { "m³/s" }.into(),
                 sd: None,
             })
