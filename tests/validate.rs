@@ -544,6 +544,14 @@ fn an_independent_sweep_runs_each_point_from_the_examples_start() {
         assert_eq!(run.job.case.initial, chan::case::Initial::Developed, "{g}");
         assert_eq!(run.job.case.body_force, *g);
     }
+    // `sweep_same_distance`: twice the force, half the end time.
+    let end = independent.points[0].1.job.case.time.end;
+    assert_eq!(independent.points[1].1.job.case.time.end, end);
+    let same = plan(manifest(
+        "sweep_independent = true\nsweep_same_distance = true\n",
+    ));
+    assert_eq!(same.points[0].1.job.case.time.end, end);
+    assert_eq!(same.points[1].1.job.case.time.end, end / 2.0);
 }
 
 #[test]

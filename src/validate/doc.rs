@@ -504,9 +504,17 @@ fn chain(s: &mut String, e: &EntryRuns) {
          as the flow)"
             .to_string()
     };
+    let distance = if e.entry.sweep_same_distance {
+        " Each ran to the same distance moved, its end time the first's times the first force \
+         over its own (the manifest's `sweep_same_distance`): the packing's fluctuation between \
+         stations goes with the distance the fluid has moved, so the points are compared at the \
+         same packing age."
+    } else {
+        ""
+    };
     let _ = writeln!(
         s,
-        "The runs went {how}:\n\n| {name} | started from | simulated | stopped |\n|---:|---|---:|---|"
+        "The runs went {how}.{distance}\n\n| {name} | started from | simulated | stopped |\n|---:|---|---:|---|"
     );
     for (v, run) in &e.points {
         let (start, t, why) = match &run.report {

@@ -46,6 +46,10 @@ pub struct Entry {
     /// chained (`sweep ... independent`).
     #[serde(default)]
     pub sweep_independent: bool,
+    /// Run each force point to the same distance moved: its end time times
+    /// the first force over its own.
+    #[serde(default)]
+    pub sweep_same_distance: bool,
     /// Further spacings for a convergence study (the entry's own is one more).
     #[serde(default)]
     pub convergence: Vec<f64>,

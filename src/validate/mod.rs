@@ -263,6 +263,27 @@ fn chain_points(e: &EntryRuns) -> Vec<SweepPoint> {
         .collect()
 }
 
+/// `sweep_same_distance`: each force point's end time scaled by the first
+/// force over its own, so that every point's fluid moves as far (Stokes
+/// flow's velocities scale with the force) and their packings are as old
+/// over the windows compared; the packing's own fluctuation goes with that
+/// distance, not with the time (docs/physics.md, "Strain at steps").
+fn same_distance(points: &mut [SweepPoint], sweep: &Sweep) -> Result<(), String> {
+    let first = points.first().map(|p| p.value);
+    if sweep.param != SweepParam::Force || first.is_none_or(|v| v == 0.0) {
+        return Err(
+            "`sweep_same_distance` scales a force sweep's end times by the first force \
+                    over each one's: it needs a force sweep whose first force is not zero"
+                .into(),
+        );
+    }
+    let first = first.unwrap();
+    for p in points {
+        p.case.time.end *= first / p.value;
+    }
+    Ok(())
+}
+
 /// Where one of an entry's runs sits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum RunAt {
@@ -470,6 +491,9 @@ pub fn plan(entry: &Entry, base: &Path, work: &Path) -> Result<EntryRuns, String
     if let Some(sweep) = sweep {
         out.sweep = Some(sweep.param);
         let mut points = pipeline::sweep_points(&single, &entry.name, sweep.param, &sweep.values);
+        if entry.sweep_same_distance {
+            same_distance(&mut points, &sweep)?;
+        }
         let outs: Vec<PathBuf> = points.iter().map(|p| dir.join(&p.dir)).collect();
         out.chained = chain::starts(&mut points, &outs, &sweep);
         for ((k, p), out_dir) in points.into_iter().enumerate().zip(outs) {
