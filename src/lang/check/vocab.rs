@@ -267,7 +267,17 @@ impl Checker {
             .map(|b| b.name)
             .or_else(|| (block.name != TOP.name && TOP.items.contains(&word)).then_some(TOP.name));
         let valid = block.items.join(", ");
-        if let Some(home) = home {
+        // A word after a sweep's values on its line is its `independent`.
+        let line = before.rsplit('\n').next().unwrap_or("").trim_start();
+        let sweep_word = (block.name == TOP.name && line.starts_with("sweep"))
+            .then(|| nearest(word, &["independent"]))
+            .flatten();
+        if let Some(s) = sweep_word {
+            self.suggested.push((s, sp));
+            d = d
+                .label(format!("did you mean `{s}`?"))
+                .help("a sweep's values may end with `independent`: every point from the case's own start, none from the one before");
+        } else if let Some(home) = home {
             d = d.label("not an item of this block");
             d = if home == TOP.name {
                 d.help(format!(
