@@ -405,6 +405,18 @@ impl Case {
         // A hair below 1 keeps an exact fit (e.g. 2h = 3 dp) from asking one more.
         (self.support() / self.particles.spacing - 1e-9).ceil() as usize
     }
+    /// Every `flowrate` probe's stations, in order.
+    pub fn flow_rate_stations(&self) -> Vec<f64> {
+        self.output
+            .probes
+            .iter()
+            .filter_map(|p| match p {
+                Probe::FlowRate { stations, .. } => Some(stations.clone()),
+                _ => None,
+            })
+            .flatten()
+            .collect()
+    }
     pub fn is_periodic(&self) -> bool {
         matches!(self.x_boundary, XBoundary::Periodic)
     }

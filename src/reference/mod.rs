@@ -120,18 +120,6 @@ pub fn boxes(case: &Case) -> Result<Vec<Box2>, String> {
         .collect())
 }
 
-/// The flow-rate stations of the case's probes, in order.
-pub fn stations(case: &Case) -> Vec<f64> {
-    case.output
-        .probes
-        .iter()
-        .flat_map(|p| match p {
-            crate::case::Probe::FlowRate { stations, .. } => stations.clone(),
-            _ => Vec::new(),
-        })
-        .collect()
-}
-
 /// Solve the case on the mesh `across` cells across its narrowest section.
 pub fn solve(case: &Case, across: usize) -> Result<Solution, String> {
     if case.dim != 2 {
@@ -162,7 +150,7 @@ pub fn solve(case: &Case, across: usize) -> Result<Solution, String> {
 /// The reference: the case solved on three meshes, COARSEST, 2× and 4× as
 /// fine.
 pub fn compute(case: &Case) -> Result<Reference, String> {
-    let stations = stations(case);
+    let stations = case.flow_rate_stations();
     let boxes = boxes(case)?;
     let (x0, x1) = (boxes[0].x.0, boxes[boxes.len() - 1].x.1);
     let centre = |x: f64| {

@@ -203,7 +203,8 @@ impl<'a> Loop<'a> {
     ) -> Result<Self, RunError> {
         let domain = &set.domain;
         let schedule = Schedule::new(case);
-        let stations = setup::stations(case);
+        // The flow-rate stations the loop monitors (the steady stop, the CSV).
+        let stations = case.flow_rate_stations();
         let lines = setup::probe_lines(case, domain, backend.state());
         let steady = setup::steady_monitor(case, params, domain, stations.len().max(1));
         let sampler = Sampler::new(domain, stations, lines, steady, schedule.interval);

@@ -76,20 +76,6 @@ impl Schedule {
     }
 }
 
-/// The flow-rate stations the loop monitors (for the steady-state stop and
-/// the CSV): every `flowrate` probe's stations, in order.
-pub(super) fn stations(case: &Case) -> Vec<f64> {
-    case.output
-        .probes
-        .iter()
-        .filter_map(|p| match p {
-            Probe::FlowRate { stations, .. } => Some(stations.clone()),
-            _ => None,
-        })
-        .flatten()
-        .collect()
-}
-
 /// The lines the probes sample. Profile probes and shear probes share a
 /// line when they lie on the same one; only the profile probes' lines are
 /// written as profiles.
