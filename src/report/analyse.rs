@@ -111,6 +111,13 @@ fn flow_rate_unit(case: &Case) -> &'static str {
     }
 }
 
+/// The first words of the packing's note and of its collapse warning: the
+/// validation page finds them in a report by these.
+pub fn packing_note_head() -> String {
+    format!("packing ({}): ", crate::run::packing::CSV)
+}
+pub const COLLAPSE_NOTE: &str = "warning: the packing collapsed: ";
+
 /// How the particles are kept packed, and how well that held.
 fn packing_note(case: &Case, result: &RunResult, notes: &mut Vec<String>) {
     // Params::new turns the shifting on exactly where `relaxes_density` says.
@@ -130,9 +137,9 @@ fn packing_note(case: &Case, result: &RunResult, notes: &mut Vec<String>) {
         return;
     };
     notes.push(format!(
-        "packing ({}): at the end the closest fluid pair {}, and {:.2}% of the fluid particles \
+        "{}at the end the closest fluid pair {}, and {:.2}% of the fluid particles \
          have a neighbour closer than {} dp; the closest over the run, {:.2} dp, at t = {} s",
-        crate::run::packing::CSV,
+        packing_note_head(),
         end.closest_text(),
         100.0 * end.close_fraction,
         crate::run::packing::CLOSE,
@@ -145,7 +152,7 @@ fn packing_note(case: &Case, result: &RunResult, notes: &mut Vec<String>) {
         .find(|p| p.closest < crate::run::packing::COLLAPSED)
     {
         notes.push(format!(
-            "warning: the packing collapsed: by t = {} s two fluid particles were {}; particles \
+            "{COLLAPSE_NOTE}by t = {} s two fluid particles were {}; particles \
              clump there and what the run measured after that is not to be trusted \
              (docs/physics.md, \"Packing\")",
             num(first.time),

@@ -15,6 +15,7 @@
 //! outputs.
 
 mod analyse;
+pub use analyse::{packing_note_head, COLLAPSE_NOTE};
 mod markdown;
 pub mod model;
 pub mod plot;

@@ -538,17 +538,15 @@ fn chain(s: &mut String, e: &EntryRuns) {
 /// reports' packing notes (`report::analyse`); nothing for a record from
 /// before the packing was measured.
 fn packing(s: &mut String, e: &EntryRuns) {
-    let head = format!("packing ({}): ", crate::run::packing::CSV);
+    use crate::report::COLLAPSE_NOTE;
+    let head = crate::report::packing_note_head();
     let said = |run: &Run| -> Option<String> {
         let notes = &run.report.as_ref()?.notes;
         let mut text = notes
             .iter()
             .find_map(|n| n.strip_prefix(&head))?
             .to_string();
-        if let Some(w) = notes
-            .iter()
-            .find_map(|n| n.strip_prefix("warning: the packing collapsed: "))
-        {
+        if let Some(w) = notes.iter().find_map(|n| n.strip_prefix(COLLAPSE_NOTE)) {
             text = format!("{text}; **the packing collapsed**: {w}");
         }
         Some(text)
