@@ -12,7 +12,7 @@
 //! square (a 2:1 duct at 10 across its short side was +5.3% in Q where the
 //! square duct's fit says about +9%).
 
-use crate::case::{Case, Section, WallModel};
+use crate::case::{Case, Section, ViscosityModel, WallModel};
 use std::sync::OnceLock;
 
 /// One measured point: particles across and the flow rate's relative error.
@@ -151,11 +151,12 @@ impl Convergence {
 }
 
 /// The flow-rate error to expect for `case` at its resolution, and the study
-/// it comes from; None where the case's walls or smoothing are not the
-/// studies' (no measurement covers them).
+/// it comes from; None where the case's walls, smoothing or viscous term
+/// are not the studies' (no measurement covers them).
 pub fn expected(case: &Case) -> Option<(f64, &'static Convergence)> {
-    let measured =
-        case.physics.wall == WallModel::NoSlip && (case.particles.smoothing - 1.0).abs() < 1e-9;
+    let measured = case.physics.wall == WallModel::NoSlip
+        && (case.particles.smoothing - 1.0).abs() < 1e-9
+        && case.physics.viscosity == ViscosityModel::Laminar;
     if !measured {
         return None;
     }
@@ -169,8 +170,8 @@ pub fn expected(case: &Case) -> Option<(f64, &'static Convergence)> {
 /// what it does not cover, or why there is none.
 pub fn expected_text(case: &Case) -> String {
     let Some((e, study)) = expected(case) else {
-        return "not measured for these walls and smoothing (chan's convergence studies use \
-                no-slip walls and smoothing 1.0)"
+        return "not measured for these walls, smoothing and viscous term (chan's convergence \
+                studies use no-slip walls, smoothing 1.0 and `viscosity laminar`)"
             .to_string();
     };
     let rectangle = case.dim == 3

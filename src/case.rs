@@ -190,8 +190,14 @@ pub struct Physics {
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub enum ViscosityModel {
-    /// Morris-type laminar viscosity of eq. (5), η² = 0.01h².
+    /// Morris-type laminar viscosity of eq. (5), η² = 0.01h², renormalised
+    /// by the trace of its second moment (exact for quadratic velocity where
+    /// the neighbours' second moment is isotropic).
     Laminar,
+    /// The same operator renormalised by its fourth moments (`viscosity
+    /// laminar tensor`): exact for quadratic velocity in any packing, so
+    /// also where rows slide past each other in a shear flow.
+    LaminarTensor,
     /// Monaghan artificial viscosity with coefficient α.
     Artificial { alpha: f64 },
 }

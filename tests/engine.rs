@@ -407,3 +407,92 @@ fn flow_rate_counts_stretched_rows_at_every_phase() {
         assert!(worst < bound, "rows {spacing} dp apart: {worst} off");
     }
 }
+
+/// In a steady shear flow the rows slide past each other, so a particle's
+/// neighbours are a lattice along y but at every offset along x: their
+/// second moment is anisotropic (N_yy below tr N/2), and the laminar term
+/// renormalised by the trace alone is weak in the shear by a fixed fraction
+/// at every resolution (the 2D plates' flow rate converged to +0.17%, not to
+/// zero). The bias, from the lattice sums over all offsets, is what the
+/// plates' flow rate loses when the term is renormalised by its fourth
+/// moments (`viscosity laminar tensor`); both runs on the same lattice, the
+/// flow rate a mean over stations and times.
+#[test]
+fn tensor_laplacian_removes_the_sliding_rows_bias() {
+    use chan::physics::{kernel::Kernel, viscosity};
+    let (n, cols, g) = (16, 24, 1e-3);
+    let mean_q = |extra: &str| {
+        let c = plates(
+            n,
+            cols,
+            g,
+            &format!("{extra}\ntime {{ integrator symplectic end 2 s }}"),
+        );
+        let (mut b, set) = backend(&c, 0);
+        let d = &set.domain;
+        run_to(&mut b, 1.2);
+        let (mut sum, mut count) = (0.0, 0);
+        while b.time() < 2.0 {
+            for _ in 0..10 {
+                b.step().unwrap_or_else(|f| panic!("{f}"));
+            }
+            for k in 0..4 {
+                let x = d.segments[0].x.0 + (6.0 * k as f64 + 0.5) * d.dp;
+                sum += probes::flow_rate(d, b.state(), x);
+                count += 1;
+            }
+        }
+        sum / count as f64
+    };
+    let scalar = mean_q("");
+    let tensor = mean_q("physics { viscosity laminar tensor }");
+    // The trace's share of N_yy over the offsets of the rows (k dp apart
+    // along y, slid by s along x), averaged over s.
+    let dp = 1.0;
+    let h = 2f64.sqrt() * dp;
+    let kern = Kernel::new(h, 2);
+    let eta2 = 0.01 * h * h;
+    let (mut yy, mut trace) = (0.0, 0.0);
+    let offsets = 1000;
+    for o in 0..offsets {
+        let s = (o as f64 + 0.5) / offsets as f64;
+        for k in -3i32..=3 {
+            for i in -4i32..=4 {
+                let x = i as f64 + if k == 0 { 0.0 } else { s };
+                let y = k as f64;
+                let r2 = x * x + y * y;
+                if r2 == 0.0 {
+                    continue;
+                }
+                let ln = viscosity::laplacian_norm(
+                    1.0,
+                    kern.grad_factor(r2.sqrt()),
+                    r2,
+                    1.0 / (r2 + eta2),
+                );
+                yy += ln * y * y / r2;
+                trace += ln;
+            }
+        }
+    }
+    let bias = trace / (2.0 * yy) - 1.0;
+    let an = Plates {
+        gap: GAP,
+        g,
+        nu: NU,
+    }
+    .flow_rate();
+    let lost = scalar / tensor - 1.0;
+    eprintln!(
+        "plates {n} across: Q − Q_exact: scalar {:+.3}%, tensor {:+.3}%; scalar/tensor − 1 = {:+.4}%, the sliding rows' bias {:+.4}%",
+        100.0 * (scalar / an - 1.0),
+        100.0 * (tensor / an - 1.0),
+        100.0 * lost,
+        100.0 * bias
+    );
+    assert!(bias > 1e-3, "the lattice sums say {bias}");
+    assert!(
+        (lost - bias).abs() < 0.15 * bias,
+        "the tensor form changed Q by {lost}, the bias is {bias}"
+    );
+}

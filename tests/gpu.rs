@@ -148,8 +148,8 @@ use chan::engine::Params;
 use chan::gpu::shaders;
 use chan::gpu::uniforms::{Counts, Uniforms};
 use chan::physics::{
-    boundary::MirrorFit, continuity, diffusion, diffusion::GradientSum, momentum, shifting,
-    timestep, viscosity,
+    boundary::MirrorFit, continuity, diffusion, diffusion::GradientSum, kernel::Kernel, momentum,
+    shifting, timestep, viscosity, viscosity::LaplacianMoments,
 };
 use wgpu::naga;
 
@@ -276,6 +276,14 @@ const CPU_ONLY: &[(&str, &str)] = &[
         "a reduction: the slab_sum and slab_remove entry points",
     ),
     (
+        "cholesky_factor",
+        "the shader's solves are written out in mirror_fit_solve and laplacian_moments_finish",
+    ),
+    (
+        "cholesky_solve",
+        "the shader's solves are written out in mirror_fit_solve and laplacian_moments_finish",
+    ),
+    (
         "timestep_viscous_limit",
         "a constant of the run, in the uniform block",
     ),
@@ -287,7 +295,11 @@ const WGSL_ONLY: &[(&str, &str)] = &[
     ("exp_m1", "f64::exp_m1, which Eos calls; WGSL has none"),
     (
         "mirror_fit_solve",
-        "nalgebra's LU solve inside MirrorFit::finish",
+        "the solve inside MirrorFit::finish (physics::cholesky there)",
+    ),
+    (
+        "laplacian_pairs",
+        "the index pairs' products, inline in LaplacianMoments::add",
     ),
 ];
 
@@ -417,6 +429,21 @@ fn probe_mirror_fit() {
     }
     out[0] = mirror_fit_finish(fit, u32(inp[0].y), inp[1].xyz);
     out[1] = vec4<f32>(mirror_fit_mean_velocity(fit), 0.0);
+}
+
+// inp[0] = (count, dim, 0, 0); per neighbour three rows: (ln, d), (r2, k), vij.
+@compute @workgroup_size(1)
+fn probe_laplacian_moments() {
+    var m: LaplacianMoments;
+    let n = u32(inp[0].x);
+    let dim = u32(inp[0].y);
+    for (var k = 0u; k < n; k++) {
+        let r = inp[1u + 3u * k];
+        let s = inp[2u + 3u * k];
+        let v = inp[3u + 3u * k];
+        laplacian_moments_add(&m, r.x, r.yzw, s.x, s.y, v.xyz, dim);
+    }
+    out[0] = laplacian_moments_finish(m, dim);
 }
 
 @compute @workgroup_size(1)
@@ -1158,6 +1185,135 @@ fn density_gradient_matches_physics() {
                 g[0][a],
                 expect[a],
                 rel * norm,
+            );
+        }
+    }
+}
+
+/// The tensor-renormalised laminar operator (`viscosity laminar tensor`)
+/// against `LaplacianMoments`, on a jittered lattice with a quadratic
+/// velocity field. The GPU sums N neighbours' products in f32 (each sum
+/// within (N + 2)U of its terms' sizes, ŝ within 2U + DIV), then solves
+/// G x = b by Cholesky: x within κ(G)·(G's relative error + the
+/// factorisation's and substitutions' roundings) of the exact one, and the
+/// acceleration Σ x_q S_q adds S's errors weighed by |x| and the dot
+/// product's rounding.
+#[test]
+fn laplacian_moments_match_physics() {
+    let Some(t) = Terms::new() else { return };
+    let mut x = Numbers(31);
+    for dim in [2usize, 3] {
+        let dp = 2e-5;
+        let h = (dim as f64).sqrt() * dp;
+        let kern = Kernel::new(h, dim);
+        let eta2 = 0.01 * h * h;
+        let vol = dp.powi(dim as i32);
+        let mut m = LaplacianMoments::default();
+        let mut inp = vec![v4(0.0, dim as f64, 0.0, 0.0)];
+        let mut terms: Vec<(f64, [f64; 6], [f64; 3])> = Vec::new();
+        let zs: Vec<i32> = if dim == 3 {
+            (-3..=3).collect()
+        } else {
+            vec![0]
+        };
+        for i in -3..=3 {
+            for j in -3..=3 {
+                for &l in &zs {
+                    let jit = |x: &mut Numbers| x.next(-0.15, 0.15) * dp;
+                    let d = [
+                        i as f64 * dp + jit(&mut x),
+                        j as f64 * dp + jit(&mut x),
+                        if dim == 3 {
+                            l as f64 * dp + jit(&mut x)
+                        } else {
+                            0.0
+                        },
+                    ]
+                    .map(|c| c as f32 as f64);
+                    let r2 = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f32 as f64;
+                    if r2 >= 4.0 * h * h || r2 < 1e-3 * dp * dp {
+                        continue;
+                    }
+                    let f = kern.grad_factor(r2.sqrt());
+                    let inv_r2e = 1.0 / (r2 + eta2);
+                    let ln = viscosity::laplacian_norm(vol, f, r2, inv_r2e) as f32 as f64;
+                    let k =
+                        viscosity::laminar(1e3 * vol, 1e-6, f * r2, inv_r2e / 2e3) as f32 as f64;
+                    let vij = [
+                        -0.5e6 * d[1] * d[1] * 1e-4,
+                        2e2 * d[0] * d[1],
+                        1e2 * d[2] * d[0],
+                    ]
+                    .map(|c| c as f32 as f64);
+                    if dim == 2 {
+                        m.add::<2>(ln, d, r2, k, vij);
+                    } else {
+                        m.add::<3>(ln, d, r2, k, vij);
+                    }
+                    inp.push(v4(ln, d[0], d[1], d[2]));
+                    inp.push(v4(r2, k, 0.0, 0.0));
+                    inp.push(v4(vij[0], vij[1], vij[2], 0.0));
+                    let mut sh = [0.0f64; 6];
+                    let pairs: &[(usize, usize)] = if dim == 2 {
+                        &[(0, 0), (1, 1), (0, 1)]
+                    } else {
+                        &[(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+                    };
+                    for (q, &(a, b)) in pairs.iter().enumerate() {
+                        sh[q] = d[a] * d[b] / r2;
+                    }
+                    terms.push((ln, sh, [k * vij[0], k * vij[1], k * vij[2]]));
+                }
+            }
+        }
+        let count = terms.len();
+        inp[0] = v4(count as f64, dim as f64, 0.0, 0.0);
+        let cpu = m
+            .finish(dim)
+            .expect("a jittered lattice is well conditioned");
+        let g = t.run("probe_laplacian_moments", &inp, 1, 1);
+        assert_eq!(
+            g[0][3], 1.0,
+            "{dim}D: the GPU found the moments ill-conditioned"
+        );
+        // G, |G|'s sizes, S and its sizes, in f64.
+        let n = if dim == 2 { 3 } else { 6 };
+        let mut gm = nalgebra::DMatrix::<f64>::zeros(n, n);
+        let mut g_abs = nalgebra::DMatrix::<f64>::zeros(n, n);
+        let mut s_abs = [[0.0f64; 6]; 3];
+        for (ln, sh, kv) in &terms {
+            for p in 0..n {
+                for q in 0..n {
+                    gm[(p, q)] += ln * sh[p] * sh[q];
+                    g_abs[(p, q)] += (ln * sh[p] * sh[q]).abs();
+                }
+                for c in 0..dim {
+                    s_abs[c][p] += (kv[c] * sh[p]).abs();
+                }
+            }
+        }
+        let mut b = nalgebra::DVector::<f64>::zeros(n);
+        for v in b.iter_mut().take(dim) {
+            *v = 1.0;
+        }
+        let xs = gm.clone().lu().solve(&b).unwrap();
+        let kappa = condition(gm.clone());
+        let sums = (count as f64 + 2.0) * U + 2.0 * U + DIV;
+        let rel_x = kappa
+            * (sums * g_abs.norm() / gm.norm() + 2.0 * n as f64 * U + (2 * n) as f64 * DIV + SQRT);
+        for c in 0..dim {
+            let mut size = 0.0;
+            let mut s_err = 0.0;
+            for q in 0..n {
+                size += (xs[q] * s_abs[c][q]).abs();
+                s_err += xs[q].abs() * sums * s_abs[c][q];
+            }
+            let tol = s_err + rel_x * size + n as f64 * U * size;
+            close(
+                &format!("{dim}D tensor viscous acceleration {c}"),
+                g[0][c],
+                cpu[c],
+                tol,
             );
         }
     }

@@ -148,6 +148,10 @@ fn one_evaluation_matches_the_cpu_2d() {
             "physics { diffusion 0.1 }\ntime { end 1 s }",
             "no-slip walls, laminar, density diffusion",
         ),
+        (
+            "physics { viscosity laminar tensor }\ntime { end 1 s }",
+            "no-slip walls, laminar renormalised by its fourth moments",
+        ),
     ] {
         let Some((a, d)) = one_evaluation(&plates(20, 12, extra), 7) else {
             return;
@@ -175,6 +179,16 @@ fn one_evaluation_matches_the_cpu_2d() {
     assert!(
         change > 0.01,
         "diffusion changes the density rates by {change:e}"
+    );
+    // So is the tensor renormalisation: it changes the accelerations by
+    // > 1% of their max.
+    let (change, _) = compare(
+        &rates("time { end 1 s }"),
+        &rates("physics { viscosity laminar tensor }\ntime { end 1 s }"),
+    );
+    assert!(
+        change > 0.01,
+        "the tensor renormalisation changes the accelerations by {change:e}"
     );
     // With inlet and outlet buffers: their pressure and velocity fits too,
     // and the shifting (on with an inlet: its acceleration and kernel sums).
@@ -315,6 +329,10 @@ fn one_evaluation_matches_the_cpu_3d() {
         (
             "physics { diffusion 0.1 }\ntime { end 1 s }",
             "no-slip walls, laminar, density diffusion",
+        ),
+        (
+            "physics { viscosity laminar tensor }\ntime { end 1 s }",
+            "no-slip walls, laminar renormalised by its fourth moments",
         ),
     ] {
         let Some((a, d)) = one_evaluation(&duct(10, 12, extra), 11) else {

@@ -100,6 +100,8 @@ pub fn case_summary(case: &Case) -> String {
         "  physics    viscosity {}, walls {}, sound {}, diffusion {}, shifting {}",
         match ph.viscosity {
             ViscosityModel::Laminar => "laminar".to_string(),
+            ViscosityModel::LaminarTensor =>
+                "laminar, renormalised by its fourth moments (tensor)".to_string(),
             ViscosityModel::Artificial { alpha } => format!("artificial α = {alpha}"),
         },
         match ph.wall {

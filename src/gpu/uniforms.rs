@@ -168,8 +168,9 @@ uniform_block! {
         pub slab_count: u32,
         /// Slabs per cell column.
         pub slabs_per_cell: u32,
-        /// Unused: rounds the block to 16 bytes, as WGSL's layout does.
-        pub padding: u32,
+        /// The laminar operator renormalised by its fourth moments (1/0;
+        /// `viscosity laminar tensor`). Also rounds the block to 16 bytes.
+        pub laplacian_tensor: u32,
         /// The quantum of the offsets per axis (cell size / 2^30), m.
         pub quantum: [f32; 3],
         /// The fraction of the density relaxed toward summation per second.
@@ -229,7 +230,7 @@ impl Uniforms {
                 as f32,
             artificial_alpha: match params.viscosity {
                 ViscosityModel::Artificial { alpha } => alpha as f32,
-                ViscosityModel::Laminar => 0.0,
+                ViscosityModel::Laminar | ViscosityModel::LaminarTensor => 0.0,
             },
             list_radius_squared: ((2.0 * h + skin) * (2.0 * h + skin)) as f32,
             dispatch_row: super::grid(counts.particles + 1).0,
@@ -255,7 +256,7 @@ impl Uniforms {
             next_id: counts.next_id,
             slab_count: slabs.map_or(0, |s| s.n as u32),
             slabs_per_cell: slabs.map_or(0, |s| s.per_cell as u32),
-            padding: 0,
+            laplacian_tensor: u32::from(params.viscosity == ViscosityModel::LaminarTensor),
             quantum: size.map(|s| (s / super::engine::QUANTA) as f32),
             // The relaxed fraction per second (shifting::rate / dt).
             relaxation_rate: crate::physics::shifting::rate(1.0, params.eos.c0, h) as f32,

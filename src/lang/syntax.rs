@@ -357,6 +357,7 @@ fn rule_word(r: Rule) -> Option<&'static str> {
         k_along => "`along`",
         k_every => "`every`",
         k_laminar => "`laminar`",
+        k_tensor => "`tensor`",
         k_artificial => "`artificial <alpha>`",
         k_noslip => "`noslip`",
         k_dbc => "`dbc`",

@@ -22,6 +22,8 @@
 //!   (too few fluid neighbours) it falls back to the Shepard average.
 //!   The prescribed wall velocity (0) is used in the continuity equation.
 
+use super::cholesky;
+
 /// Weighted least-squares sums for a linear fit f(r) ≈ a + b·(r − r_m) of
 /// pressure and velocity around a point r_m.
 #[derive(Debug, Clone, Copy, Default)]
@@ -72,12 +74,12 @@ impl MirrorFit {
         }
         // The fit has 1 + dim unknowns (no z in 2D).
         let n = dim + 1;
-        let chol = cholesky(&self.m, n);
+        let chol = cholesky::factor(&self.m, n, 1e-6);
         let mut out = [0.0f64; 4];
         for (k, o) in out.iter_mut().enumerate() {
             *o = match &chol {
                 Some(l) => {
-                    let x = solve(l, &self.rhs[k], n);
+                    let x = cholesky::solve(l, &self.rhs[k], n);
                     if k == 0 {
                         // Pressure: extrapolate to the wall particle.
                         x[0] + (1..n).map(|c| x[c] * offset[c - 1]).sum::<f64>()
@@ -91,57 +93,6 @@ impl MirrorFit {
         }
         (out[0], [-out[1], -out[2], -out[3]])
     }
-}
-
-/// The Cholesky factor L (M = L Lᵀ, lower triangle) of the leading n × n
-/// block of the symmetric M whose upper triangle is given; None where the
-/// fit is ill-conditioned: the Hadamard ratio det/Π diag (Π Lᵢᵢ²/Mᵢᵢ, 1
-/// for independent directions, → 0 when the neighbours lie on a line or a
-/// point and carry no slope) at most 1e-6, or a pivot not positive.
-fn cholesky(m: &[[f64; 4]; 4], n: usize) -> Option<[[f64; 4]; 4]> {
-    let mut l = [[0.0f64; 4]; 4];
-    let mut ratio = 1.0;
-    for j in 0..n {
-        let mut d = m[j][j];
-        for k in 0..j {
-            d -= l[j][k] * l[j][k];
-        }
-        if !(d > 0.0 && m[j][j] > 0.0) {
-            return None;
-        }
-        ratio *= d / m[j][j];
-        let ljj = d.sqrt();
-        l[j][j] = ljj;
-        for i in j + 1..n {
-            let mut s = m[j][i];
-            for k in 0..j {
-                s -= l[i][k] * l[j][k];
-            }
-            l[i][j] = s / ljj;
-        }
-    }
-    (ratio > 1e-6).then_some(l)
-}
-
-/// x with L Lᵀ x = b (forward, then back substitution).
-fn solve(l: &[[f64; 4]; 4], b: &[f64; 4], n: usize) -> [f64; 4] {
-    let mut y = [0.0f64; 4];
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[i][k] * y[k];
-        }
-        y[i] = s / l[i][i];
-    }
-    let mut x = [0.0f64; 4];
-    for i in (0..n).rev() {
-        let mut s = y[i];
-        for k in i + 1..n {
-            s -= l[k][i] * x[k];
-        }
-        x[i] = s / l[i][i];
-    }
-    x
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 //! is tested against these).
 
 pub mod boundary;
+pub mod cholesky;
 pub mod continuity;
 pub mod diffusion;
 pub mod eos;

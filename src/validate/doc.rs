@@ -847,5 +847,100 @@ fn convergence(s: &mut String, e: &EntryRuns) {
         );
         prev = Some((dp, q, err));
     }
+    let mut quantities: Vec<Quantity> = Vec::new();
+    for r in &rows {
+        if !quantities.contains(&r.2) {
+            quantities.push(r.2);
+        }
+    }
+    let fits: Vec<String> = quantities
+        .iter()
+        .filter_map(|&q| {
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter(|r| r.2 == q)
+                .map(|r| (r.0, r.3))
+                .collect();
+            let (p, e_inf) = extrapolate(&pts)?;
+            Some(format!(
+                "{}: p = {p:.2}, e∞ = {}",
+                quantity_name(q, None),
+                pct(e_inf)
+            ))
+        })
+        .collect();
+    if !fits.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nExtrapolated from the three finest (e = e∞ + C·dpᵖ through all three; e∞ is \
+             the error that refining the particles alone does not remove): {}.",
+            fits.join("; ")
+        );
+    }
     let _ = writeln!(s);
+}
+
+/// (p, e∞) of e = e∞ + C·dpᵖ through the three finest of `points` (dp,
+/// error), coarsest first; None where they do not converge monotonically
+/// (successive differences of opposite signs, or too small to be more than
+/// rounding) or the order falls outside 0.25…8.
+pub fn extrapolate(points: &[(f64, f64)]) -> Option<(f64, f64)> {
+    let [(h1, e1), (h2, e2), (h3, e3)] = points.get(points.len().checked_sub(3)?..)? else {
+        return None;
+    };
+    let (d12, d23) = (e1 - e2, e2 - e3);
+    if d12 * d23 <= 0.0 || d23.abs() < 1e-9 {
+        return None;
+    }
+    // (h1ᵖ − h2ᵖ)/(h2ᵖ − h3ᵖ) grows with p (h1 > h2 > h3): bisect for the
+    // measured ratio.
+    let ratio = d12 / d23;
+    let f = |p: f64| (h1.powf(p) - h2.powf(p)) / (h2.powf(p) - h3.powf(p)) - ratio;
+    let (mut lo, mut hi) = (0.25, 8.0);
+    if f(lo) > 0.0 || f(hi) < 0.0 {
+        return None;
+    }
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if f(mid) > 0.0 {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    let p = 0.5 * (lo + hi);
+    let c = d23 / (h2.powf(p) - h3.powf(p));
+    Some((p, e3 - c * h3.powf(p)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::extrapolate;
+
+    #[test]
+    fn extrapolation_recovers_an_offset_and_its_order() {
+        // e = 0.0017 + 3e5·dp² at the plates' three spacings.
+        let pts: Vec<(f64, f64)> = [4e-5, 2.8e-5, 2e-5]
+            .iter()
+            .map(|&h: &f64| (h, 0.0017 + 3e5 * h * h))
+            .collect();
+        let (p, e) = extrapolate(&pts).unwrap();
+        assert!(
+            (p - 2.0).abs() < 1e-9 && (e - 0.0017).abs() < 1e-12,
+            "{p} {e}"
+        );
+        // Converging to zero at first order.
+        let pts: Vec<(f64, f64)> = [4e-5, 2.8e-5, 2e-5]
+            .iter()
+            .map(|&h| (h, 150.0 * h))
+            .collect();
+        let (p, e) = extrapolate(&pts).unwrap();
+        assert!((p - 1.0).abs() < 1e-9 && e.abs() < 1e-12, "{p} {e}");
+        // Not monotone, or too few points: none.
+        assert_eq!(
+            extrapolate(&[(4e-5, 0.01), (2.8e-5, 0.003), (2e-5, 0.005)]),
+            None
+        );
+        assert_eq!(extrapolate(&[(4e-5, 0.01), (2e-5, 0.005)]), None);
+    }
 }

@@ -155,6 +155,8 @@ impl Interaction<'_> {
         let mut a = [0.0f64; 3];
         let mut visc = [0.0f64; 3];
         let mut lap_norm = 0.0f64;
+        let tensor = self.viscous == ViscosityModel::LaminarTensor;
+        let mut moments = viscosity::LaplacianMoments::default();
         let mut dr = 0.0f64;
         let mut diff = 0.0f64;
         let mut mu_max = 0.0f64;
@@ -202,9 +204,13 @@ impl Interaction<'_> {
                 vv_d += vv[c] * d[c];
             }
             match self.viscous {
-                ViscosityModel::Laminar => {
+                ViscosityModel::Laminar | ViscosityModel::LaminarTensor => {
                     let k = viscosity::laminar(pj.m, self.nu, f * r2, inv_den);
-                    lap_norm += viscosity::laplacian_norm(pj.vol, f, r2, inv_r2e);
+                    let ln = viscosity::laplacian_norm(pj.vol, f, r2, inv_r2e);
+                    lap_norm += ln;
+                    if tensor {
+                        moments.add::<D>(ln, d, r2, k, vv);
+                    }
                     for c in 0..D {
                         a[c] += sp * d[c];
                         visc[c] += k * vv[c];
@@ -222,9 +228,12 @@ impl Interaction<'_> {
             mu_max = mu_max.max((h * vv_d * inv_r2e).abs());
         }
         *ddrho_i = density_rate(pi.rho, dr, diff);
+        // The tensor form where its moments are well conditioned, else
+        // (a particle with few neighbours) the trace's.
         let scale = viscosity::renormalisation(lap_norm, D);
+        let fixed = if tensor { moments.finish(D) } else { None };
         for c in 0..3 {
-            a[c] += self.g[c] + visc[c] * scale;
+            a[c] += self.g[c] + fixed.map_or(visc[c] * scale, |v| v[c]);
         }
         *acc_i = a;
         if self.pb > 0.0 {

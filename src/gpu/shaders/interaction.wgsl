@@ -29,6 +29,8 @@ fn interact_one(i: u32) -> vec2<f32> {
     var acc = vec3<f32>(0.0);
     var visc = vec3<f32>(0.0);
     var lap_norm = 0.0;
+    let tensor = P.laplacian_tensor == 1u;
+    var moments: LaplacianMoments;
     var dr = 0.0;
     var diff = 0.0;
     var mu_max = 0.0;
@@ -91,7 +93,11 @@ fn interact_one(i: u32) -> vec2<f32> {
             acc += (sp + sv) * d;
         } else {
             let kv = viscosity_laminar(m_j, nu, f * r2, inv_den);
-            lap_norm += viscosity_laplacian_norm(vol_j, f, r2, inv_r2e);
+            let ln = viscosity_laplacian_norm(vol_j, f, r2, inv_r2e);
+            lap_norm += ln;
+            if (tensor) {
+                laplacian_moments_add(&moments, ln, d, r2, kv, vv, P.dimension);
+            }
             acc += sp * d;
             visc += kv * vv;
         }
@@ -102,7 +108,16 @@ fn interact_one(i: u32) -> vec2<f32> {
         rate[i] = vec4<f32>(0.0, 0.0, 0.0, ddrho);
         return vec2<f32>(0.0, mu_max);
     }
-    acc += P.body_force + visc * viscosity_renormalisation(lap_norm, P.dimension);
+    // The tensor form where its moments are well conditioned, else the trace's.
+    var fixed = vec4<f32>(0.0);
+    if (tensor) {
+        fixed = laplacian_moments_finish(moments, P.dimension);
+    }
+    if (fixed.w == 1.0) {
+        acc += P.body_force + fixed.xyz;
+    } else {
+        acc += P.body_force + visc * viscosity_renormalisation(lap_norm, P.dimension);
+    }
     rate[i] = vec4<f32>(acc, ddrho);
     if (pb > 0.0) {
         shift[i] = vec4<f32>(shifting_acceleration(pb, mass(i), sh), mw);

@@ -91,6 +91,99 @@ fn viscosity_renormalisation(norm_sum: f32, dim: u32) -> f32 {
     return 1.0;
 }
 
+// The tensor-renormalised laminar operator's sums (viscosity::LaplacianMoments):
+// g[p][q] = Σ ln ŝ_p ŝ_q and s[c][q] = Σ k v_c ŝ_q, ŝ_q = ê_a ê_b over the
+// index pairs q = (a, b): xx, yy, xy in 2D; xx, yy, zz, xy, xz, yz in 3D.
+struct LaplacianMoments {
+    g: array<array<f32, 6>, 6>,
+    s: array<array<f32, 6>, 3>,
+}
+
+// ŝ of a separation (the pairs of `LaplacianMoments`).
+fn laplacian_pairs(d: vec3<f32>, r2: f32, dim: u32) -> array<f32, 6> {
+    let e = d / r2;
+    if (dim == 2u) {
+        return array<f32, 6>(d.x * e.x, d.y * e.y, d.x * e.y, 0.0, 0.0, 0.0);
+    }
+    return array<f32, 6>(d.x * e.x, d.y * e.y, d.z * e.z, d.x * e.y, d.x * e.z, d.y * e.z);
+}
+
+// One neighbour (LaplacianMoments::add).
+fn laplacian_moments_add(m: ptr<function, LaplacianMoments>, ln: f32, d: vec3<f32>, r2: f32,
+    k: f32, vij: vec3<f32>, dim: u32) {
+    let sh = laplacian_pairs(d, r2, dim);
+    let n = select(6u, 3u, dim == 2u);
+    for (var p = 0u; p < n; p++) {
+        let lp = ln * sh[p];
+        for (var q = p; q < n; q++) {
+            (*m).g[p][q] += lp * sh[q];
+        }
+    }
+    for (var c = 0u; c < dim; c++) {
+        let kv = k * vij[c];
+        for (var q = 0u; q < n; q++) {
+            (*m).s[c][q] += kv * sh[q];
+        }
+    }
+}
+
+// (the viscous acceleration, 1) where the moments are well conditioned,
+// else 0 (LaplacianMoments::finish): g x = (1 on the diagonal pairs, 0 off
+// them) by Cholesky, the acceleration Σ_q x_q s[c][q].
+fn laplacian_moments_finish(m: LaplacianMoments, dim: u32) -> vec4<f32> {
+    let n = select(6u, 3u, dim == 2u);
+    var l: array<array<f32, 6>, 6>;
+    var ratio = 1.0;
+    for (var j = 0u; j < n; j++) {
+        var d = m.g[j][j];
+        for (var k = 0u; k < j; k++) {
+            d -= l[j][k] * l[j][k];
+        }
+        if (!(d > 0.0 && m.g[j][j] > 0.0)) {
+            return vec4<f32>(0.0);
+        }
+        ratio *= d / m.g[j][j];
+        let ljj = sqrt(d);
+        l[j][j] = ljj;
+        for (var i = j + 1u; i < n; i++) {
+            var s = m.g[j][i];
+            for (var k = 0u; k < j; k++) {
+                s -= l[i][k] * l[j][k];
+            }
+            l[i][j] = s / ljj;
+        }
+    }
+    if (!(ratio > 1e-8)) {
+        return vec4<f32>(0.0);
+    }
+    var y: array<f32, 6>;
+    for (var i = 0u; i < n; i++) {
+        var s = select(0.0, 1.0, i < dim);
+        for (var k = 0u; k < i; k++) {
+            s -= l[i][k] * y[k];
+        }
+        y[i] = s / l[i][i];
+    }
+    var x: array<f32, 6>;
+    for (var ii = 0u; ii < n; ii++) {
+        let i = n - 1u - ii;
+        var s = y[i];
+        for (var k = i + 1u; k < n; k++) {
+            s -= l[k][i] * x[k];
+        }
+        x[i] = s / l[i][i];
+    }
+    var out = vec3<f32>(0.0);
+    for (var c = 0u; c < dim; c++) {
+        var a = 0.0;
+        for (var q = 0u; q < n; q++) {
+            a += x[q] * m.s[c][q];
+        }
+        out[c] = a;
+    }
+    return vec4<f32>(out, 1.0);
+}
+
 // Monaghan's s of −mⱼ Πᵢⱼ ∇ᵢWᵢⱼ = s rᵢⱼ, Πᵢⱼ = −α c0 μᵢⱼ / ρ̄ᵢⱼ for approaching
 // pairs, μᵢⱼ = h vᵢⱼ·rᵢⱼ/(rᵢⱼ² + η²) (viscosity::artificial).
 fn viscosity_artificial(m_j: f32, alpha: f32, c0: f32, h: f32, vij_dot_rij: f32, r2_eta2: f32,

@@ -185,6 +185,7 @@ const MARKERS: &[&str] = &[
     "from",
     "scale",
     "independent",
+    "tensor",
 ];
 
 /// The value an argument word stands for in `table`; the grammar admits
@@ -272,11 +273,20 @@ impl Checker {
         let sweep_word = (block.name == TOP.name && line.starts_with("sweep"))
             .then(|| nearest(word, &["independent"]))
             .flatten();
+        // One right after `viscosity laminar` is its `tensor`.
+        let laminar_word = (block.name == PHYSICS.name && before.trim_end().ends_with("laminar"))
+            .then(|| nearest(word, &["tensor"]))
+            .flatten();
         if let Some(s) = sweep_word {
             self.suggested.push((s, sp));
             d = d
                 .label(format!("did you mean `{s}`?"))
                 .help("a sweep's values may end with `independent`: every point from the case's own start, none from the one before");
+        } else if let Some(s) = laminar_word {
+            self.suggested.push((s, sp));
+            d = d
+                .label(format!("did you mean `{s}`?"))
+                .help("`viscosity laminar tensor` renormalises the laminar term by its neighbours' fourth moments: exact for a quadratic velocity in any packing");
         } else if let Some(home) = home {
             d = d.label("not an item of this block");
             d = if home == TOP.name {

@@ -1,4 +1,4 @@
-//! `physics { viscosity laminar|artificial α  boundary noslip|dbc
+//! `physics { viscosity laminar [tensor]|artificial α  boundary noslip|dbc
 //! sound auto|<speed>  diffusion off|δ  shifting on|off }`, every item
 //! optional.
 
@@ -51,7 +51,9 @@ impl Checker {
             }
             match rule {
                 Rule::viscosity_model => {
-                    // `laminar`, or `artificial <alpha>`.
+                    // `laminar [tensor]`, or `artificial <alpha>`.
+                    let tensor =
+                        syntax::after_keyword(item.clone()).any(|n| n.as_rule() == Rule::k_tensor);
                     let alpha = syntax::after_keyword(item).find(|n| n.as_rule() == Rule::number);
                     physics.viscosity = match alpha {
                         Some(n) => {
@@ -63,6 +65,7 @@ impl Checker {
                                 }
                             }
                         }
+                        None if tensor => ViscosityModel::LaminarTensor,
                         None => ViscosityModel::Laminar,
                     };
                 }
