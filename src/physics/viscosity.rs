@@ -160,6 +160,7 @@ mod tests {
         let fixed = raw * renormalisation(norm, 2);
         assert!((fixed - 1.0).abs() < 1e-12, "renormalised {fixed}");
     }
+
     /// Rows sliding past each other (a shear flow's lattice): the scalar
     /// renormalisation's response to u = y²/2 is below 1, the tensor one's
     /// is exact, in 2D and 3D.
