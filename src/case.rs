@@ -202,6 +202,18 @@ pub enum ViscosityModel {
     Artificial { alpha: f64 },
 }
 
+impl ViscosityModel {
+    /// The item as the language writes it (`laminar tensor`,
+    /// `artificial 0.02`): what a run's report records.
+    pub fn words(&self) -> String {
+        match self {
+            ViscosityModel::Laminar => "laminar".to_string(),
+            ViscosityModel::LaminarTensor => "laminar tensor".to_string(),
+            ViscosityModel::Artificial { alpha } => format!("artificial {alpha}"),
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum WallModel {
     /// Generalised wall BC (Adami, Hu & Adams 2012): no slip at the geometric wall.

@@ -405,6 +405,17 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     assert_ne!(r["case"]["body_force"], serde_json::json!(1.0));
+    // So is one whose viscous term is not the case's (a record from before
+    // the term was recorded counts as `laminar`, which these cases are).
+    assert_eq!(r["case"]["viscous_term"], serde_json::json!("laminar"));
+    let mut r = r;
+    r["case"]["viscous_term"] = serde_json::json!("laminar tensor");
+    std::fs::write(&path, r.to_string()).unwrap();
+    let stderr = validate(d, true);
+    assert!(stderr.contains("tiny_fre: 1 run(s)"), "{stderr}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    assert_eq!(r["case"]["viscous_term"], serde_json::json!("laminar"));
 
     // An unknown entry is an error that names the entries.
     let out = chan(&["validate", "m.toml", "--only", "nope"], d);

@@ -155,6 +155,7 @@ pub fn write_report(
             diffusion: case.physics.diffusion,
             initial: case.initial.describe(),
             shifting: Some(case.relaxes_density()),
+            viscous_term: Some(case.physics.viscosity.words()),
         },
         outcome: result.outcome.clone(),
         stopped_because: stopped_because(result),

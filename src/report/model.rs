@@ -89,9 +89,20 @@ pub struct CaseSummary {
     /// an inlet and off when periodic.
     #[serde(default)]
     pub shifting: Option<bool>,
+    /// The viscous term as the case wrote it (`laminar`, `laminar tensor`,
+    /// `artificial α`); None in reports written before it was recorded.
+    #[serde(default)]
+    pub viscous_term: Option<String>,
 }
 
 impl CaseSummary {
+    /// The viscous term, in reports old and new: those written before it
+    /// was recorded ran `laminar` (every case of the validation did; the
+    /// tensor form came after).
+    pub fn viscous_term(&self) -> &str {
+        self.viscous_term.as_deref().unwrap_or("laminar")
+    }
+
     /// Whether the run packed its particles, in reports old and new.
     pub fn shifted(&self) -> bool {
         self.shifting.unwrap_or(!self.periodic)

@@ -862,11 +862,17 @@ fn convergence(s: &mut String, e: &EntryRuns) {
                 .map(|r| (r.0, r.3))
                 .collect();
             let (p, e_inf) = extrapolate(&pts)?;
-            Some(format!(
-                "{}: p = {p:.2}, e∞ = {}",
-                quantity_name(q, None),
-                pct(e_inf)
-            ))
+            let name = quantity_name(q, None);
+            Some(if ASYMPTOTIC.contains(&p) {
+                format!("{name}: p = {p:.2}, e∞ = {}", pct(e_inf))
+            } else {
+                format!(
+                    "{name}: p = {p:.2}, outside {}…{}, so not extrapolated (the three are not in \
+                     the asymptotic range, or their differences are within the runs' fluctuation)",
+                    ASYMPTOTIC.start(),
+                    ASYMPTOTIC.end()
+                )
+            })
         })
         .collect();
     if !fits.is_empty() {
@@ -879,6 +885,14 @@ fn convergence(s: &mut String, e: &EntryRuns) {
     }
     let _ = writeln!(s);
 }
+
+/// The orders a convergence study's three finest may show and still be
+/// extrapolated: the scheme is second order in the bulk and first order at
+/// its walls, so an observed order far outside that says the errors'
+/// differences are pre-asymptotic or the fluctuation of single steady
+/// windows (a 0.03% wobble between three errors 0.1% apart moves a fitted
+/// e∞ by more than itself).
+const ASYMPTOTIC: std::ops::RangeInclusive<f64> = 1.0..=4.0;
 
 /// (p, e∞) of e = e∞ + C·dpᵖ through the three finest of `points` (dp,
 /// error), coarsest first; None where they do not converge monotonically
