@@ -410,7 +410,9 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     assert_eq!(r["case"]["viscous_term"], serde_json::json!("laminar"));
     let mut r = r;
     r["case"]["viscous_term"] = serde_json::json!("laminar tensor");
+    // In the record and in the work directory, which holds the rerun.
     std::fs::write(&path, r.to_string()).unwrap();
+    std::fs::write(d.join("runs/tiny_fre/force_2/report.json"), r.to_string()).unwrap();
     let stderr = validate(d, true);
     assert!(stderr.contains("tiny_fre: 1 run(s)"), "{stderr}");
     let r: serde_json::Value =
