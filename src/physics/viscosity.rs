@@ -162,7 +162,7 @@ mod tests {
     }
 
     /// Rows sliding past each other (a shear flow's lattice): the scalar
-    /// renormalisation's response to u = y²/2 is below 1, the tensor one's
+    /// renormalisation's response to u = y²/2 is off 1, the tensor one's
     /// is exact, in 2D and 3D.
     #[test]
     fn tensor_laplacian_is_exact_on_a_sheared_lattice() {

@@ -155,8 +155,10 @@ impl Interaction<'_> {
         let mut a = [0.0f64; 3];
         let mut visc = [0.0f64; 3];
         let mut lap_norm = 0.0f64;
-        let tensor = self.viscous == ViscosityModel::LaminarTensor;
-        let mut moments = viscosity::LaplacianMoments::default();
+        // Only the tensor form accumulates its moments (the default's pair
+        // loop zeroes none of them).
+        let mut moments = (self.viscous == ViscosityModel::LaminarTensor)
+            .then(viscosity::LaplacianMoments::default);
         let mut dr = 0.0f64;
         let mut diff = 0.0f64;
         let mut mu_max = 0.0f64;
@@ -208,8 +210,8 @@ impl Interaction<'_> {
                     let k = viscosity::laminar(pj.m, self.nu, f * r2, inv_den);
                     let ln = viscosity::laplacian_norm(pj.vol, f, r2, inv_r2e);
                     lap_norm += ln;
-                    if tensor {
-                        moments.add::<D>(ln, d, r2, k, vv);
+                    if let Some(m) = moments.as_mut() {
+                        m.add::<D>(ln, d, r2, k, vv);
                     }
                     for c in 0..D {
                         a[c] += sp * d[c];
@@ -231,7 +233,7 @@ impl Interaction<'_> {
         // The tensor form where its moments are well conditioned, else
         // (a particle with few neighbours) the trace's.
         let scale = viscosity::renormalisation(lap_norm, D);
-        let fixed = if tensor { moments.finish(D) } else { None };
+        let fixed = moments.and_then(|m| m.finish(D));
         for c in 0..3 {
             a[c] += self.g[c] + fixed.map_or(visc[c] * scale, |v| v[c]);
         }
