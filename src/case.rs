@@ -186,6 +186,32 @@ pub struct Physics {
     /// toward the kernel summation, as said; None = the case's default
     /// (`Case::relaxes_density`).
     pub shifting: Option<bool>,
+    /// The pressure term's form (`pressure plain|corrected`).
+    pub pressure: PressureGradient,
+}
+
+/// The pressure term of the momentum equation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum PressureGradient {
+    /// The symmetric form of eq. (5), which conserves momentum pair by pair
+    /// but gives the neighbours' second moment times ∇p (0.992 ∇p on the 2D
+    /// lattice at smoothing 1.0): a pressure-driven flow needs a gradient
+    /// that much steeper than a force-driven one's force.
+    Plain,
+    /// The same sum with the inverse second moment applied
+    /// (`physics::momentum::GradientMoments`): exact for a linear pressure
+    /// in any packing.
+    Corrected,
+}
+
+impl PressureGradient {
+    /// The item's word, as the language writes it and a report records it.
+    pub fn words(&self) -> &'static str {
+        match self {
+            PressureGradient::Plain => "plain",
+            PressureGradient::Corrected => "corrected",
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

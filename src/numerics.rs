@@ -53,6 +53,7 @@ impl Params {
             cfl: case.time.cfl,
             integrator: case.time.integrator,
             viscosity: case.physics.viscosity,
+            pressure: case.physics.pressure,
             wall: case.physics.wall,
             delta: case.physics.diffusion.unwrap_or(0.0),
             sound_reason,

@@ -496,3 +496,69 @@ fn tensor_laplacian_removes_the_sliding_rows_bias() {
         "the tensor form changed Q by {lost}, the bias is {bias}"
     );
 }
+
+/// A streamwise linear pressure on the plates' lattice, fluid at rest: the
+/// plain pressure term gives the neighbours' second moment M_xx times the
+/// gradient (0.992 on this lattice, wall rows included, whose pressures the
+/// mirror fit extrapolates), `pressure corrected` the gradient itself, at
+/// every fluid particle clear of the periodic seam (where the pressure
+/// jumps).
+#[test]
+fn corrected_pressure_term_gives_the_gradient() {
+    use chan::physics::kernel::Kernel;
+    let (n, cols, g) = (20, 40, 1e-3);
+    // Pa/m. What the errors leave scales with it (the densities it takes
+    // change the volumes, a second-order term): 1.2e-5 at 1e-3 Pa/m.
+    let grad = 1e-5;
+    let ratios = |extra: &str| {
+        let c = plates(n, cols, g, &format!("{extra}\ntime {{ end 1 s }}"));
+        let set = geometry::build(&c).expect("builds");
+        let params = Params::new(&c, &set.domain);
+        let (x0, x1) = set.domain.segments[0].x;
+        let xm = 0.5 * (x0 + x1);
+        let mut state = State::from_particles(&set);
+        for i in 0..state.len() {
+            state.drho[i] = params.eos.drho(grad * (state.pos[i][0] - xm));
+        }
+        let clear = 2.0 * params.h() + set.domain.dp;
+        let fluid: std::collections::HashMap<u32, bool> = (0..state.len())
+            .map(|i| {
+                let x = state.pos[i][0];
+                let keep = state.kind[i] == Kind::Fluid && x - x0 > clear && x1 - x > clear;
+                (state.id[i], keep)
+            })
+            .collect();
+        let rho0 = params.eos.rho0;
+        let mut b = CpuBackend::new(params, set.domain.clone(), state, 0);
+        let r = b.evaluate_rates();
+        let out: Vec<f64> = (0..r.id.len())
+            .filter(|&k| fluid[&r.id[k]])
+            .map(|k| (r.acc[k][0] - g) * rho0 / -grad)
+            .collect();
+        assert!(out.len() > 100, "{} particles", out.len());
+        out
+    };
+    // M_xx of the lattice, from the kernel.
+    let h = 2f64.sqrt();
+    let kern = Kernel::new(h, 2);
+    let mut mxx = 0.0;
+    for i in -3i32..=3 {
+        for j in -3i32..=3 {
+            let (x, y) = (i as f64, j as f64);
+            let r2 = x * x + y * y;
+            if r2 > 0.0 {
+                mxx -= kern.grad_factor(r2.sqrt()) * x * x;
+            }
+        }
+    }
+    assert!((mxx - 0.9922).abs() < 1e-4, "M_xx {mxx}");
+    let worst = |v: &[f64], target: f64| v.iter().map(|x| (x - target).abs()).fold(0.0, f64::max);
+    let plain = ratios("");
+    let fixed = ratios("physics { pressure corrected }");
+    let (ep, ef) = (worst(&plain, mxx), worst(&fixed, 1.0));
+    eprintln!("plain within {ep:.1e} of M_xx = {mxx:.5}, corrected within {ef:.1e} of 1");
+    assert!(
+        ep < 1e-6 && ef < 1e-6,
+        "plain {ep:e} from M_xx, corrected {ef:e} from 1"
+    );
+}

@@ -149,7 +149,7 @@ use chan::gpu::shaders;
 use chan::gpu::uniforms::{Counts, Uniforms};
 use chan::physics::{
     boundary::MirrorFit, continuity, diffusion, diffusion::GradientSum, kernel::Kernel, momentum,
-    shifting, timestep, viscosity, viscosity::LaplacianMoments,
+    momentum::GradientMoments, shifting, timestep, viscosity, viscosity::LaplacianMoments,
 };
 use wgpu::naga;
 
@@ -277,11 +277,11 @@ const CPU_ONLY: &[(&str, &str)] = &[
     ),
     (
         "cholesky_factor",
-        "the shader's solves are written out in mirror_fit_solve and laplacian_moments_finish",
+        "the shader's solves are written out in mirror_fit_solve, laplacian_moments_finish and gradient_moments_correct",
     ),
     (
         "cholesky_solve",
-        "the shader's solves are written out in mirror_fit_solve and laplacian_moments_finish",
+        "the shader's solves are written out in mirror_fit_solve, laplacian_moments_finish and gradient_moments_correct",
     ),
     (
         "timestep_viscous_limit",
@@ -444,6 +444,21 @@ fn probe_laplacian_moments() {
         laplacian_moments_add(&m, r.x, r.yzw, s.x, s.y, v.xyz, dim);
     }
     out[0] = laplacian_moments_finish(m, dim);
+}
+
+// inp[0] = (count, dim, 0, 0); per neighbour two rows: (vol, d), (f, s).
+@compute @workgroup_size(1)
+fn probe_gradient_moments() {
+    var m = mat3x3<f32>();
+    var a = vec3<f32>(0.0);
+    let n = u32(inp[0].x);
+    for (var k = 0u; k < n; k++) {
+        let r = inp[1u + 2u * k];
+        let s = inp[2u + 2u * k];
+        m += gradient_moments_add(r.x, s.x, r.yzw);
+        a += s.y * r.yzw;
+    }
+    out[0] = vec4<f32>(gradient_moments_correct(m, a, u32(inp[0].y)), 0.0);
 }
 
 @compute @workgroup_size(1)
@@ -1316,5 +1331,110 @@ fn laplacian_moments_match_physics() {
                 tol,
             );
         }
+    }
+}
+
+/// The pressure term's second-moment correction (`pressure corrected`),
+/// against `GradientMoments`: a jittered lattice around the particle, a
+/// linear pressure's pair terms s = −mⱼ(Pᵢ + Pⱼ)/(ρᵢρⱼ)F. The GPU sums M
+/// and the term in f32 (each entry within (N + 2)U of the sum of its
+/// terms' sizes) and inverts M by its adjugate (a cofactor and the
+/// determinant within a few U each, one division), so the result is within
+/// κ(M)·(M's relative error + those roundings) of the exact one, plus the
+/// sum's own error.
+#[test]
+fn gradient_moments_match_physics() {
+    let Some(t) = Terms::new() else { return };
+    let mut x = Numbers(47);
+    for dim in [2usize, 3] {
+        let dp = 2e-5;
+        let h = (dim as f64).sqrt() * dp;
+        let kern = Kernel::new(h, dim);
+        let vol = dp.powi(dim as i32);
+        let rho = 1000.0;
+        let mut cpu_m = GradientMoments::default();
+        let mut sum = [0.0f64; 3];
+        let mut inp = vec![v4(0.0, dim as f64, 0.0, 0.0)];
+        let mut m_abs = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+        let mut m64 = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+        let mut sum_abs = [0.0f64; 3];
+        let mut count = 0usize;
+        let zs: Vec<i32> = if dim == 3 {
+            (-3..=3).collect()
+        } else {
+            vec![0]
+        };
+        for i in -3..=3 {
+            for j in -3..=3 {
+                for &l in &zs {
+                    let jit = |x: &mut Numbers| x.next(-0.15, 0.15) * dp;
+                    let d = [
+                        i as f64 * dp + jit(&mut x),
+                        j as f64 * dp + jit(&mut x),
+                        if dim == 3 {
+                            l as f64 * dp + jit(&mut x)
+                        } else {
+                            0.0
+                        },
+                    ]
+                    .map(|c| c as f32 as f64);
+                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                    if r2 >= 4.0 * h * h || r2 < 1e-3 * dp * dp {
+                        continue;
+                    }
+                    let f = kern.grad_factor(r2.sqrt()) as f32 as f64;
+                    // p = 10 + G·(x_j − x_i) with x_j − x_i = −d.
+                    let pj = 10.0 - (3e3 * d[0] - 1.5e3 * d[1] + 0.7e3 * d[2]);
+                    let s = momentum::pressure(rho * vol, 10.0, pj, rho, rho, f) as f32 as f64;
+                    if dim == 2 {
+                        cpu_m.add::<2>(vol, f, d);
+                    } else {
+                        cpu_m.add::<3>(vol, f, d);
+                    }
+                    for c in 0..3 {
+                        sum[c] += s * d[c];
+                        sum_abs[c] += (s * d[c]).abs();
+                    }
+                    for a in 0..dim {
+                        for b in 0..dim {
+                            let e = -vol * f * d[a] * d[b];
+                            m64[(a, b)] += e;
+                            m_abs[(a, b)] += e.abs();
+                        }
+                    }
+                    inp.push(v4(vol, d[0], d[1], d[2]));
+                    inp.push(v4(f, s, 0.0, 0.0));
+                    count += 1;
+                }
+            }
+        }
+        inp[0] = v4(count as f64, dim as f64, 0.0, 0.0);
+        let cpu = cpu_m
+            .correct(sum, dim)
+            .expect("a jittered lattice is well conditioned");
+        let g = t.run("probe_gradient_moments", &inp, 1, 1);
+        let kappa = condition(m64.clone());
+        let sums = (count as f64 + 2.0) * U;
+        // The adjugate's products (a 2 × 2 minor, then a dot with a column
+        // for the determinant) and the division.
+        let solve = 8.0 * U + DIV;
+        let rel_m = sums * m_abs.norm() / m64.norm();
+        let size = (0..dim).map(|c| cpu[c] * cpu[c]).sum::<f64>().sqrt();
+        let inv_norm = 1.0 / m64.singular_values().min();
+        for c in 0..dim {
+            let tol = kappa * (rel_m + solve) * size + inv_norm * sums * sum_abs[c];
+            close(
+                &format!("{dim}D corrected pressure acceleration {c}"),
+                g[0][c],
+                cpu[c],
+                tol,
+            );
+        }
+        // The correction matters here: the plain sum is off by more than
+        // the tolerance.
+        assert!(
+            (sum[0] - cpu[0]).abs() > 1e-3 * cpu[0].abs(),
+            "{dim}D: M ≈ I"
+        );
     }
 }

@@ -114,9 +114,27 @@ fn one_evaluation(c: &Case, seed: u64) -> Option<(f64, f64)> {
 
 /// The same, also for the shifting terms.
 fn one_evaluation_all(c: &Case, seed: u64) -> Option<[f64; 4]> {
-    let g = gpu()?;
     let set = geometry::build(c).expect("builds");
-    let state = stirred(&set, seed);
+    one_evaluation_of(c, &set, stirred(&set, seed))
+}
+
+/// `stirred`'s positions at rest, their densities a smooth rise across the
+/// channel (2%): the pressure term dominates, and its gradient is one the
+/// second moment acts on (the stirred state's forces are its velocities'
+/// and its densities' noise, which the correction hardly changes).
+fn graded(set: &ParticleSet, seed: u64) -> State {
+    let mut s = stirred(set, seed);
+    let (y0, y1) = set.domain.segments[0].y;
+    for i in 0..s.len() {
+        s.drho[i] = 20.0 * (s.pos[i][1] - y0) / (y1 - y0);
+        s.vel[i] = [0.0; 3];
+    }
+    s
+}
+
+/// `one_evaluation_all` from a given state.
+fn one_evaluation_of(c: &Case, set: &ParticleSet, state: State) -> Option<[f64; 4]> {
+    let g = gpu()?;
     let mut cpu = CpuBackend::new(
         Params::new(c, &set.domain),
         set.domain.clone(),
@@ -151,6 +169,10 @@ fn one_evaluation_matches_the_cpu_2d() {
         (
             "physics { viscosity laminar tensor }\ntime { end 1 s }",
             "no-slip walls, laminar renormalised by its fourth moments",
+        ),
+        (
+            "physics { pressure corrected }\ntime { end 1 s }",
+            "no-slip walls, the pressure term corrected by its second moment",
         ),
     ] {
         let Some((a, d)) = one_evaluation(&plates(20, 12, extra), 7) else {
@@ -189,6 +211,35 @@ fn one_evaluation_matches_the_cpu_2d() {
     assert!(
         change > 0.01,
         "the tensor renormalisation changes the accelerations by {change:e}"
+    );
+    // And the pressure correction, in a state with a pressure gradient: it
+    // changes the accelerations by more than 1% of their max, and the GPU
+    // matches the CPU there to 1e-4.
+    let graded_rates = |extra: &str| {
+        let c = plates(20, 12, extra);
+        let set = geometry::build(&c).unwrap();
+        let state = graded(&set, 7);
+        let r = CpuBackend::new(
+            Params::new(&c, &set.domain),
+            set.domain.clone(),
+            state.clone(),
+            0,
+        )
+        .evaluate_rates();
+        (r, one_evaluation_of(&c, &set, state))
+    };
+    let (plain, _) = graded_rates("time { end 1 s }");
+    let (fixed, parity) = graded_rates("physics { pressure corrected }\ntime { end 1 s }");
+    let (change, _) = compare(&plain, &fixed);
+    let parity = parity.expect("a GPU, as above");
+    eprintln!(
+        "a pressure gradient: the correction changes the accelerations by {change:.2e} of their max; GPU against CPU {:.2e}",
+        parity[0]
+    );
+    assert!(
+        change > 1e-2 && parity[0] < 1e-4,
+        "the pressure correction changes the accelerations by {change:e}; GPU {:e}",
+        parity[0]
     );
     // With inlet and outlet buffers: their pressure and velocity fits too,
     // and the shifting (on with an inlet: its acceleration and kernel sums).
@@ -333,6 +384,10 @@ fn one_evaluation_matches_the_cpu_3d() {
         (
             "physics { viscosity laminar tensor }\ntime { end 1 s }",
             "no-slip walls, laminar renormalised by its fourth moments",
+        ),
+        (
+            "physics { pressure corrected }\ntime { end 1 s }",
+            "no-slip walls, the pressure term corrected by its second moment",
         ),
     ] {
         let Some((a, d)) = one_evaluation(&duct(10, 12, extra), 11) else {

@@ -405,19 +405,24 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     assert_ne!(r["case"]["body_force"], serde_json::json!(1.0));
-    // So is one whose viscous term is not the case's (a record from before
-    // the term was recorded counts as `laminar`, which these cases are).
-    assert_eq!(r["case"]["viscous_term"], serde_json::json!("laminar"));
+    // So is one whose viscous or pressure term is not the case's (a record
+    // from before the terms were recorded counts as `laminar` and `plain`,
+    // which these cases are).
     let mut r = r;
-    r["case"]["viscous_term"] = serde_json::json!("laminar tensor");
-    // In the record and in the work directory, which holds the rerun.
-    std::fs::write(&path, r.to_string()).unwrap();
-    std::fs::write(d.join("runs/tiny_fre/force_2/report.json"), r.to_string()).unwrap();
-    let stderr = validate(d, true);
-    assert!(stderr.contains("tiny_fre: 1 run(s)"), "{stderr}");
-    let r: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
-    assert_eq!(r["case"]["viscous_term"], serde_json::json!("laminar"));
+    for (key, case_has, other) in [
+        ("viscous_term", "laminar", "laminar tensor"),
+        ("pressure_term", "plain", "corrected"),
+    ] {
+        assert_eq!(r["case"][key], serde_json::json!(case_has));
+        r["case"][key] = serde_json::json!(other);
+        // In the record and in the work directory, which holds the rerun.
+        std::fs::write(&path, r.to_string()).unwrap();
+        std::fs::write(d.join("runs/tiny_fre/force_2/report.json"), r.to_string()).unwrap();
+        let stderr = validate(d, true);
+        assert!(stderr.contains("tiny_fre: 1 run(s)"), "{key}: {stderr}");
+        r = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+        assert_eq!(r["case"][key], serde_json::json!(case_has));
+    }
 
     // An unknown entry is an error that names the entries.
     let out = chan(&["validate", "m.toml", "--only", "nope"], d);

@@ -97,12 +97,16 @@ pub fn case_summary(case: &Case) -> String {
     let ph = &case.physics;
     let _ = writeln!(
         o,
-        "  physics    viscosity {}, walls {}, sound {}, diffusion {}, shifting {}",
+        "  physics    viscosity {}, pressure {}, walls {}, sound {}, diffusion {}, shifting {}",
         match ph.viscosity {
             ViscosityModel::Laminar => "laminar".to_string(),
             ViscosityModel::LaminarTensor =>
                 "laminar, renormalised by its fourth moments (tensor)".to_string(),
             ViscosityModel::Artificial { alpha } => format!("artificial α = {alpha}"),
+        },
+        match ph.pressure {
+            PressureGradient::Plain => "plain",
+            PressureGradient::Corrected => "corrected by its second moment",
         },
         match ph.wall {
             WallModel::NoSlip => "noslip",

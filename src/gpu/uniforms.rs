@@ -8,9 +8,14 @@
 //! where both Rust's `repr(C)` and WGSL's uniform layout rules put it
 //! (`tests/gpu.rs` checks the offsets against naga's layout).
 
-use crate::case::{Integrator, ViscosityModel, WallModel};
+use crate::case::{Integrator, PressureGradient, ViscosityModel, WallModel};
 use crate::engine::grid::Grid;
 use crate::engine::Params;
+
+/// `Uniforms::corrections`' bit for the laminar term's fourth moments.
+pub const CORRECT_LAPLACIAN: u32 = 1;
+/// `Uniforms::corrections`' bit for the pressure term's second moment.
+pub const CORRECT_PRESSURE: u32 = 2;
 
 /// A Rust field type and the WGSL type it is uploaded as.
 pub trait WgslType {
@@ -168,9 +173,10 @@ uniform_block! {
         pub slab_count: u32,
         /// Slabs per cell column.
         pub slabs_per_cell: u32,
-        /// The laminar operator renormalised by its fourth moments (1/0;
-        /// `viscosity laminar tensor`). Also rounds the block to 16 bytes.
-        pub laplacian_tensor: u32,
+        /// The consistency corrections asked for, bits: CORRECT_LAPLACIAN
+        /// (`viscosity laminar tensor`), CORRECT_PRESSURE (`pressure
+        /// corrected`). Also rounds the block to 16 bytes.
+        pub corrections: u32,
         /// The quantum of the offsets per axis (cell size / 2^30), m.
         pub quantum: [f32; 3],
         /// The fraction of the density relaxed toward summation per second.
@@ -256,7 +262,15 @@ impl Uniforms {
             next_id: counts.next_id,
             slab_count: slabs.map_or(0, |s| s.n as u32),
             slabs_per_cell: slabs.map_or(0, |s| s.per_cell as u32),
-            laplacian_tensor: u32::from(params.viscosity == ViscosityModel::LaminarTensor),
+            corrections: if params.viscosity == ViscosityModel::LaminarTensor {
+                CORRECT_LAPLACIAN
+            } else {
+                0
+            } | if params.pressure == PressureGradient::Corrected {
+                CORRECT_PRESSURE
+            } else {
+                0
+            },
             quantum: size.map(|s| (s / super::engine::QUANTA) as f32),
             // The relaxed fraction per second (shifting::rate / dt).
             relaxation_rate: crate::physics::shifting::rate(1.0, params.eos.c0, h) as f32,
@@ -299,7 +313,9 @@ impl Uniforms {
                 f.wgsl_type
             );
         }
-        s + "}\n"
+        s + &format!(
+            "}}\nconst CORRECT_LAPLACIAN: u32 = {CORRECT_LAPLACIAN}u;\nconst CORRECT_PRESSURE: u32 = {CORRECT_PRESSURE}u;\n"
+        )
     }
 
     pub fn bytes(&self) -> &[u8] {

@@ -358,6 +358,8 @@ fn rule_word(r: Rule) -> Option<&'static str> {
         k_every => "`every`",
         k_laminar => "`laminar`",
         k_tensor => "`tensor`",
+        k_plain => "`plain`",
+        k_corrected => "`corrected`",
         k_artificial => "`artificial <alpha>`",
         k_noslip => "`noslip`",
         k_dbc => "`dbc`",

@@ -1,6 +1,8 @@
 //! Momentum (eq. 5): the pressure term. (Viscosity is in `viscosity`; the body
 //! force is added once per particle.)
 
+use super::cholesky;
+
 /// Coefficient s of −mⱼ (Pᵢ + Pⱼ)/(ρᵢρⱼ) ∇ᵢWᵢⱼ = s · rᵢⱼ, given ∇ᵢWᵢⱼ = F rᵢⱼ.
 #[inline]
 pub fn pressure(m_j: f64, p_i: f64, p_j: f64, rho_i: f64, rho_j: f64, grad_f: f64) -> f64 {
@@ -21,8 +23,105 @@ pub fn pressure_split(
     -m_j * (p_over_rho_i * inv_rho_j + p_over_rho_j * inv_rho_i) * grad_f
 }
 
+/// The pressure term made exact for a linear pressure in any packing
+/// (`pressure corrected`; Bonet & Lok's kernel gradient correction). For
+/// p = G·x the symmetric sum Σ s rᵢⱼ is −M G/ρ with the neighbours' second
+/// moment M = −Σ Vⱼ F rᵢⱼ rᵢⱼᵀ, which is the identity only in the continuum
+/// limit: on the paper's lattice (h = √2·dp) it is 0.992 I in 2D and 0.997 I
+/// in 3D, at every resolution, so a pressure-driven flow needs a gradient
+/// 0.8% (2D) steeper than the one that drives it, where a force-driven one
+/// needs none. Solving M x = the sum removes it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GradientMoments {
+    /// M's upper triangle.
+    m: [[f64; 3]; 3],
+}
+
+impl GradientMoments {
+    /// One neighbour: its volume, kernel gradient factor F and separation d.
+    #[inline]
+    pub fn add<const D: usize>(&mut self, volume_j: f64, grad_f: f64, d: [f64; 3]) {
+        let w = -volume_j * grad_f;
+        for a in 0..D {
+            let wa = w * d[a];
+            for b in a..D {
+                self.m[a][b] += wa * d[b];
+            }
+        }
+    }
+
+    /// The pressure acceleration `sum` (Σ s rᵢⱼ) with M⁻¹ applied, or None
+    /// where M is ill-conditioned (neighbours on too few sides).
+    pub fn correct(&self, sum: [f64; 3], dim: usize) -> Option<[f64; 3]> {
+        let l = cholesky::factor(&self.m, dim, 1e-8)?;
+        Some(cholesky::solve(&l, &sum, dim))
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    use super::*;
+    use crate::physics::kernel::Kernel;
+
+    /// A linear pressure on a lattice whose rows slide past each other: the
+    /// symmetric form's gradient is off by the second moment (0.992 on the
+    /// 2D lattice), the corrected one exact, in 2D and 3D.
+    #[test]
+    fn corrected_gradient_is_exact_for_a_linear_pressure() {
+        for dim in [2usize, 3] {
+            let dp = 1e-5;
+            let h = (dim as f64).sqrt() * dp;
+            let kern = Kernel::new(h, dim);
+            let rho = 1000.0;
+            let vol = dp.powi(dim as i32);
+            let grad = [3.0, -1.5, 0.7];
+            let p = |x: [f64; 3]| 10.0 + (0..dim).map(|c| grad[c] * x[c]).sum::<f64>();
+            for slide in [0.0, 0.37] {
+                let (mut sum, mut mom) = ([0.0f64; 3], GradientMoments::default());
+                let nz = if dim == 3 { 4 } else { 0 };
+                for k in -4i32..=4 {
+                    for l in -nz..=nz {
+                        let off = (slide * k as f64 + 0.61 * slide * l as f64).rem_euclid(1.0);
+                        let off = if k == 0 && l == 0 { 0.0 } else { off };
+                        for i in -6i32..=6 {
+                            // d = x_i − x_j with particle i at the origin.
+                            let xj = [(i as f64 + off) * dp, k as f64 * dp, l as f64 * dp];
+                            let d = [-xj[0], -xj[1], -xj[2]];
+                            let r2: f64 = d.iter().map(|v| v * v).sum();
+                            if r2 == 0.0 {
+                                continue;
+                            }
+                            let f = kern.grad_factor(r2.sqrt());
+                            let s = pressure(rho * vol, p([0.0; 3]), p(xj), rho, rho, f);
+                            for c in 0..3 {
+                                sum[c] += s * d[c];
+                            }
+                            if dim == 2 {
+                                mom.add::<2>(vol, f, d);
+                            } else {
+                                mom.add::<3>(vol, f, d);
+                            }
+                        }
+                    }
+                }
+                let fixed = mom.correct(sum, dim).expect("well conditioned");
+                let plain_x = -sum[0] * rho / grad[0];
+                assert!((plain_x - 1.0).abs() > 1e-3, "{dim}D plain {plain_x}");
+                // The 10 Pa at the particle cancels between the pairs to the
+                // ~1e-5 Pa differences the gradient makes: its rounding
+                // leaves ~1e-10 of the result.
+                for c in 0..dim {
+                    let exact = -grad[c] / rho;
+                    assert!(
+                        (fixed[c] - exact).abs() < 1e-8 * exact.abs(),
+                        "{dim}D slide {slide}: {} against {exact}",
+                        fixed[c]
+                    );
+                }
+            }
+        }
+    }
+
     #[test]
     fn split_form_equals_the_direct_one() {
         let (m, pi, pj, ri, rj, f) = (2e-7, 3.1, -0.4, 1000.2, 999.7, -1.3e12);

@@ -156,6 +156,7 @@ pub fn write_report(
             initial: case.initial.describe(),
             shifting: Some(case.relaxes_density()),
             viscous_term: Some(case.physics.viscosity.words()),
+            pressure_term: Some(case.physics.pressure.words().to_string()),
         },
         outcome: result.outcome.clone(),
         stopped_because: stopped_because(result),

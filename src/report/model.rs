@@ -93,6 +93,10 @@ pub struct CaseSummary {
     /// `artificial α`); None in reports written before it was recorded.
     #[serde(default)]
     pub viscous_term: Option<String>,
+    /// The pressure term's form (`plain`, `corrected`); None in reports
+    /// written before it was recorded.
+    #[serde(default)]
+    pub pressure_term: Option<String>,
 }
 
 impl CaseSummary {
@@ -101,6 +105,12 @@ impl CaseSummary {
     /// tensor form came after).
     pub fn viscous_term(&self) -> &str {
         self.viscous_term.as_deref().unwrap_or("laminar")
+    }
+
+    /// The pressure term, in reports old and new: those written before it
+    /// was recorded ran `plain` (the corrected form came after).
+    pub fn pressure_term(&self) -> &str {
+        self.pressure_term.as_deref().unwrap_or("plain")
     }
 
     /// Whether the run packed its particles, in reports old and new.

@@ -604,6 +604,7 @@ fn read_back(job: &Job, dir: &Path) -> Option<Report> {
         && r.case.diffusion == job.case.physics.diffusion
         && r.case.shifted() == job.case.relaxes_density()
         && r.case.viscous_term() == job.case.physics.viscosity.words()
+        && r.case.pressure_term() == job.case.physics.pressure.words()
         && r.simulated_time <= job.case.time.end + 2.0 * r.last_dt
         && r.outcome.finished();
     same.then_some(r)

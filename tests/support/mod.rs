@@ -96,6 +96,7 @@ pub fn case(
             sound: SoundSpeed::Auto,
             diffusion: None,
             shifting: None,
+            pressure: PressureGradient::Plain,
         },
         time: Time {
             integrator: Integrator::Symplectic,

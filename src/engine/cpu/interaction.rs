@@ -11,7 +11,7 @@
 use super::buffers::is_buffer;
 use super::near::Near;
 use super::{CpuBackend, Limits};
-use crate::case::{ViscosityModel, WallModel};
+use crate::case::{PressureGradient, ViscosityModel, WallModel};
 use crate::engine::grid::Grid;
 use crate::geometry::Kind;
 use crate::physics::{continuity, diffusion, momentum, shifting, viscosity};
@@ -51,6 +51,7 @@ struct Interaction<'a> {
     dhc: f64,
     c0: f64,
     viscous: ViscosityModel,
+    pressure: PressureGradient,
     noslip: bool,
     /// Background pressure of the transport velocity (0 = off).
     pb: f64,
@@ -159,6 +160,10 @@ impl Interaction<'_> {
         // loop zeroes none of them).
         let mut moments = (self.viscous == ViscosityModel::LaminarTensor)
             .then(viscosity::LaplacianMoments::default);
+        // `pressure corrected`: the pressure term summed apart with its
+        // second moment, to be corrected after the loop.
+        let mut pressure = (self.pressure == PressureGradient::Corrected)
+            .then(|| (momentum::GradientMoments::default(), [0.0f64; 3]));
         let mut dr = 0.0f64;
         let mut diff = 0.0f64;
         let mut mu_max = 0.0f64;
@@ -199,6 +204,18 @@ impl Interaction<'_> {
                 pj.inv_rho,
                 f,
             );
+            // The pressure term of the sums below: all of it, or none where
+            // it is summed apart.
+            let sp = match pressure.as_mut() {
+                Some((m, ap)) => {
+                    m.add::<D>(pj.vol, f, d);
+                    for c in 0..D {
+                        ap[c] += sp * d[c];
+                    }
+                    0.0
+                }
+                None => sp,
+            };
             let mut vv = [0.0f64; 3];
             let mut vv_d = 0.0;
             for c in 0..D {
@@ -234,6 +251,13 @@ impl Interaction<'_> {
         // (a particle with few neighbours) the trace's.
         let scale = viscosity::renormalisation(lap_norm, D);
         let fixed = moments.and_then(|m| m.finish(D));
+        if let Some((m, ap)) = pressure {
+            // The plain sum where the moment is ill-conditioned.
+            let ap = m.correct(ap, D).unwrap_or(ap);
+            for c in 0..D {
+                a[c] += ap[c];
+            }
+        }
         for c in 0..3 {
             a[c] += self.g[c] + fixed.map_or(visc[c] * scale, |v| v[c]);
         }
@@ -306,6 +330,7 @@ impl CpuBackend {
             dhc: prm.delta * prm.kernel.h * eos.c0,
             c0: eos.c0,
             viscous: prm.viscosity,
+            pressure: prm.pressure,
             noslip,
             pb: prm.background_pressure(),
         };

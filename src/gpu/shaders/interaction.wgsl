@@ -29,8 +29,13 @@ fn interact_one(i: u32) -> vec2<f32> {
     var acc = vec3<f32>(0.0);
     var visc = vec3<f32>(0.0);
     var lap_norm = 0.0;
-    let tensor = P.laplacian_tensor == 1u;
+    let tensor = (P.corrections & CORRECT_LAPLACIAN) != 0u;
     var moments: LaplacianMoments;
+    // `pressure corrected`: the pressure term summed apart with its second
+    // moment (momentum::GradientMoments).
+    let corrected = (P.corrections & CORRECT_PRESSURE) != 0u;
+    var ap = vec3<f32>(0.0);
+    var gm = mat3x3<f32>();
     var dr = 0.0;
     var diff = 0.0;
     var mu_max = 0.0;
@@ -84,7 +89,12 @@ fn interact_one(i: u32) -> vec2<f32> {
             diff += diffusion_rate(dhc, psi, f * r2, r2e, vol_j);
         }
         let pvj = pv[j];
-        let sp = momentum_pressure_split(m_j, p_over_i, pvj.w * inv_rho_j, inv_rho_i, inv_rho_j, f);
+        var sp = momentum_pressure_split(m_j, p_over_i, pvj.w * inv_rho_j, inv_rho_i, inv_rho_j, f);
+        if (corrected) {
+            gm += gradient_moments_add(vol_j, f, d);
+            ap += sp * d;
+            sp = 0.0;
+        }
         let vv = vi.xyz - pvj.xyz;
         let vv_d = dot(vv, d);
         if (artificial) {
@@ -112,6 +122,9 @@ fn interact_one(i: u32) -> vec2<f32> {
     var fixed = vec4<f32>(0.0);
     if (tensor) {
         fixed = laplacian_moments_finish(moments, P.dimension);
+    }
+    if (corrected) {
+        acc += gradient_moments_correct(gm, ap, P.dimension);
     }
     if (fixed.w == 1.0) {
         acc += P.body_force + fixed.xyz;

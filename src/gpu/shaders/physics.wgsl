@@ -184,6 +184,35 @@ fn laplacian_moments_finish(m: LaplacianMoments, dim: u32) -> vec4<f32> {
     return vec4<f32>(out, 1.0);
 }
 
+// One neighbour's share of M = −Σ Vⱼ F rᵢⱼ rᵢⱼᵀ (GradientMoments::add; a sum of these is M).
+fn gradient_moments_add(vol_j: f32, f: f32, d: vec3<f32>) -> mat3x3<f32> {
+    let w = -vol_j * f;
+    return mat3x3<f32>(w * d.x * d, w * d.y * d, w * d.z * d);
+}
+
+// M⁻¹ a, or a where M is ill-conditioned: its determinant over the product
+// of its diagonal at most 1e-8 (GradientMoments::correct's Cholesky test,
+// the same ratio). 2D solves the xy block.
+fn gradient_moments_correct(m: mat3x3<f32>, a: vec3<f32>, dim: u32) -> vec3<f32> {
+    if (dim == 2u) {
+        let det = m[0].x * m[1].y - m[1].x * m[0].y;
+        let diag = m[0].x * m[1].y;
+        if (!(m[0].x > 0.0 && m[1].y > 0.0 && det > 1e-8 * diag)) {
+            return a;
+        }
+        return vec3<f32>(m[1].y * a.x - m[1].x * a.y, m[0].x * a.y - m[0].y * a.x, 0.0) / det;
+    }
+    let det = determinant(m);
+    let diag = m[0].x * m[1].y * m[2].z;
+    if (!(m[0].x > 0.0 && m[1].y > 0.0 && m[2].z > 0.0 && det > 1e-8 * diag)) {
+        return a;
+    }
+    // The inverse's rows are the cross products of M's columns over det;
+    // M is symmetric, so they are its columns too.
+    let adj = mat3x3<f32>(cross(m[1], m[2]), cross(m[2], m[0]), cross(m[0], m[1]));
+    return adj * a / det;
+}
+
 // Monaghan's s of −mⱼ Πᵢⱼ ∇ᵢWᵢⱼ = s rᵢⱼ, Πᵢⱼ = −α c0 μᵢⱼ / ρ̄ᵢⱼ for approaching
 // pairs, μᵢⱼ = h vᵢⱼ·rᵢⱼ/(rᵢⱼ² + η²) (viscosity::artificial).
 fn viscosity_artificial(m_j: f32, alpha: f32, c0: f32, h: f32, vij_dot_rij: f32, r2_eta2: f32,

@@ -74,7 +74,14 @@ pub(super) const PARTICLES: Block = Block {
 pub(super) const PHYSICS: Block = Block {
     name: "physics",
     label: "physics",
-    items: &["viscosity", "boundary", "sound", "diffusion", "shifting"],
+    items: &[
+        "viscosity",
+        "boundary",
+        "sound",
+        "diffusion",
+        "shifting",
+        "pressure",
+    ],
 };
 pub(super) const TIME: Block = Block {
     name: "time",
@@ -186,6 +193,8 @@ const MARKERS: &[&str] = &[
     "scale",
     "independent",
     "tensor",
+    "plain",
+    "corrected",
 ];
 
 /// The value an argument word stands for in `table`; the grammar admits

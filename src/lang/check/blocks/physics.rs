@@ -1,9 +1,10 @@
 //! `physics { viscosity laminar [tensor]|artificial α  boundary noslip|dbc
-//! sound auto|<speed>  diffusion off|δ  shifting on|off }`, every item
+//! sound auto|<speed>  diffusion off|δ  shifting on|off  pressure
+//! plain|corrected }`, every item
 //! optional.
 
 use super::ItemsSeen;
-use crate::case::{Physics, SoundSpeed, ViscosityModel, WallModel};
+use crate::case::{Physics, PressureGradient, SoundSpeed, ViscosityModel, WallModel};
 use crate::lang::check::vocab::{self, PHYSICS};
 use crate::lang::check::Checker;
 use crate::lang::syntax::{self, Rule};
@@ -18,6 +19,7 @@ fn default_physics() -> Physics {
         sound: SoundSpeed::Auto,
         diffusion: None,
         shifting: None,
+        pressure: PressureGradient::Plain,
     }
 }
 
@@ -40,6 +42,7 @@ impl Checker {
                 Rule::sound_item => "sound",
                 Rule::diffusion_item => "diffusion",
                 Rule::shifting_item => "shifting",
+                Rule::pressure_form => "pressure",
                 Rule::unknown_physics => {
                     self.unknown_keyword(item, &PHYSICS);
                     continue;
@@ -98,6 +101,13 @@ impl Checker {
                 }
                 Rule::shifting_item => {
                     physics.shifting = Some(syntax::argument(item).as_rule() == Rule::k_on);
+                }
+                Rule::pressure_form => {
+                    physics.pressure = if syntax::argument(item).as_rule() == Rule::k_corrected {
+                        PressureGradient::Corrected
+                    } else {
+                        PressureGradient::Plain
+                    };
                 }
                 _ => {}
             }
