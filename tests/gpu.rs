@@ -997,6 +997,33 @@ fn relative(error: f64, size: f64) -> f64 {
     }
 }
 
+/// The separations from a particle to the nodes of a lattice around it
+/// (±3 spacings per axis, z only in 3D), each coordinate jittered by up to
+/// 0.15 dp and rounded to f32 (what the GPU is given), in the order of the
+/// draws; the caller keeps those inside its support.
+fn jittered_lattice(x: &mut Numbers, dim: usize, dp: f64) -> Vec<[f64; 3]> {
+    let zs: Vec<i32> = if dim == 3 {
+        (-3..=3).collect()
+    } else {
+        vec![0]
+    };
+    let mut out = Vec::new();
+    for i in -3..=3 {
+        for j in -3..=3 {
+            for &l in &zs {
+                let mut jit = || x.next(-0.15, 0.15) * dp;
+                let d = [
+                    i as f64 * dp + jit(),
+                    j as f64 * dp + jit(),
+                    if dim == 3 { l as f64 * dp + jit() } else { 0.0 },
+                ];
+                out.push(d.map(|c| c as f32 as f64));
+            }
+        }
+    }
+    out
+}
+
 /// 2-norm condition numbers of the fits' matrices.
 fn condition(m: nalgebra::DMatrix<f64>) -> f64 {
     let s = m.singular_values();
@@ -1226,60 +1253,39 @@ fn laplacian_moments_match_physics() {
         let mut m = LaplacianMoments::default();
         let mut inp = vec![v4(0.0, dim as f64, 0.0, 0.0)];
         let mut terms: Vec<(f64, [f64; 6], [f64; 3])> = Vec::new();
-        let zs: Vec<i32> = if dim == 3 {
-            (-3..=3).collect()
-        } else {
-            vec![0]
-        };
-        for i in -3..=3 {
-            for j in -3..=3 {
-                for &l in &zs {
-                    let jit = |x: &mut Numbers| x.next(-0.15, 0.15) * dp;
-                    let d = [
-                        i as f64 * dp + jit(&mut x),
-                        j as f64 * dp + jit(&mut x),
-                        if dim == 3 {
-                            l as f64 * dp + jit(&mut x)
-                        } else {
-                            0.0
-                        },
-                    ]
-                    .map(|c| c as f32 as f64);
-                    let r2 = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f32 as f64;
-                    if r2 >= 4.0 * h * h || r2 < 1e-3 * dp * dp {
-                        continue;
-                    }
-                    let f = kern.grad_factor(r2.sqrt());
-                    let inv_r2e = 1.0 / (r2 + eta2);
-                    let ln = viscosity::laplacian_norm(vol, f, r2, inv_r2e) as f32 as f64;
-                    let k =
-                        viscosity::laminar(1e3 * vol, 1e-6, f * r2, inv_r2e / 2e3) as f32 as f64;
-                    let vij = [
-                        -0.5e6 * d[1] * d[1] * 1e-4,
-                        2e2 * d[0] * d[1],
-                        1e2 * d[2] * d[0],
-                    ]
-                    .map(|c| c as f32 as f64);
-                    if dim == 2 {
-                        m.add::<2>(ln, d, r2, k, vij);
-                    } else {
-                        m.add::<3>(ln, d, r2, k, vij);
-                    }
-                    inp.push(v4(ln, d[0], d[1], d[2]));
-                    inp.push(v4(r2, k, 0.0, 0.0));
-                    inp.push(v4(vij[0], vij[1], vij[2], 0.0));
-                    let mut sh = [0.0f64; 6];
-                    let pairs: &[(usize, usize)] = if dim == 2 {
-                        &[(0, 0), (1, 1), (0, 1)]
-                    } else {
-                        &[(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
-                    };
-                    for (q, &(a, b)) in pairs.iter().enumerate() {
-                        sh[q] = d[a] * d[b] / r2;
-                    }
-                    terms.push((ln, sh, [k * vij[0], k * vij[1], k * vij[2]]));
-                }
+        for d in jittered_lattice(&mut x, dim, dp) {
+            let r2 = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f32 as f64;
+            if r2 >= 4.0 * h * h || r2 < 1e-3 * dp * dp {
+                continue;
             }
+            let f = kern.grad_factor(r2.sqrt());
+            let inv_r2e = 1.0 / (r2 + eta2);
+            let ln = viscosity::laplacian_norm(vol, f, r2, inv_r2e) as f32 as f64;
+            let k = viscosity::laminar(1e3 * vol, 1e-6, f * r2, inv_r2e / 2e3) as f32 as f64;
+            let vij = [
+                -0.5e6 * d[1] * d[1] * 1e-4,
+                2e2 * d[0] * d[1],
+                1e2 * d[2] * d[0],
+            ]
+            .map(|c| c as f32 as f64);
+            if dim == 2 {
+                m.add::<2>(ln, d, r2, k, vij);
+            } else {
+                m.add::<3>(ln, d, r2, k, vij);
+            }
+            inp.push(v4(ln, d[0], d[1], d[2]));
+            inp.push(v4(r2, k, 0.0, 0.0));
+            inp.push(v4(vij[0], vij[1], vij[2], 0.0));
+            let mut sh = [0.0f64; 6];
+            let pairs: &[(usize, usize)] = if dim == 2 {
+                &[(0, 0), (1, 1), (0, 1)]
+            } else {
+                &[(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)]
+            };
+            for (q, &(a, b)) in pairs.iter().enumerate() {
+                sh[q] = d[a] * d[b] / r2;
+            }
+            terms.push((ln, sh, [k * vij[0], k * vij[1], k * vij[2]]));
         }
         let count = terms.len();
         inp[0] = v4(count as f64, dim as f64, 0.0, 0.0);
@@ -1359,54 +1365,34 @@ fn gradient_moments_match_physics() {
         let mut m64 = nalgebra::DMatrix::<f64>::zeros(dim, dim);
         let mut sum_abs = [0.0f64; 3];
         let mut count = 0usize;
-        let zs: Vec<i32> = if dim == 3 {
-            (-3..=3).collect()
-        } else {
-            vec![0]
-        };
-        for i in -3..=3 {
-            for j in -3..=3 {
-                for &l in &zs {
-                    let jit = |x: &mut Numbers| x.next(-0.15, 0.15) * dp;
-                    let d = [
-                        i as f64 * dp + jit(&mut x),
-                        j as f64 * dp + jit(&mut x),
-                        if dim == 3 {
-                            l as f64 * dp + jit(&mut x)
-                        } else {
-                            0.0
-                        },
-                    ]
-                    .map(|c| c as f32 as f64);
-                    let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-                    if r2 >= 4.0 * h * h || r2 < 1e-3 * dp * dp {
-                        continue;
-                    }
-                    let f = kern.grad_factor(r2.sqrt()) as f32 as f64;
-                    // p = 10 + G·(x_j − x_i) with x_j − x_i = −d.
-                    let pj = 10.0 - (3e3 * d[0] - 1.5e3 * d[1] + 0.7e3 * d[2]);
-                    let s = momentum::pressure(rho * vol, 10.0, pj, rho, rho, f) as f32 as f64;
-                    if dim == 2 {
-                        cpu_m.add::<2>(vol, f, d);
-                    } else {
-                        cpu_m.add::<3>(vol, f, d);
-                    }
-                    for c in 0..3 {
-                        sum[c] += s * d[c];
-                        sum_abs[c] += (s * d[c]).abs();
-                    }
-                    for a in 0..dim {
-                        for b in 0..dim {
-                            let e = -vol * f * d[a] * d[b];
-                            m64[(a, b)] += e;
-                            m_abs[(a, b)] += e.abs();
-                        }
-                    }
-                    inp.push(v4(vol, d[0], d[1], d[2]));
-                    inp.push(v4(f, s, 0.0, 0.0));
-                    count += 1;
+        for d in jittered_lattice(&mut x, dim, dp) {
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            if r2 >= 4.0 * h * h || r2 < 1e-3 * dp * dp {
+                continue;
+            }
+            let f = kern.grad_factor(r2.sqrt()) as f32 as f64;
+            // p = 10 + G·(x_j − x_i) with x_j − x_i = −d.
+            let pj = 10.0 - (3e3 * d[0] - 1.5e3 * d[1] + 0.7e3 * d[2]);
+            let s = momentum::pressure(rho * vol, 10.0, pj, rho, rho, f) as f32 as f64;
+            if dim == 2 {
+                cpu_m.add::<2>(vol, f, d);
+            } else {
+                cpu_m.add::<3>(vol, f, d);
+            }
+            for c in 0..3 {
+                sum[c] += s * d[c];
+                sum_abs[c] += (s * d[c]).abs();
+            }
+            for a in 0..dim {
+                for b in 0..dim {
+                    let e = -vol * f * d[a] * d[b];
+                    m64[(a, b)] += e;
+                    m_abs[(a, b)] += e.abs();
                 }
             }
+            inp.push(v4(vol, d[0], d[1], d[2]));
+            inp.push(v4(f, s, 0.0, 0.0));
+            count += 1;
         }
         inp[0] = v4(count as f64, dim as f64, 0.0, 0.0);
         let cpu = cpu_m
