@@ -78,6 +78,7 @@ mod tests {
             let p = |x: [f64; 3]| 10.0 + (0..dim).map(|c| grad[c] * x[c]).sum::<f64>();
             for slide in [0.0, 0.37] {
                 let (mut sum, mut mom) = ([0.0f64; 3], GradientMoments::default());
+                let (mut sizes, mut terms) = ([0.0f64; 3], 0usize);
                 let nz = if dim == 3 { 4 } else { 0 };
                 for k in -4i32..=4 {
                     for l in -nz..=nz {
@@ -95,7 +96,9 @@ mod tests {
                             let s = pressure(rho * vol, p([0.0; 3]), p(xj), rho, rho, f);
                             for c in 0..3 {
                                 sum[c] += s * d[c];
+                                sizes[c] += (s * d[c]).abs();
                             }
+                            terms += 1;
                             if dim == 2 {
                                 mom.add::<2>(vol, f, d);
                             } else {
@@ -107,16 +110,20 @@ mod tests {
                 let fixed = mom.correct(sum, dim).expect("well conditioned");
                 let plain_x = -sum[0] * rho / grad[0];
                 assert!((plain_x - 1.0).abs() > 1e-3, "{dim}D plain {plain_x}");
-                // The 10 Pa at the particle cancels between the pairs to the
-                // ~1e-5 Pa differences the gradient makes: its rounding
-                // leaves ~1e-10 of the result.
+                // The 10 Pa at the particle cancels between the pairs down to
+                // the ~1e-5 Pa differences the gradient makes, so the sum's
+                // rounding is that of its terms' sizes, not of the result:
+                // √n·ε·Σ|terms| (a random walk of n roundings), twice over
+                // for M⁻¹ (|M⁻¹| ≈ 1.01) and the solve.
                 for c in 0..dim {
                     let exact = -grad[c] / rho;
+                    let tol = 2.0 * (terms as f64).sqrt() * f64::EPSILON * sizes[c];
                     assert!(
-                        (fixed[c] - exact).abs() < 1e-8 * exact.abs(),
-                        "{dim}D slide {slide}: {} against {exact}",
+                        (fixed[c] - exact).abs() < tol,
+                        "{dim}D slide {slide}: {} against {exact} (tolerance {tol:e})",
                         fixed[c]
                     );
+                    assert!(tol < 1e-4 * exact.abs(), "{dim}D: the test cannot tell");
                 }
             }
         }
