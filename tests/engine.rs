@@ -562,3 +562,61 @@ fn corrected_pressure_term_gives_the_gradient() {
         "plain {ep:e} from M_xx, corrected {ef:e} from 1"
     );
 }
+
+/// The packed pair loop's AVX2 build and its baseline build (`CHAN_NO_AVX2`)
+/// give the same bits: every frame and probe of three short runs that take
+/// all of its paths (2D inlet/outlet with density diffusion and the shift;
+/// 2D DBC walls with the artificial viscosity; a 3D duct with the tensor
+/// laminar term and the corrected pressure term) are byte for byte equal.
+/// On a CPU without AVX2 both runs take the baseline build.
+#[test]
+fn packed_loop_builds_give_the_same_bits() {
+    let cases = [
+        "case io\ndimensions 2\nfluid water { density 1000 kg/m3 viscosity 1e-6 m2/s }\n\
+         channel { segment { length 0.6 mm gap 0.3 mm } walls 4 layers }\n\
+         inlet { velocity 1e-4 m/s buffer 4 layers }\noutlet { pressure 0 Pa buffer 4 layers }\n\
+         particles { spacing 2e-5 m }\nphysics { diffusion 0.1 }\ntime { end 0.03 s }\n\
+         output \"res\" { vtk every 0.01 s flowrate at x = 0.3 mm }\n",
+        "case dbc\ndimensions 2\nfluid water { density 1000 kg/m3 viscosity 1e-6 m2/s }\n\
+         channel { segment { length 0.4 mm gap 0.3 mm } walls 4 layers }\nperiodic\nforce 0.01 m/s2\n\
+         particles { spacing 2e-5 m }\nphysics { viscosity artificial 0.02 boundary dbc }\n\
+         time { integrator verlet every 40 end 0.003 s }\n\
+         output \"res\" { vtk every 0.001 s flowrate at x = 0.2 mm }\n",
+        "case duct\ndimensions 3\nfluid water { density 1000 kg/m3 viscosity 1e-6 m2/s }\n\
+         channel { segment { length 0.42 mm square 0.3 mm } walls 4 layers }\nperiodic\nforce 0.01 m/s2\n\
+         particles { spacing 3e-5 m }\nphysics { viscosity laminar tensor pressure corrected }\n\
+         time { end 0.02 s }\noutput \"res\" { vtk every 0.01 s flowrate at x = 0.2 mm }\n",
+    ];
+    for text in cases {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("c.chan"), text).unwrap();
+        let run = |out: &str, no_avx2: bool| {
+            let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_chan"));
+            cmd.args(["run", "c.chan", "--quiet", "--backend", "cpu", "--out", out])
+                .current_dir(dir.path());
+            if no_avx2 {
+                cmd.env("CHAN_NO_AVX2", "1");
+            }
+            let o = cmd.output().expect("chan runs");
+            assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        };
+        run("a", false);
+        run("b", true);
+        let mut compared = 0;
+        for e in std::fs::read_dir(dir.path().join("a")).unwrap() {
+            let name = e.unwrap().file_name();
+            let n = name.to_string_lossy();
+            if n.ends_with(".vtp") || n.ends_with(".csv") {
+                let a = std::fs::read(dir.path().join("a").join(&name)).unwrap();
+                let b = std::fs::read(dir.path().join("b").join(&name)).unwrap();
+                assert!(
+                    a == b,
+                    "{}: {n} differs between the two builds",
+                    text.lines().next().unwrap()
+                );
+                compared += 1;
+            }
+        }
+        assert!(compared >= 4, "{compared} files compared");
+    }
+}

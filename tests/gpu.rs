@@ -284,6 +284,12 @@ const CPU_ONLY: &[(&str, &str)] = &[
         "the shader's solves are written out in mirror_fit_solve, laplacian_moments_finish and gradient_moments_correct",
     ),
     (
+        "f64x4_from_fn",
+        "the CPU pair loop's packed lanes (physics::real); WGSL has vectors of its own",
+    ),
+    ("f64x4_abs", "a lane-wise abs of the CPU's packed lanes"),
+    ("f64x4_max", "a lane-wise max of the CPU's packed lanes"),
+    (
         "timestep_viscous_limit",
         "a constant of the run, in the uniform block",
     ),

@@ -1,7 +1,9 @@
 //! Continuity (eq. 4); its density diffusion term is in `diffusion`.
 
+use super::real::Real;
+
 /// One neighbour's contribution to dρᵢ/dt / ρᵢ: (mⱼ/ρⱼ) vᵢⱼ·∇ᵢWᵢⱼ.
 #[inline]
-pub fn rate(volume_j: f64, vij_dot_grad: f64) -> f64 {
+pub fn rate<T: Real>(volume_j: T, vij_dot_grad: T) -> T {
     volume_j * vij_dot_grad
 }

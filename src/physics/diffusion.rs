@@ -14,6 +14,8 @@
 //! whatever the neighbourhood, and still damps particle-scale noise. The
 //! pair term is antisymmetric, so fluid–fluid pairs conserve Σ Vρ.
 
+use super::real::Real;
+
 /// Accumulates the renormalised density gradient of one particle,
 /// ∇ρᵢ = Mᵢ⁻¹ Σⱼ (ρⱼ − ρᵢ) ∇ᵢWᵢⱼ Vⱼ with Mᵢ = Σⱼ ∇ᵢWᵢⱼ ⊗ (rⱼ − rᵢ) Vⱼ,
 /// exact for a linear field in any neighbourhood that spans the dimension.
@@ -64,20 +66,20 @@ impl GradientSum {
 /// ψᵢⱼ = (ρᵢ − ρⱼ) − ½(∇ρᵢ + ∇ρⱼ)·rᵢⱼ: the density difference the
 /// gradients do not explain.
 #[inline]
-pub fn psi(drho_i_minus_j: f64, grad_i: [f64; 3], grad_j: [f64; 3], rij: [f64; 3]) -> f64 {
-    let mut s = 0.0;
+pub fn psi<T: Real>(drho_i_minus_j: T, grad_i: [T; 3], grad_j: [T; 3], rij: [T; 3]) -> T {
+    let mut s = T::splat(0.0);
     for c in 0..3 {
-        s += (grad_i[c] + grad_j[c]) * rij[c];
+        s = s + (grad_i[c] + grad_j[c]) * rij[c];
     }
-    drho_i_minus_j - 0.5 * s
+    drho_i_minus_j - T::splat(0.5) * s
 }
 
 /// One neighbour's contribution to dρᵢ/dt:
 /// δ h c0 · 2ψᵢⱼ (rᵢⱼ·∇ᵢWᵢⱼ)/(rᵢⱼ² plus η²) · Vⱼ, with rᵢⱼ·∇ᵢWᵢⱼ < 0, so a
 /// denser neighbour raises ρᵢ. `dhc` is δ·h·c0.
 #[inline]
-pub fn rate(dhc: f64, psi: f64, rij_dot_grad: f64, r2_eta2: f64, volume_j: f64) -> f64 {
-    dhc * 2.0 * psi * rij_dot_grad / r2_eta2 * volume_j
+pub fn rate<T: Real>(dhc: T, psi: T, rij_dot_grad: T, r2_eta2: T, volume_j: T) -> T {
+    dhc * T::splat(2.0) * psi * rij_dot_grad / r2_eta2 * volume_j
 }
 
 #[cfg(test)]

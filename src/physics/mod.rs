@@ -9,6 +9,7 @@ pub mod diffusion;
 pub mod eos;
 pub mod kernel;
 pub mod momentum;
+pub mod real;
 pub mod shifting;
 pub mod timestep;
 pub mod viscosity;

@@ -2,6 +2,7 @@
 //! force is added once per particle.)
 
 use super::cholesky;
+use super::real::Real;
 
 /// Coefficient s of −mⱼ (Pᵢ + Pⱼ)/(ρᵢρⱼ) ∇ᵢWᵢⱼ = s · rᵢⱼ, given ∇ᵢWᵢⱼ = F rᵢⱼ.
 #[inline]
@@ -12,14 +13,14 @@ pub fn pressure(m_j: f64, p_i: f64, p_j: f64, rho_i: f64, rho_j: f64, grad_f: f6
 /// The same coefficient with the per-particle quotients precomputed:
 /// (Pᵢ + Pⱼ)/(ρᵢρⱼ) = (Pᵢ/ρᵢ)/ρⱼ + (Pⱼ/ρⱼ)/ρᵢ, so a pair costs no division.
 #[inline]
-pub fn pressure_split(
-    m_j: f64,
-    p_over_rho_i: f64,
-    p_over_rho_j: f64,
-    inv_rho_i: f64,
-    inv_rho_j: f64,
-    grad_f: f64,
-) -> f64 {
+pub fn pressure_split<T: Real>(
+    m_j: T,
+    p_over_rho_i: T,
+    p_over_rho_j: T,
+    inv_rho_i: T,
+    inv_rho_j: T,
+    grad_f: T,
+) -> T {
     -m_j * (p_over_rho_i * inv_rho_j + p_over_rho_j * inv_rho_i) * grad_f
 }
 

@@ -30,6 +30,8 @@
 //! instead (shifting only across the flow) fixed the flow rates too but
 //! let the slow channel's count drift 0.6%.
 
+use super::real::Real;
+
 /// p_b / (ρ0 c0²): Adami et al.'s p_b = ρ0c0².
 pub const BACKGROUND: f64 = 1.0;
 
@@ -41,7 +43,7 @@ pub const RELAXATION: f64 = 0.005;
 
 /// Coefficient s of one neighbour's (Vᵢ² + Vⱼ²)∇ᵢWᵢⱼ = s · rᵢⱼ.
 #[inline]
-pub fn pair(vol_i: f64, vol_j: f64, grad_f: f64) -> f64 {
+pub fn pair<T: Real>(vol_i: T, vol_j: T, grad_f: T) -> T {
     (vol_i * vol_i + vol_j * vol_j) * grad_f
 }
 

@@ -1,13 +1,14 @@
 //! Viscous terms of the momentum equation.
 
 use super::cholesky;
+use super::real::Real;
 
 /// Laminar viscosity (eq. 5, Morris/Lo–Shao form): the coefficient k of
 /// mⱼ 4ν0 (rᵢⱼ·∇ᵢWᵢⱼ)/((ρᵢ+ρⱼ)(rᵢⱼ²+η²)) vᵢⱼ = k · vᵢⱼ, given
 /// `inv_den` = 1/((ρᵢ+ρⱼ)(rᵢⱼ²+η²)) (the pair loop's one division).
 #[inline]
-pub fn laminar(m_j: f64, nu0: f64, rij_dot_grad: f64, inv_den: f64) -> f64 {
-    m_j * 4.0 * nu0 * rij_dot_grad * inv_den
+pub fn laminar<T: Real>(m_j: T, nu0: T, rij_dot_grad: T, inv_den: T) -> T {
+    m_j * T::splat(4.0) * nu0 * rij_dot_grad * inv_den
 }
 
 /// One neighbour's share of the laminar operator's normalisation:
@@ -16,7 +17,7 @@ pub fn laminar(m_j: f64, nu0: f64, rij_dot_grad: f64, inv_den: f64) -> f64 {
 /// quadratic u; exactly 1 only in the continuum limit without η.
 /// `inv_r2e` = 1/(rᵢⱼ²+η²).
 #[inline]
-pub fn laplacian_norm(volume_j: f64, grad_f: f64, r2: f64, inv_r2e: f64) -> f64 {
+pub fn laplacian_norm<T: Real>(volume_j: T, grad_f: T, r2: T, inv_r2e: T) -> T {
     -volume_j * grad_f * r2 * r2 * inv_r2e
 }
 

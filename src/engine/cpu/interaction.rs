@@ -3,6 +3,11 @@
 //! physics term per pair contribution, and the removal of the shift's mean
 //! streamwise part (the GPU's `slab_sum` and `slab_remove`).
 //!
+//! A fluid particle's neighbours are taken four at a time, their terms in
+//! packed lanes (`physics::real::F64x4`), their sums one neighbour after
+//! another, so the results are the one-pair-at-a-time loop's bit for bit;
+//! the loop runs an AVX2 build of itself where the CPU has AVX2.
+//!
 //! A fluid particle's wall neighbours are summed in the same loop as its
 //! fluid neighbours, in the cell-sorted order: a separate wall loop would
 //! change the order of the sums, so the results' last bits. A DBC wall
@@ -14,6 +19,7 @@ use super::{CpuBackend, Limits};
 use crate::case::{PressureGradient, ViscosityModel, WallModel};
 use crate::engine::grid::Grid;
 use crate::geometry::Kind;
+use crate::physics::real::{F64x4, Real};
 use crate::physics::{continuity, diffusion, momentum, shifting, viscosity};
 use rayon::prelude::*;
 
@@ -55,6 +61,9 @@ struct Interaction<'a> {
     noslip: bool,
     /// Background pressure of the transport velocity (0 = off).
     pb: f64,
+    /// The CPU has AVX2: the packed loop runs its AVX build.
+    #[cfg(target_arch = "x86_64")]
+    avx2: bool,
 }
 
 impl Interaction<'_> {
@@ -124,10 +133,9 @@ impl Interaction<'_> {
         density_rate(pi.rho, dr, 0.0)
     }
 
-    /// Continuity and momentum for fluid particle i over its neighbours
-    /// (fluid, wall and buffer ones alike, in sorted order), with the
-    /// transport-velocity shift and the summation density Σⱼ mⱼWᵢⱼ when
-    /// shifting is on.
+    /// Continuity and momentum for fluid particle i: the packed loop
+    /// compiled for AVX where the CPU has it (the same operations, so the
+    /// same bits, as the baseline build of it).
     #[inline]
     fn fluid<const D: usize>(
         &self,
@@ -138,9 +146,51 @@ impl Interaction<'_> {
         shift_i: &mut [f64; 3],
         sum_i: &mut f64,
     ) -> Limits {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2.
+            return unsafe { self.fluid_avx2::<D>(i, near, acc_i, ddrho_i, shift_i, sum_i) };
+        }
+        self.fluid_packed::<D>(i, near, acc_i, ddrho_i, shift_i, sum_i)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn fluid_avx2<const D: usize>(
+        &self,
+        i: usize,
+        near: &mut Near,
+        acc_i: &mut [f64; 3],
+        ddrho_i: &mut f64,
+        shift_i: &mut [f64; 3],
+        sum_i: &mut f64,
+    ) -> Limits {
+        self.fluid_packed::<D>(i, near, acc_i, ddrho_i, shift_i, sum_i)
+    }
+
+    /// Continuity and momentum for fluid particle i over its neighbours
+    /// (fluid, wall and buffer ones alike, in sorted order), with the
+    /// transport-velocity shift and the summation density Σⱼ mⱼWᵢⱼ when
+    /// shifting is on.
+    ///
+    /// Four neighbours at a time: each pair's terms are computed in packed
+    /// lanes by the same formulas as one pair's, then added to the sums one
+    /// neighbour after another in list order, so every sum is bit for bit
+    /// the one-pair-at-a-time loop's. The optional terms with a branch or a
+    /// tensor of their own (the artificial viscosity, the tensor form's and
+    /// the corrected pressure's moments) are taken lane by lane.
+    #[inline(always)]
+    fn fluid_packed<const D: usize>(
+        &self,
+        i: usize,
+        near: &mut Near,
+        acc_i: &mut [f64; 3],
+        ddrho_i: &mut f64,
+        shift_i: &mut [f64; 3],
+        sum_i: &mut f64,
+    ) -> Limits {
         let pi = &self.props[i];
         let kernel = self.kernel;
-        let h = kernel.h;
         near.gather::<D>(
             self.grid,
             &kernel,
@@ -153,99 +203,39 @@ impl Interaction<'_> {
         if self.pb > 0.0 {
             near.weights(&kernel);
         }
-        let mut a = [0.0f64; 3];
-        let mut visc = [0.0f64; 3];
-        let mut lap_norm = 0.0f64;
-        // Only the tensor form accumulates its moments (the default's pair
-        // loop zeroes none of them).
-        let mut moments = (self.viscous == ViscosityModel::LaminarTensor)
-            .then(viscosity::LaplacianMoments::default);
-        // `pressure corrected`: the pressure term summed apart with its
-        // second moment, to be corrected after the loop.
-        let mut pressure = (self.pressure == PressureGradient::Corrected)
-            .then(|| (momentum::GradientMoments::default(), [0.0f64; 3]));
-        let mut dr = 0.0f64;
-        let mut diff = 0.0f64;
-        let mut mu_max = 0.0f64;
-        let mut sh = [0.0f64; 3];
-        let mut mw = 0.0f64;
-        let p_over_i = pi.p * pi.inv_rho;
-        for k in 0..near.len() {
-            let (d, r2, f) = (near.d[k], near.r2[k], near.f[k]);
-            let pj = &self.props[near.j[k] as usize];
-            // The prescribed wall velocity (0) in continuity.
-            let mut vij_d = 0.0;
-            for c in 0..D {
-                vij_d += (pi.v[c] - pj.v[c]) * d[c];
-            }
-            dr += continuity::rate(pj.vol, vij_d * f);
-            if self.pb > 0.0 {
-                let ws = shifting::pair(pi.vol, pj.vol, f);
-                for c in 0..D {
-                    sh[c] += ws * d[c];
-                }
-                mw += pj.m * near.w[k];
-            }
-            let r2e = r2 + self.eta2;
-            let rho_sum = pi.rho + pj.rho;
-            let inv_den = 1.0 / (rho_sum * r2e);
-            let inv_r2e = inv_den * rho_sum;
-            // Fluid–fluid pairs only: walls and buffers hold extrapolated
-            // densities that the fluid's term must not leak into.
-            if self.dhc > 0.0 && !pj.wall && !pj.buffer {
-                let psi = diffusion::psi(pi.drho - pj.drho, pi.grad, pj.grad, d);
-                diff += diffusion::rate(self.dhc, psi, f * r2, r2e, pj.vol);
-            }
-            let sp = momentum::pressure_split(
-                pj.m,
-                p_over_i,
-                pj.p * pj.inv_rho,
-                pi.inv_rho,
-                pj.inv_rho,
-                f,
-            );
-            // The pressure term of the sums below: all of it, or none where
-            // it is summed apart.
-            let sp = match pressure.as_mut() {
-                Some((m, ap)) => {
-                    m.add::<D>(pj.vol, f, d);
-                    for c in 0..D {
-                        ap[c] += sp * d[c];
-                    }
-                    0.0
-                }
-                None => sp,
-            };
-            let mut vv = [0.0f64; 3];
-            let mut vv_d = 0.0;
-            for c in 0..D {
-                vv[c] = pi.v[c] - pj.vv[c];
-                vv_d += vv[c] * d[c];
-            }
-            match self.viscous {
-                ViscosityModel::Laminar | ViscosityModel::LaminarTensor => {
-                    let k = viscosity::laminar(pj.m, self.nu, f * r2, inv_den);
-                    let ln = viscosity::laplacian_norm(pj.vol, f, r2, inv_r2e);
-                    lap_norm += ln;
-                    if let Some(m) = moments.as_mut() {
-                        m.add::<D>(ln, d, r2, k, vv);
-                    }
-                    for c in 0..D {
-                        a[c] += sp * d[c];
-                        visc[c] += k * vv[c];
-                    }
-                }
-                ViscosityModel::Artificial { alpha } => {
-                    let sv = viscosity::artificial(
-                        pj.m, alpha, self.c0, h, vv_d, r2e, pi.rho, pj.rho, f,
-                    );
-                    for c in 0..D {
-                        a[c] += (sp + sv) * d[c];
-                    }
-                }
-            }
-            mu_max = mu_max.max((h * vv_d * inv_r2e).abs());
+        let mut sums = Sums {
+            // Only the tensor form accumulates its moments (the default's
+            // pair loop zeroes none of them).
+            moments: (self.viscous == ViscosityModel::LaminarTensor)
+                .then(viscosity::LaplacianMoments::default),
+            // `pressure corrected`: the pressure term summed apart with its
+            // second moment, to be corrected after the loop.
+            pressure: (self.pressure == PressureGradient::Corrected)
+                .then(|| (momentum::GradientMoments::default(), [0.0f64; 3])),
+            ..Sums::default()
+        };
+        let n = near.len();
+        let mut k0 = 0;
+        while k0 + 4 <= n {
+            self.pairs::<D>(pi, near, k0, 4, &mut sums);
+            k0 += 4;
         }
+        if k0 < n {
+            self.pairs::<D>(pi, near, k0, n - k0, &mut sums);
+        }
+        let Sums {
+            mut a,
+            visc,
+            lap_norm,
+            moments,
+            pressure,
+            dr,
+            diff,
+            mu_max,
+            sh,
+            mw,
+        } = sums;
+        let mu_max = mu_max.0.into_iter().fold(0.0f64, f64::max);
         *ddrho_i = density_rate(pi.rho, dr, diff);
         // The tensor form where its moments are well conditioned, else
         // (a particle with few neighbours) the trace's.
@@ -270,6 +260,180 @@ impl Interaction<'_> {
             force: (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt(),
             mu: mu_max,
         }
+    }
+
+    /// The pairs k0 .. k0 + valid (valid ≤ 4) of fluid particle i, their
+    /// terms in packed lanes, added to `sums` in list order.
+    #[inline(always)]
+    fn pairs<const D: usize>(
+        &self,
+        pi: &Props,
+        near: &Near,
+        k0: usize,
+        valid: usize,
+        sums: &mut Sums,
+    ) {
+        let s = F64x4::splat;
+        let h = self.kernel.h;
+        // Lanes past the list's end repeat its last pair; their terms are
+        // never added.
+        let at = [
+            k0,
+            k0 + 1.min(valid - 1),
+            k0 + 2.min(valid - 1),
+            k0 + 3.min(valid - 1),
+        ];
+        let nd = &near.d[..];
+        let pj: [&Props; 4] = [
+            &self.props[near.j[at[0]] as usize],
+            &self.props[near.j[at[1]] as usize],
+            &self.props[near.j[at[2]] as usize],
+            &self.props[near.j[at[3]] as usize],
+        ];
+        let d = [
+            F64x4::from_fn(|l| nd[at[l]][0]),
+            F64x4::from_fn(|l| nd[at[l]][1]),
+            F64x4::from_fn(|l| nd[at[l]][2]),
+        ];
+        let r2 = F64x4::from_fn(|l| near.r2[at[l]]);
+        let f = F64x4::from_fn(|l| near.f[at[l]]);
+        let vol_j = lane(&pj, |p| p.vol);
+        let m_j = lane(&pj, |p| p.m);
+        let rho_j = lane(&pj, |p| p.rho);
+        let inv_rho_j = lane(&pj, |p| p.inv_rho);
+        // The prescribed wall velocity (0) in continuity.
+        let mut vij_d = s(0.0);
+        let mut vv = [s(0.0); 3];
+        let mut vv_d = s(0.0);
+        for c in 0..D {
+            vij_d = vij_d + (s(pi.v[c]) - lane(&pj, |p| p.v[c])) * d[c];
+            vv[c] = s(pi.v[c]) - lane(&pj, |p| p.vv[c]);
+            vv_d = vv_d + vv[c] * d[c];
+        }
+        add_lanes(&mut sums.dr, continuity::rate(vol_j, vij_d * f), valid);
+        if self.pb > 0.0 {
+            let ws = shifting::pair(s(pi.vol), vol_j, f);
+            for c in 0..D {
+                add_lanes(&mut sums.sh[c], ws * d[c], valid);
+            }
+            let w = F64x4::from_fn(|l| near.w[at[l]]);
+            add_lanes(&mut sums.mw, m_j * w, valid);
+        }
+        let r2e = r2 + s(self.eta2);
+        let rho_sum = s(pi.rho) + rho_j;
+        let inv_den = s(1.0) / (rho_sum * r2e);
+        let inv_r2e = inv_den * rho_sum;
+        if self.dhc > 0.0 {
+            let grad_i = [s(pi.grad[0]), s(pi.grad[1]), s(pi.grad[2])];
+            let grad_j = [
+                lane(&pj, |p| p.grad[0]),
+                lane(&pj, |p| p.grad[1]),
+                lane(&pj, |p| p.grad[2]),
+            ];
+            let psi = diffusion::psi(s(pi.drho) - lane(&pj, |p| p.drho), grad_i, grad_j, d);
+            let t = diffusion::rate(s(self.dhc), psi, f * r2, r2e, vol_j).0;
+            for l in 0..valid {
+                // Fluid–fluid pairs only: walls and buffers hold
+                // extrapolated densities that the fluid's term must not
+                // leak into.
+                if !pj[l].wall && !pj[l].buffer {
+                    sums.diff += t[l];
+                }
+            }
+        }
+        let p_over_i = s(pi.p * pi.inv_rho);
+        let p_over_j = lane(&pj, |p| p.p) * inv_rho_j;
+        let sp = momentum::pressure_split(m_j, p_over_i, p_over_j, s(pi.inv_rho), inv_rho_j, f);
+        // The pressure term of the sums below: all of it, or none where it
+        // is summed apart.
+        let sp = match sums.pressure.as_mut() {
+            Some((m, ap)) => {
+                for l in 0..valid {
+                    m.add::<D>(vol_j.0[l], f.0[l], nd[k0 + l]);
+                }
+                for c in 0..D {
+                    add_lanes(&mut ap[c], sp * d[c], valid);
+                }
+                s(0.0)
+            }
+            None => sp,
+        };
+        match self.viscous {
+            ViscosityModel::Laminar | ViscosityModel::LaminarTensor => {
+                let k = viscosity::laminar(m_j, s(self.nu), f * r2, inv_den);
+                let ln = viscosity::laplacian_norm(vol_j, f, r2, inv_r2e);
+                add_lanes(&mut sums.lap_norm, ln, valid);
+                if let Some(m) = sums.moments.as_mut() {
+                    for l in 0..valid {
+                        let vv_l = [vv[0].0[l], vv[1].0[l], vv[2].0[l]];
+                        m.add::<D>(ln.0[l], nd[k0 + l], r2.0[l], k.0[l], vv_l);
+                    }
+                }
+                for c in 0..D {
+                    add_lanes(&mut sums.a[c], sp * d[c], valid);
+                    add_lanes(&mut sums.visc[c], k * vv[c], valid);
+                }
+            }
+            ViscosityModel::Artificial { alpha } => {
+                for l in 0..valid {
+                    let sv = viscosity::artificial(
+                        m_j.0[l], alpha, self.c0, h, vv_d.0[l], r2e.0[l], pi.rho, rho_j.0[l],
+                        f.0[l],
+                    );
+                    for c in 0..D {
+                        sums.a[c] += (sp.0[l] + sv) * d[c].0[l];
+                    }
+                }
+            }
+        }
+        // The repeated lanes repeat a value already in the maximum.
+        sums.mu_max = sums.mu_max.max((s(h) * vv_d * inv_r2e).abs());
+    }
+}
+
+/// A fluid particle's sums over its neighbours.
+#[derive(Default)]
+struct Sums {
+    /// The pressure (and artificial viscosity) acceleration.
+    a: [f64; 3],
+    /// The laminar term before its renormalisation.
+    visc: [f64; 3],
+    lap_norm: f64,
+    moments: Option<viscosity::LaplacianMoments>,
+    pressure: Option<(momentum::GradientMoments, [f64; 3])>,
+    /// Continuity's sum, and the density diffusion's.
+    dr: f64,
+    diff: f64,
+    /// |h vᵢⱼ·rᵢⱼ/(rᵢⱼ²+η²)| per lane, for the viscous time step.
+    mu_max: F64x4,
+    /// The shift's sum and the summation density (shifting on).
+    sh: [f64; 3],
+    mw: f64,
+}
+
+/// Whether the packed loop runs its AVX2 build: where the CPU has AVX2 and
+/// `CHAN_NO_AVX2` is not set (which runs the baseline build, to check that
+/// the two give the same bits, or to rule the build out of a problem).
+#[cfg(target_arch = "x86_64")]
+fn use_avx2() -> bool {
+    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVX2.get_or_init(|| {
+        std::env::var_os("CHAN_NO_AVX2").is_none() && std::arch::is_x86_feature_detected!("avx2")
+    })
+}
+
+/// One field of four neighbours' properties, side by side.
+#[inline(always)]
+fn lane(pj: &[&Props; 4], g: impl Fn(&Props) -> f64) -> F64x4 {
+    F64x4::from_fn(|l| g(pj[l]))
+}
+
+/// Adds the first `valid` lanes of `t` to `sum`, one after another: the
+/// order a one-pair-at-a-time loop adds them in.
+#[inline(always)]
+fn add_lanes(sum: &mut f64, t: F64x4, valid: usize) {
+    for &x in &t.0[..valid] {
+        *sum += x;
     }
 }
 
@@ -333,6 +497,8 @@ impl CpuBackend {
             pressure: prm.pressure,
             noslip,
             pb: prm.background_pressure(),
+            #[cfg(target_arch = "x86_64")]
+            avx2: use_avx2(),
         };
         let acc = &mut self.acc;
         let ddrho = &mut self.ddrho;
