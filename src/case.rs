@@ -195,12 +195,14 @@ pub struct Physics {
 pub enum PressureGradient {
     /// The symmetric form of eq. (5), which conserves momentum pair by pair
     /// but gives the neighbours' second moment times ∇p (0.992 ∇p on the 2D
-    /// lattice at smoothing 1.0): a pressure-driven flow needs a gradient
-    /// that much steeper than a force-driven one's force.
+    /// lattice at smoothing 1.0), and pushes with the pressure itself where
+    /// the volumes vary: a pressure-driven flow needs a steeper gradient
+    /// than a force-driven one's force.
     Plain,
-    /// The same sum with the inverse second moment applied
+    /// The pressure differences summed (`momentum::pressure_difference`)
+    /// with the inverse second moment applied
     /// (`physics::momentum::GradientMoments`): exact for a linear pressure
-    /// in any packing.
+    /// in any packing, whatever constant is added to it.
     Corrected,
 }
 

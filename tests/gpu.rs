@@ -367,8 +367,10 @@ fn probe_eos(@builtin(workgroup_id) w: vec3<u32>) {
 fn probe_continuity_pressure(@builtin(workgroup_id) w: vec3<u32>) {
     let a = a_of(w.x);
     let b = b_of(w.x);
+    let c = c_of(w.x);
     out[w.x] = vec4<f32>(continuity_rate(a.x, a.y, a.z),
-        momentum_pressure_split(a.w, b.x, b.y, b.z, b.w, a.z), 0.0, 0.0);
+        momentum_pressure_split(a.w, b.x, b.y, b.z, b.w, a.z),
+        momentum_pressure_difference(a.x, c.x, c.y, c.z, a.z), 0.0);
 }
 
 @compute @workgroup_size(1)
@@ -713,10 +715,11 @@ fn as_f64(row: &[[f32; 4]; 3]) -> [[f64; 4]; 3] {
     row.map(|v| v.map(|x| x as f64))
 }
 
-/// Continuity and the pressure term over pairs, against
-/// `continuity::rate` and `momentum::pressure_split`: products, U each,
-/// except the pressure term's sum Pᵢ/ρᵢ/ρⱼ + Pⱼ/ρⱼ/ρᵢ, which may cancel: its
-/// error is within 2U of the sum of its parts' sizes.
+/// Continuity and the pressure terms over pairs, against
+/// `continuity::rate`, `momentum::pressure_split` and (the corrected term's)
+/// `momentum::pressure_difference`: products, U each, except the split
+/// term's sum Pᵢ/ρᵢ/ρⱼ + Pⱼ/ρⱼ/ρᵢ and the difference Pⱼ − Pᵢ, which may
+/// cancel: their error is within 2U of the sum of their parts' sizes.
 #[test]
 fn continuity_and_pressure_match_physics() {
     let Some(t) = Terms::new() else { return };
@@ -727,12 +730,12 @@ fn continuity_and_pressure_match_physics() {
             [
                 v4(p.vol_j, p.vij_d, p.f, p.m_j),
                 v4(p.p[0] * ri, p.p[1] * rj, ri, rj),
-                [0.0; 4],
+                v4(p.p[0], p.p[1], ri, 0.0),
             ]
         })
         .collect();
     for (row, g) in rows.iter().zip(t.call("probe_continuity_pressure", &rows)) {
-        let [a, b, _] = as_f64(row);
+        let [a, b, c] = as_f64(row);
         let cont = continuity::rate(a[0], a[1] * a[2]);
         close("continuity_rate", g[0], cont, 2.0 * U * cont.abs());
         let pres = momentum::pressure_split(a[3], b[0], b[1], b[2], b[3], a[2]);
@@ -742,6 +745,14 @@ fn continuity_and_pressure_match_physics() {
             g[1],
             pres,
             2.0 * U * pres.abs() + 2.0 * U * parts,
+        );
+        let diff = momentum::pressure_difference(a[0], c[0], c[1], c[2], a[2]);
+        let parts = (a[0] * c[2] * a[2]).abs() * (c[0].abs() + c[1].abs());
+        close(
+            "pressure_difference",
+            g[2],
+            diff,
+            3.0 * U * diff.abs() + 2.0 * U * parts,
         );
     }
 }

@@ -341,22 +341,31 @@ impl Interaction<'_> {
                 }
             }
         }
-        let p_over_i = s(pi.p * pi.inv_rho);
-        let p_over_j = lane(&pj, |p| p.p) * inv_rho_j;
-        let sp = momentum::pressure_split(m_j, p_over_i, p_over_j, s(pi.inv_rho), inv_rho_j, f);
-        // The pressure term of the sums below: all of it, or none where it
-        // is summed apart.
+        let p_j = lane(&pj, |p| p.p);
+        // The pressure term of the sums below: the symmetric one, or none
+        // where the corrected one is summed apart.
         let sp = match sums.pressure.as_mut() {
             Some((m, ap)) => {
                 for l in 0..valid {
                     m.add::<D>(vol_j.0[l], f.0[l], nd[k0 + l]);
                 }
+                let sd = momentum::pressure_difference(vol_j, s(pi.p), p_j, s(pi.inv_rho), f);
                 for c in 0..D {
-                    add_lanes(&mut ap[c], sp * d[c], valid);
+                    add_lanes(&mut ap[c], sd * d[c], valid);
                 }
                 s(0.0)
             }
-            None => sp,
+            None => {
+                let p_over_i = s(pi.p * pi.inv_rho);
+                momentum::pressure_split(
+                    m_j,
+                    p_over_i,
+                    p_j * inv_rho_j,
+                    s(pi.inv_rho),
+                    inv_rho_j,
+                    f,
+                )
+            }
         };
         match self.viscous {
             ViscosityModel::Laminar | ViscosityModel::LaminarTensor => {

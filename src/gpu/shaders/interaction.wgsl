@@ -20,7 +20,8 @@ fn interact_one(i: u32) -> vec2<f32> {
     let vi = vel[i];
     let rho_i = P.rest_density + vi.w;
     let inv_rho_i = 1.0 / rho_i;
-    let p_over_i = pv[i].w * inv_rho_i;
+    let p_i = pv[i].w;
+    let p_over_i = p_i * inv_rho_i;
     let h = P.smoothing_length;
     let r2max = P.support_squared;
     let eta2 = P.eta_squared;
@@ -89,11 +90,14 @@ fn interact_one(i: u32) -> vec2<f32> {
             diff += diffusion_rate(dhc, psi, f * r2, r2e, vol_j);
         }
         let pvj = pv[j];
-        var sp = momentum_pressure_split(m_j, p_over_i, pvj.w * inv_rho_j, inv_rho_i, inv_rho_j, f);
+        // The symmetric pressure term, or none where the corrected one is
+        // summed apart.
+        var sp = 0.0;
         if (corrected) {
             gm += gradient_moments_add(vol_j, f, d);
-            ap += sp * d;
-            sp = 0.0;
+            ap += momentum_pressure_difference(vol_j, p_i, pvj.w, inv_rho_i, f) * d;
+        } else {
+            sp = momentum_pressure_split(m_j, p_over_i, pvj.w * inv_rho_j, inv_rho_i, inv_rho_j, f);
         }
         let vv = vi.xyz - pvj.xyz;
         let vv_d = dot(vv, d);

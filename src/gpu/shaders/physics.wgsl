@@ -70,6 +70,13 @@ fn momentum_pressure_split(m_j: f32, p_over_rho_i: f32, p_over_rho_j: f32, inv_r
     return -m_j * (p_over_rho_i * inv_rho_j + p_over_rho_j * inv_rho_i) * grad_f;
 }
 
+// s of −Vⱼ (Pⱼ − Pᵢ)/ρᵢ ∇ᵢWᵢⱼ = s rᵢⱼ: pressure differences only, for
+// `pressure corrected` (momentum::pressure_difference).
+fn momentum_pressure_difference(volume_j: f32, p_i: f32, p_j: f32, inv_rho_i: f32,
+    grad_f: f32) -> f32 {
+    return -volume_j * (p_j - p_i) * inv_rho_i * grad_f;
+}
+
 // k of mⱼ 4ν (rᵢⱼ·∇ᵢWᵢⱼ)/((ρᵢ+ρⱼ)(rᵢⱼ²+η²)) vᵢⱼ = k vᵢⱼ (viscosity::laminar),
 // `inv_den` = 1/((ρᵢ+ρⱼ)(rᵢⱼ²+η²)).
 fn viscosity_laminar(m_j: f32, nu0: f32, rij_dot_grad: f32, inv_den: f32) -> f32 {
