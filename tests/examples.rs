@@ -380,6 +380,36 @@ fn reference_solves_the_plates_as_built_and_refuses_3d() {
         stdout.matches("cells across the narrowest section").count(),
         3
     );
+    // The developed profile's centre: 1.5·Q/H to rounding.
+    let centre = |stdout: &str, x: &str| -> f64 {
+        let line = stdout
+            .lines()
+            .find(|l| l.contains("u_centre") && l.contains(&format!("at x = {x} mm")))
+            .unwrap_or_else(|| panic!("{stdout}"));
+        line.split(", ")
+            .nth(1)
+            .and_then(|v| v.split('%').next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("{line}"))
+    };
+    assert!(centre(&stdout, "2").abs() < 1e-5, "{stdout}");
+    // A plug inflow 0.61 gaps downstream of the inlet: creeping entrance
+    // flow reaches 99% of its developed centre velocity at 0.63 gaps (Durst
+    // et al. 2005, Re → 0); 2 mm on it is developed.
+    let dir = tempfile::tempdir().unwrap();
+    let case_text = std::fs::read_to_string(root().join("examples/plates2d_developing.chan"))
+        .unwrap()
+        .replace(
+            "profile at x = 2 mm along y",
+            "profile at x = 0.6 mm along y\n    profile at x = 2 mm along y",
+        );
+    std::fs::write(dir.path().join("dev.chan"), case_text).unwrap();
+    let out = chan(&["reference", dir.path().join("dev.chan").to_str().unwrap()]);
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{stdout}{}", text(&out.stderr));
+    let near = centre(&stdout, "0.6");
+    assert!((-1.5..-0.8).contains(&near), "{stdout}");
+    assert!(centre(&stdout, "2").abs() < 1e-3, "{stdout}");
     let out = chan(&["reference", "examples/duct3d_periodic.chan"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(

@@ -33,6 +33,9 @@ pub struct Level {
     /// Pressure drop from the first station to the last (Pa), along the
     /// centre of the sections there.
     pub drop: Option<f64>,
+    /// At each profile station (`Reference::profiles`): the velocity at the
+    /// centre of the section, and the flow rate through it (m²/s).
+    pub centres: Vec<(f64, f64)>,
 }
 
 /// A figure and how well the meshes agree on it.
@@ -77,6 +80,8 @@ pub fn converged(v: [f64; 3]) -> Converged {
 #[derive(Debug, Clone)]
 pub struct Reference {
     pub stations: Vec<f64>,
+    /// The x of each profile probe, and its section's height.
+    pub profiles: Vec<(f64, f64)>,
     pub levels: Vec<Level>,
 }
 
@@ -89,6 +94,20 @@ impl Reference {
     }
     pub fn mean(&self) -> Converged {
         converged(self.three(|l| l.mean))
+    }
+    /// At each profile station: the velocity at the section's centre, and
+    /// its ratio to the developed plane Poiseuille maximum 1.5·Q/H for the
+    /// flow rate through that section, each with its mesh convergence.
+    pub fn centres(&self) -> Vec<(Converged, Converged)> {
+        (0..self.profiles.len())
+            .map(|k| {
+                let h = self.profiles[k].1;
+                (
+                    converged(self.three(|l| l.centres[k].0)),
+                    converged(self.three(|l| l.centres[k].0 / (1.5 * l.centres[k].1 / h))),
+                )
+            })
+            .collect()
     }
     pub fn drop(&self) -> Option<Converged> {
         let v = self
@@ -153,12 +172,18 @@ pub fn compute(case: &Case) -> Result<Reference, String> {
     let stations = case.flow_rate_stations();
     let boxes = boxes(case)?;
     let (x0, x1) = (boxes[0].x.0, boxes[boxes.len() - 1].x.1);
-    let centre = |x: f64| {
-        boxes
-            .iter()
-            .find(|b| x >= b.x.0 && x <= b.x.1)
-            .map(|b| 0.5 * (b.y.0 + b.y.1))
-    };
+    let section = |x: f64| boxes.iter().find(|b| x >= b.x.0 && x <= b.x.1);
+    let centre = |x: f64| section(x).map(|b| 0.5 * (b.y.0 + b.y.1));
+    // The 2D profile probes (along y) inside the channel.
+    let profiles: Vec<(f64, f64)> = case
+        .output
+        .probes
+        .iter()
+        .filter_map(|p| match p {
+            crate::case::Probe::Profile { x, .. } => section(*x).map(|b| (*x, b.y.1 - b.y.0)),
+            _ => None,
+        })
+        .collect();
     let mut levels = Vec::new();
     for k in 0..3 {
         let across = COARSEST << k;
@@ -177,9 +202,22 @@ pub fn compute(case: &Case) -> Result<Reference, String> {
             stations: stations.iter().map(|&x| sol.flow_rate(x)).collect(),
             mean: sol.volume_flux() / (x1 - x0),
             drop,
+            centres: profiles
+                .iter()
+                .map(|&(x, _)| {
+                    let u = centre(x)
+                        .and_then(|y| sol.velocity(x, y))
+                        .map_or(0.0, |u| u[0]);
+                    (u, sol.flow_rate(x))
+                })
+                .collect(),
         });
     }
-    Ok(Reference { stations, levels })
+    Ok(Reference {
+        stations,
+        profiles,
+        levels,
+    })
 }
 
 /// "1.2345e-8 ± 3e-13 (order 3.1)".
@@ -233,6 +271,16 @@ pub fn summary(case: &Case, r: &Reference, lubrication: f64) -> String {
         crate::io::format::sig(lubrication, 6),
         100.0 * (lubrication / mean.value - 1.0)
     );
+    for ((x, _), (u, ratio)) in r.profiles.iter().zip(r.centres()) {
+        let _ = writeln!(
+            o,
+            "  u_centre   at x = {} mm: {} m/s, {:+.3}% ± {:.1e}% from the developed 1.5·Q/H",
+            crate::io::format::num(x * 1e3),
+            figure(&u),
+            100.0 * (ratio.value - 1.0),
+            100.0 * ratio.error
+        );
+    }
     // A straight periodic channel's stations differ by nothing to show.
     let drop = r
         .drop()
