@@ -154,6 +154,7 @@ impl Interaction<'_> {
         self.fluid_packed::<D>(i, near, acc_i, ddrho_i, shift_i, sum_i)
     }
 
+    /// `fluid_packed` compiled with AVX2 (no FMA: the same roundings).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn fluid_avx2<const D: usize>(
