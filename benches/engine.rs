@@ -15,11 +15,14 @@
 //! Cases (CHAN_BENCH): `2d` the 2D plates at 49 across (dp = 2e-5 m) with
 //! Verlet + DBC (the configuration DualSPHysics' CPU figure is for) and
 //! with the default symplectic no-slip walls; `3d` the 3D periodic square
-//! duct at 33 across (dp = 2.98e-5 m, the paper's) and at 15 across;
+//! duct at 33 across (dp = 2.98e-5 m, the paper's) and at 15 across
+//! (`duct15` that one alone);
 //! `expansion3d` the 3D sudden expansion with its inlet and outlet at 10
 //! across (the validation's spacing; also prints the simulated time a step
 //! covers, to size a run); `big` the 33-across duct ten times longer (2M
-//! particles). No CHAN_BENCH runs `2d` and `3d`.
+//! particles). No CHAN_BENCH runs `2d` and `3d`. CHAN_BENCH_ROUNDS sets the
+//! timed rounds (default 3; the best is kept) and CHAN_BENCH_STEPS the steps
+//! per round (default the case's).
 
 use chan::engine::{cpu::CpuBackend, Backend, Params, State};
 use chan::gpu::{engine::GpuBackend, Gpu};
@@ -63,6 +66,7 @@ fn bench(
     steps: usize,
     threads: usize,
 ) {
+    let steps = steps_or(steps);
     let params = Params::new(c, &set.domain);
     let gpu = std::env::var("CHAN_BACKEND").is_ok_and(|b| b == "gpu");
     if gpu {
@@ -91,10 +95,11 @@ fn bench(
         let pairs = cpu.pair_counts();
         let pair_rate = best / set.len() as f64 * pairs.within as f64 * per_step;
         println!(
-            "{label}: {} particles, {device}: {best:.3e} particle-steps/s (best of 3 × {steps} \
+            "{label}: {} particles, {device}: {best:.3e} particle-steps/s (best of {} × {steps} \
              steps), {per_step:.2} evaluations per step, {pair_rate:.3e} pairs/s (pairs within \
              2h, from the fluid side, at the start), dt = {dt:.3e} s",
-            set.len()
+            set.len(),
+            rounds(),
         );
         return;
     }
@@ -120,26 +125,44 @@ fn bench(
     println!(
         "{label}: {} particles ({} fluid), {device}: {:.1} pairs within 2h per fluid particle \
          ({:.1} listed), {:.1} wall-fit neighbours per fluid particle, {per_step:.2} evaluations \
-         per step; {best:.3e} particle-steps/s (best of 3 × {steps} steps), {pair_rate:.3e} \
+         per step; {best:.3e} particle-steps/s (best of {} × {steps} steps), {pair_rate:.3e} \
          pairs/s per core{cpp}; dt = {dt:.3e} s",
         set.len(),
         pairs.fluid,
         pairs.within as f64 / fluid,
         pairs.listed as f64 / fluid,
         pairs.fits as f64 / fluid,
+        rounds(),
     );
     println!("  time by stage: {}", b.stage_times().breakdown());
 }
 
-/// Best particle-steps/s over 3 × `steps` steps, after 3 warm-up steps (the
-/// first sort and faulting in memory), and the last dt.
+/// The timed rounds per case: CHAN_BENCH_ROUNDS, default 3 (more where
+/// the machine's speed wanders, since the best round is what is kept).
+fn rounds() -> usize {
+    std::env::var("CHAN_BENCH_ROUNDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(3)
+}
+
+/// The steps per round: CHAN_BENCH_STEPS, else the case's own.
+fn steps_or(steps: usize) -> usize {
+    std::env::var("CHAN_BENCH_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(steps)
+}
+
+/// Best particle-steps/s over `rounds()` × `steps` steps, after 3 warm-up
+/// steps (the first sort and faulting in memory), and the last dt.
 fn time(b: &mut dyn Backend, n: usize, steps: usize) -> (f64, f64) {
     for _ in 0..3 {
         b.step().expect("stable");
     }
     let mut best = 0.0f64;
     let mut dt = 0.0;
-    for _ in 0..3 {
+    for _ in 0..rounds() {
         let t = Instant::now();
         for _ in 0..steps {
             dt = b.step().expect("stable").dt;
@@ -182,6 +205,8 @@ fn main() {
             5,
             threads,
         );
+    }
+    if only.is_empty() || only == "3d" || only == "duct15" {
         let (c, set) = at_spacing("examples/duct3d_periodic.chan", 6.567e-5);
         bench(
             "3D duct 15 across, symplectic, no-slip",

@@ -187,11 +187,33 @@ impl Grid {
         }
     }
 
+    /// The period a separation from `x` to its list's entries may need: the
+    /// grid's where x lies within two cells of the periodic seam, else none.
+    /// A list reaches 2h + skin, at most a cell, and particles move less
+    /// than a cell between re-sorts, so from farther inside no entry within
+    /// the support is across the seam, and an entry the minimum image would
+    /// wrap (|dx| > l/2 ≥ 1.5 cells) is outside the support unwrapped too:
+    /// the pairs kept and their separations are the same either way.
+    #[inline]
+    pub fn period_at(&self, x: [f64; 3]) -> Option<f64> {
+        let l = self.period?;
+        let s = x[0] - self.origin[0];
+        let reach = 2.0 * self.size[0];
+        (s < reach || s > l - reach).then_some(l)
+    }
+
     /// The separation rᵢ − rⱼ, with the minimum image along a periodic x.
     #[inline]
     pub fn separation(&self, pi: [f64; 3], pj: [f64; 3]) -> [f64; 3] {
+        Self::minimum_image(self.period, pi, pj)
+    }
+
+    /// `separation` for a grid of this period (a caller's loop keeps the
+    /// period in a register instead of reading it through the grid).
+    #[inline(always)]
+    pub fn minimum_image(period: Option<f64>, pi: [f64; 3], pj: [f64; 3]) -> [f64; 3] {
         let mut dx = pi[0] - pj[0];
-        if let Some(l) = self.period {
+        if let Some(l) = period {
             if dx > 0.5 * l {
                 dx -= l;
             } else if dx < -0.5 * l {
@@ -251,5 +273,23 @@ mod tests {
                 assert_eq!(found, brute, "dim {dim} periodic {period:?} particle {i}");
             }
         }
+    }
+
+    /// The period is kept within two cells of the seam (beyond either end
+    /// too, where particles overshoot before a re-sort) and dropped inside
+    /// and on a grid without one.
+    #[test]
+    fn period_at_covers_two_cells_each_side_of_the_seam() {
+        // Nine cells of 1/9 over the period [2, 3).
+        let g = Grid::new(3, [2.0, 0.0, 0.0], [3.0, 1.0, 1.0], 0.11, Some((2.0, 3.0)));
+        assert_eq!(g.size()[0], 1.0 / 9.0);
+        for x in [1.99, 2.0, 2.2, 2.8, 2.99, 3.01] {
+            assert_eq!(g.period_at([x, 0.5, 0.5]), Some(1.0), "x = {x}");
+        }
+        for x in [2.23, 2.5, 2.77] {
+            assert_eq!(g.period_at([x, 0.5, 0.5]), None, "x = {x}");
+        }
+        let open = Grid::new(3, [0.0; 3], [1.0; 3], 0.11, None);
+        assert_eq!(open.period_at([0.0; 3]), None);
     }
 }

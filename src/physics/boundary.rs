@@ -23,31 +23,33 @@
 //!   The prescribed wall velocity (0) is used in the continuity equation.
 
 use super::cholesky;
+use super::real::{F64x4, Real};
 
 /// Weighted least-squares sums for a linear fit f(r) ≈ a + b·(r − r_m) of
 /// pressure and velocity around a point r_m.
+///
+/// Both sums are kept as rows of four, each row's four sums updated by the
+/// same multiplier (`w φ_a`), so a neighbour's update is a few packed
+/// operations; every entry is still its own sum in neighbour order.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MirrorFit {
-    /// Σ w φ φᵀ, φ = (1, dx, dy, dz): symmetric, so only a ≤ b is summed.
+    /// Σ w φ φᵀ, φ = (1, dx, dy, dz): row a holds Σ w φ_a φ_b for every b
+    /// (the solve reads the upper triangle).
     m: [[f64; 4]; 4],
-    /// Σ w φ f for f = p, u, v, w.
+    /// Σ w φ_a f_k: row a, column k for f = (p, u, v, w).
     rhs: [[f64; 4]; 4],
 }
 
 impl MirrorFit {
     /// Add a fluid particle at offset d = r_f − r_m with weight w = W·V.
-    #[inline]
+    #[inline(always)]
     pub fn add(&mut self, w: f64, d: [f64; 3], p: f64, v: [f64; 3]) {
-        let phi = [1.0, d[0], d[1], d[2]];
-        let f = [p, v[0], v[1], v[2]];
+        let phi = F64x4([1.0, d[0], d[1], d[2]]);
+        let f = F64x4([p, v[0], v[1], v[2]]);
         for a in 0..4 {
-            let wa = w * phi[a];
-            for b in a..4 {
-                self.m[a][b] += wa * phi[b];
-            }
-            for (k, fk) in f.iter().enumerate() {
-                self.rhs[k][a] += wa * fk;
-            }
+            let wa = F64x4::splat(w * phi.0[a]);
+            self.m[a] = (F64x4(self.m[a]) + wa * phi).0;
+            self.rhs[a] = (F64x4(self.rhs[a]) + wa * f).0;
         }
     }
 
@@ -59,9 +61,9 @@ impl MirrorFit {
             return [0.0; 3];
         }
         [
-            self.rhs[1][0] / w0,
-            self.rhs[2][0] / w0,
-            self.rhs[3][0] / w0,
+            self.rhs[0][1] / w0,
+            self.rhs[0][2] / w0,
+            self.rhs[0][3] / w0,
         ]
     }
 
@@ -79,7 +81,8 @@ impl MirrorFit {
         for (k, o) in out.iter_mut().enumerate() {
             *o = match &chol {
                 Some(l) => {
-                    let x = cholesky::solve(l, &self.rhs[k], n);
+                    let b = [0, 1, 2, 3].map(|a| self.rhs[a][k]);
+                    let x = cholesky::solve(l, &b, n);
                     if k == 0 {
                         // Pressure: extrapolate to the wall particle.
                         x[0] + (1..n).map(|c| x[c] * offset[c - 1]).sum::<f64>()
@@ -88,7 +91,7 @@ impl MirrorFit {
                         x[0]
                     }
                 }
-                None => self.rhs[k][0] / w0,
+                None => self.rhs[0][k] / w0,
             };
         }
         (out[0], [-out[1], -out[2], -out[3]])

@@ -421,17 +421,6 @@ struct Sums {
     mw: f64,
 }
 
-/// Whether the packed loop runs its AVX2 build: where the CPU has AVX2 and
-/// `CHAN_NO_AVX2` is not set (which runs the baseline build, to check that
-/// the two give the same bits, or to rule the build out of a problem).
-#[cfg(target_arch = "x86_64")]
-fn use_avx2() -> bool {
-    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *AVX2.get_or_init(|| {
-        std::env::var_os("CHAN_NO_AVX2").is_none() && std::arch::is_x86_feature_detected!("avx2")
-    })
-}
-
 /// One field of four neighbours' properties, side by side.
 #[inline(always)]
 fn lane(pj: &[&Props; 4], g: impl Fn(&Props) -> f64) -> F64x4 {
@@ -508,7 +497,7 @@ impl CpuBackend {
             noslip,
             pb: prm.background_pressure(),
             #[cfg(target_arch = "x86_64")]
-            avx2: use_avx2(),
+            avx2: super::use_avx2(),
         };
         let acc = &mut self.acc;
         let ddrho = &mut self.ddrho;

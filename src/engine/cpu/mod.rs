@@ -346,3 +346,15 @@ impl Backend for CpuBackend {
         CpuBackend::restore(self, c)
     }
 }
+
+/// Whether the neighbour sums run their AVX2 builds (the pair loop's, the
+/// mirror fits'): where the CPU has AVX2 and `CHAN_NO_AVX2` is not set
+/// (which runs the baseline builds, to check that the two give the same
+/// bits, or to rule the builds out of a problem).
+#[cfg(target_arch = "x86_64")]
+fn use_avx2() -> bool {
+    static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVX2.get_or_init(|| {
+        std::env::var_os("CHAN_NO_AVX2").is_none() && std::arch::is_x86_feature_detected!("avx2")
+    })
+}

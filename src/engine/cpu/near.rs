@@ -36,7 +36,8 @@ impl Near {
     /// The entries of `list` that `keep` accepts and that lie within the
     /// support of `x`, with D components in r² (D = 3 sums a zero z in 2D,
     /// which changes nothing).
-    #[inline]
+    // Always inlined: into the pair loop's and the fits' AVX2 builds too.
+    #[inline(always)]
     pub(super) fn gather<const D: usize>(
         &mut self,
         grid: &Grid,
@@ -51,6 +52,11 @@ impl Near {
         self.j.resize(n, 0);
         self.d.resize(n, [0.0; 3]);
         self.r2.resize(n, 0.0);
+        // Plain slices and the period in locals: the loop's stores cannot
+        // alias them, so nothing is reloaded per entry. Away from a periodic
+        // seam no separation wraps, and the loop runs without the test.
+        let (jo, dout, r2o) = (&mut self.j[..n], &mut self.d[..n], &mut self.r2[..n]);
+        let period = grid.period_at(x);
         // Written at slot k, then kept by advancing k: no branch on the
         // support (the entries it drops are overwritten).
         let mut k = 0;
@@ -58,14 +64,15 @@ impl Near {
             if !keep(j as usize) {
                 continue;
             }
-            let d = grid.separation(x, pos[j as usize]);
+            let p = pos[j as usize];
+            let d = Grid::minimum_image(period, x, p);
             let mut r2 = 0.0;
             for c in 0..D {
                 r2 += d[c] * d[c];
             }
-            self.j[k] = j;
-            self.d[k] = d;
-            self.r2[k] = r2;
+            jo[k] = j;
+            dout[k] = d;
+            r2o[k] = r2;
             k += usize::from(r2 < r2max);
         }
         self.j.truncate(k);
@@ -76,14 +83,14 @@ impl Near {
     }
 
     /// The kernel's gradient factors F(r) of the gathered pairs, into `f`.
-    #[inline]
+    #[inline(always)]
     pub(super) fn grad_factors(&mut self, kernel: &Kernel) {
         self.f.clear();
         self.f.extend(self.r.iter().map(|&r| kernel.grad_factor(r)));
     }
 
     /// The kernel's values W(r) of the gathered pairs, into `w`.
-    #[inline]
+    #[inline(always)]
     pub(super) fn weights(&mut self, kernel: &Kernel) {
         self.w.clear();
         self.w.extend(self.r.iter().map(|&r| kernel.w(r)));
@@ -100,12 +107,13 @@ mod tests {
 
     /// The gathered pairs are the list's entries inside the support that
     /// `keep` accepts, in list order, with the values a pair loop computes
-    /// one by one (across the periodic seam too).
+    /// one by one with the full minimum image: across the periodic seam, and
+    /// away from it, where the gather skips the wrap (`Grid::period_at`).
     #[test]
     fn gathers_the_list_inside_the_support_in_order() {
         let kernel = Kernel::new(0.05, 3);
         let grid = Grid::new(3, [0.0; 3], [1.0, 0.5, 0.3], 0.11, Some((0.0, 1.0)));
-        let pos: Vec<[f64; 3]> = (0..400)
+        let pos: Vec<[f64; 3]> = (0..1200)
             .map(|k| {
                 let t = k as f64;
                 [
@@ -115,36 +123,46 @@ mod tests {
                 ]
             })
             .collect();
-        let x = [0.99, 0.2, 0.1];
-        let list: Vec<u32> = (0..400).rev().collect();
+        let list: Vec<u32> = (0..1200).rev().collect();
         let keep = |j: usize| !j.is_multiple_of(3);
         let mut near = Near::default();
         // A longer gather first: the buffers must not keep its entries.
         near.gather::<3>(&grid, &kernel, &pos, [0.5; 3], &list, |_| true);
         near.grad_factors(&kernel);
         near.weights(&kernel);
-        near.gather::<3>(&grid, &kernel, &pos, x, &list, keep);
-        near.grad_factors(&kernel);
-        near.weights(&kernel);
-        let mut expect = Vec::new();
-        for &j in &list {
-            let d = grid.separation(x, pos[j as usize]);
-            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
-            if keep(j as usize) && r2 < kernel.support() * kernel.support() {
-                let r = r2.sqrt();
-                expect.push((j, d, r2, r, kernel.grad_factor(r), kernel.w(r)));
+        // Next to the seam at x = 1 and at 0 (the minimum image wraps), at
+        // the edge of the two cells next to it and inside (no wrap needed).
+        for x in [
+            [0.99, 0.2, 0.1],
+            [0.03, 0.3, 0.2],
+            [0.7777, 0.25, 0.15],
+            [0.2223, 0.1, 0.1],
+            [0.5, 0.2, 0.1],
+        ] {
+            near.gather::<3>(&grid, &kernel, &pos, x, &list, keep);
+            near.grad_factors(&kernel);
+            near.weights(&kernel);
+            let mut expect = Vec::new();
+            for &j in &list {
+                let d = grid.separation(x, pos[j as usize]);
+                let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+                if keep(j as usize) && r2 < kernel.support() * kernel.support() {
+                    let r = r2.sqrt();
+                    expect.push((j, d, r2, r, kernel.grad_factor(r), kernel.w(r)));
+                }
+            }
+            assert!(
+                expect.len() > 5,
+                "the test needs neighbours: {}",
+                expect.len()
+            );
+            assert_eq!(near.len(), expect.len(), "at {x:?}");
+            for (k, e) in expect.iter().enumerate() {
+                assert_eq!((near.j[k], near.d[k], near.r2[k]), (e.0, e.1, e.2));
+                assert_eq!((near.r[k], near.f[k], near.w[k]), (e.3, e.4, e.5));
             }
         }
-        assert!(
-            expect.len() > 5,
-            "the test needs neighbours: {}",
-            expect.len()
-        );
-        assert_eq!(near.len(), expect.len());
-        for (k, e) in expect.iter().enumerate() {
-            assert_eq!((near.j[k], near.d[k], near.r2[k]), (e.0, e.1, e.2));
-            assert_eq!((near.r[k], near.f[k], near.w[k]), (e.3, e.4, e.5));
-        }
+        near.gather::<3>(&grid, &kernel, &pos, [0.99, 0.2, 0.1], &list, keep);
         // Some of the neighbours are across the seam at x = 1.
         assert!(near.d.iter().any(|d| d[0] < -0.01));
     }

@@ -22,13 +22,35 @@ struct FitSource<'a> {
     vol: Vec<f64>,
     pressure: &'a [f64],
     kind: &'a [Kind],
+    /// The CPU has AVX2: the fit's sums run their AVX build.
+    #[cfg(target_arch = "x86_64")]
+    avx2: bool,
 }
 
 impl FitSource<'_> {
     /// The kernel-weighted sums, at mirror point m, of the particles of
     /// `list` within the kernel's support (fluid only, if `fluid_only`), in
-    /// the list's order.
+    /// the list's order: compiled for AVX where the CPU has it (the same
+    /// operations, so the same bits).
     fn fit(&self, near: &mut Near, m: [f64; 3], list: &[u32], fluid_only: bool) -> MirrorFit {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2.
+            return unsafe { self.fit_avx2(near, m, list, fluid_only) };
+        }
+        self.fit_sums(near, m, list, fluid_only)
+    }
+
+    /// `fit_sums` compiled with AVX2 (no FMA: the same roundings).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn fit_avx2(&self, near: &mut Near, m: [f64; 3], list: &[u32], fluid_only: bool) -> MirrorFit {
+        self.fit_sums(near, m, list, fluid_only)
+    }
+
+    /// `fit`'s sums, inlined into both builds.
+    #[inline(always)]
+    fn fit_sums(&self, near: &mut Near, m: [f64; 3], list: &[u32], fluid_only: bool) -> MirrorFit {
         let kind = self.kind;
         near.gather::<3>(self.grid, &self.kernel, self.pos, m, list, |f| {
             !fluid_only || kind[f] == Kind::Fluid
@@ -87,6 +109,8 @@ impl CpuBackend {
             vol,
             pressure: &s.pressure,
             kind: &s.kind,
+            #[cfg(target_arch = "x86_64")]
+            avx2: super::use_avx2(),
         }
     }
 
