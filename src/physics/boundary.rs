@@ -44,8 +44,13 @@ impl MirrorFit {
     /// Add a fluid particle at offset d = r_f − r_m with weight w = W·V.
     #[inline(always)]
     pub fn add(&mut self, w: f64, d: [f64; 3], p: f64, v: [f64; 3]) {
+        self.add_fields(w, d, F64x4([p, v[0], v[1], v[2]]));
+    }
+
+    /// `add` with the neighbour's fields packed as f = (p, u, v, w).
+    #[inline(always)]
+    pub fn add_fields(&mut self, w: f64, d: [f64; 3], f: F64x4) {
         let phi = F64x4([1.0, d[0], d[1], d[2]]);
-        let f = F64x4([p, v[0], v[1], v[2]]);
         for a in 0..4 {
             let wa = F64x4::splat(w * phi.0[a]);
             self.m[a] = (F64x4(self.m[a]) + wa * phi).0;

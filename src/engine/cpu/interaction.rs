@@ -276,28 +276,18 @@ impl Interaction<'_> {
     ) {
         let s = F64x4::splat;
         let h = self.kernel.h;
-        // Lanes past the list's end repeat its last pair; their terms are
-        // never added.
-        let at = [
-            k0,
-            k0 + 1.min(valid - 1),
-            k0 + 2.min(valid - 1),
-            k0 + 3.min(valid - 1),
-        ];
-        let nd = &near.d[..];
-        let pj: [&Props; 4] = [
-            &self.props[near.j[at[0]] as usize],
-            &self.props[near.j[at[1]] as usize],
-            &self.props[near.j[at[2]] as usize],
-            &self.props[near.j[at[3]] as usize],
-        ];
+        // Lanes past the list's end repeat its last pair (`Near` pads its
+        // fields so); their terms are never added.
+        let jn = Near::four(&near.j, k0);
+        let nd = Near::four(&near.d, k0);
+        let pj: [&Props; 4] = jn.map(|j| &self.props[j as usize]);
         let d = [
-            F64x4::from_fn(|l| nd[at[l]][0]),
-            F64x4::from_fn(|l| nd[at[l]][1]),
-            F64x4::from_fn(|l| nd[at[l]][2]),
+            F64x4::from_fn(|l| nd[l][0]),
+            F64x4::from_fn(|l| nd[l][1]),
+            F64x4::from_fn(|l| nd[l][2]),
         ];
-        let r2 = F64x4::from_fn(|l| near.r2[at[l]]);
-        let f = F64x4::from_fn(|l| near.f[at[l]]);
+        let r2 = F64x4(Near::four(&near.r2, k0));
+        let f = F64x4(Near::four(&near.f, k0));
         let vol_j = lane(&pj, |p| p.vol);
         let m_j = lane(&pj, |p| p.m);
         let rho_j = lane(&pj, |p| p.rho);
@@ -317,7 +307,7 @@ impl Interaction<'_> {
             for c in 0..D {
                 add_lanes(&mut sums.sh[c], ws * d[c], valid);
             }
-            let w = F64x4::from_fn(|l| near.w[at[l]]);
+            let w = F64x4(Near::four(&near.w, k0));
             add_lanes(&mut sums.mw, m_j * w, valid);
         }
         let r2e = r2 + s(self.eta2);
@@ -348,7 +338,7 @@ impl Interaction<'_> {
         let sp = match sums.pressure.as_mut() {
             Some((m, ap)) => {
                 for l in 0..valid {
-                    m.add::<D>(vol_j.0[l], f.0[l], nd[k0 + l]);
+                    m.add::<D>(vol_j.0[l], f.0[l], nd[l]);
                 }
                 let sd = momentum::pressure_difference(vol_j, s(pi.p), p_j, s(pi.inv_rho), f);
                 for c in 0..D {
@@ -376,7 +366,7 @@ impl Interaction<'_> {
                 if let Some(m) = sums.moments.as_mut() {
                     for l in 0..valid {
                         let vv_l = [vv[0].0[l], vv[1].0[l], vv[2].0[l]];
-                        m.add::<D>(ln.0[l], nd[k0 + l], r2.0[l], k.0[l], vv_l);
+                        m.add::<D>(ln.0[l], nd[l], r2.0[l], k.0[l], vv_l);
                     }
                 }
                 for c in 0..D {

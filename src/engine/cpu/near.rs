@@ -15,9 +15,13 @@
 use crate::engine::grid::Grid;
 use crate::physics::kernel::Kernel;
 
-/// The neighbours of one point within the support 2h, in list order.
+/// The neighbours of one point within the support 2h, in list order. The
+/// vectors are padded to a multiple of four with copies of the last pair
+/// (the pair loop reads them four at a time, one bounds check per group);
+/// `len` is the pairs' count.
 #[derive(Default)]
 pub(super) struct Near {
+    n: usize,
     /// The neighbour's index.
     pub(super) j: Vec<u32>,
     /// The separation r_point − r_j (minimum image).
@@ -75,9 +79,17 @@ impl Near {
             r2o[k] = r2;
             k += usize::from(r2 < r2max);
         }
+        self.n = k;
+        let padded = k.next_multiple_of(4);
         self.j.truncate(k);
         self.d.truncate(k);
         self.r2.truncate(k);
+        if k > 0 {
+            let (j, d, r2) = (self.j[k - 1], self.d[k - 1], self.r2[k - 1]);
+            self.j.resize(padded, j);
+            self.d.resize(padded, d);
+            self.r2.resize(padded, r2);
+        }
         self.r.clear();
         self.r.extend(self.r2.iter().map(|r2| r2.sqrt()));
     }
@@ -96,8 +108,16 @@ impl Near {
         self.w.extend(self.r.iter().map(|&r| kernel.w(r)));
     }
 
+    /// The pairs gathered (the vectors' padding left out).
     pub(super) fn len(&self) -> usize {
-        self.j.len()
+        self.n
+    }
+
+    /// Entries k0 .. k0 + 4 of a gathered field (padded past `len`).
+    #[inline(always)]
+    pub(super) fn four<T: Copy>(v: &[T], k0: usize) -> [T; 4] {
+        let s: &[T; 4] = v[k0..k0 + 4].try_into().expect("four entries");
+        *s
     }
 }
 
@@ -160,6 +180,15 @@ mod tests {
             for (k, e) in expect.iter().enumerate() {
                 assert_eq!((near.j[k], near.d[k], near.r2[k]), (e.0, e.1, e.2));
                 assert_eq!((near.r[k], near.f[k], near.w[k]), (e.3, e.4, e.5));
+            }
+            // Padded to whole groups of four with the last pair.
+            let (n, last) = (near.len(), expect.last().unwrap());
+            assert_eq!(near.j.len(), n.next_multiple_of(4));
+            for k in n..near.j.len() {
+                assert_eq!((near.j[k], near.d[k], near.r2[k]), (last.0, last.1, last.2));
+                assert_eq!((near.f[k], near.w[k]), (last.4, last.5));
+                let four = Near::four(&near.f, k - k % 4);
+                assert_eq!(four[k % 4], last.4);
             }
         }
         near.gather::<3>(&grid, &kernel, &pos, [0.99, 0.2, 0.1], &list, keep);

@@ -10,6 +10,7 @@ use crate::geometry::Kind;
 use crate::physics::boundary::MirrorFit;
 use crate::physics::diffusion;
 use crate::physics::kernel::Kernel;
+use crate::physics::real::F64x4;
 use rayon::prelude::*;
 
 /// What a fit at a mirror point reads: the particles' state and the kernel.
@@ -17,10 +18,11 @@ struct FitSource<'a> {
     grid: &'a Grid,
     kernel: Kernel,
     pos: &'a [[f64; 3]],
-    vel: &'a [[f64; 3]],
     /// Each particle's volume m/ρ, once per evaluation (not per pair).
     vol: Vec<f64>,
-    pressure: &'a [f64],
+    /// Each particle's (p, u, v, w), packed once per evaluation: one load
+    /// per neighbour in the fit's sums.
+    fields: Vec<F64x4>,
     kind: &'a [Kind],
     /// The CPU has AVX2: the fit's sums run their AVX build.
     #[cfg(target_arch = "x86_64")]
@@ -57,12 +59,14 @@ impl FitSource<'_> {
         });
         near.weights(&self.kernel);
         let mut fit = MirrorFit::default();
-        for k in 0..near.len() {
-            let f = near.j[k] as usize;
+        let n = near.len();
+        let pairs = near.j[..n].iter().zip(&near.d[..n]).zip(&near.w[..n]);
+        for ((&f, d), &w) in pairs {
+            let f = f as usize;
             // r_f − m: the gathered separation is m − r_f, and a
             // difference's negation is exact.
-            let d = near.d[k].map(|x| -x);
-            fit.add(near.w[k] * self.vol[f], d, self.pressure[f], self.vel[f]);
+            let d = d.map(|x| -x);
+            fit.add_fields(w * self.vol[f], d, self.fields[f]);
         }
         fit
     }
@@ -101,13 +105,19 @@ impl CpuBackend {
                 .map(|(&m, &d)| m / (rho0 + d))
                 .collect()
         });
+        let fields = self.pool.install(|| {
+            s.pressure
+                .par_iter()
+                .zip(s.vel.par_iter())
+                .map(|(&p, v)| F64x4([p, v[0], v[1], v[2]]))
+                .collect()
+        });
         FitSource {
             grid: &self.grid,
             kernel,
             pos: &s.pos,
-            vel: &s.vel,
             vol,
-            pressure: &s.pressure,
+            fields,
             kind: &s.kind,
             #[cfg(target_arch = "x86_64")]
             avx2: super::use_avx2(),
