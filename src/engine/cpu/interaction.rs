@@ -216,13 +216,23 @@ impl Interaction<'_> {
             ..Sums::default()
         };
         let n = near.len();
+        // Every field cut to the padded length, which the loop's bound then
+        // covers: no bounds check inside it.
+        let np = n.next_multiple_of(4);
+        let g = Groups {
+            j: &near.j[..np],
+            d: &near.d[..np],
+            r2: &near.r2[..np],
+            f: &near.f[..np],
+            w: if self.pb > 0.0 { &near.w[..np] } else { &[] },
+        };
         let mut k0 = 0;
         while k0 + 4 <= n {
-            self.pairs::<D>(pi, near, k0, 4, &mut sums);
+            self.pairs::<D>(pi, &g, k0, 4, &mut sums);
             k0 += 4;
         }
         if k0 < n {
-            self.pairs::<D>(pi, near, k0, n - k0, &mut sums);
+            self.pairs::<D>(pi, &g, k0, n - k0, &mut sums);
         }
         let Sums {
             mut a,
@@ -269,7 +279,7 @@ impl Interaction<'_> {
     fn pairs<const D: usize>(
         &self,
         pi: &Props,
-        near: &Near,
+        g: &Groups,
         k0: usize,
         valid: usize,
         sums: &mut Sums,
@@ -278,16 +288,16 @@ impl Interaction<'_> {
         let h = self.kernel.h;
         // Lanes past the list's end repeat its last pair (`Near` pads its
         // fields so); their terms are never added.
-        let jn = Near::four(&near.j, k0);
-        let nd = Near::four(&near.d, k0);
+        let jn = Near::four(g.j, k0);
+        let nd = Near::four(g.d, k0);
         let pj: [&Props; 4] = jn.map(|j| &self.props[j as usize]);
         let d = [
             F64x4::from_fn(|l| nd[l][0]),
             F64x4::from_fn(|l| nd[l][1]),
             F64x4::from_fn(|l| nd[l][2]),
         ];
-        let r2 = F64x4(Near::four(&near.r2, k0));
-        let f = F64x4(Near::four(&near.f, k0));
+        let r2 = F64x4(Near::four(g.r2, k0));
+        let f = F64x4(Near::four(g.f, k0));
         let vol_j = lane(&pj, |p| p.vol);
         let m_j = lane(&pj, |p| p.m);
         let rho_j = lane(&pj, |p| p.rho);
@@ -307,7 +317,7 @@ impl Interaction<'_> {
             for c in 0..D {
                 add_lanes(&mut sums.sh[c], ws * d[c], valid);
             }
-            let w = F64x4(Near::four(&near.w, k0));
+            let w = F64x4(Near::four(g.w, k0));
             add_lanes(&mut sums.mw, m_j * w, valid);
         }
         let r2e = r2 + s(self.eta2);
@@ -389,6 +399,16 @@ impl Interaction<'_> {
         // The repeated lanes repeat a value already in the maximum.
         sums.mu_max = sums.mu_max.max((s(h) * vv_d * inv_r2e).abs());
     }
+}
+
+/// A fluid particle's gathered pairs, each field cut to the same padded
+/// length (`w` empty with shifting off).
+struct Groups<'a> {
+    j: &'a [u32],
+    d: &'a [[f64; 3]],
+    r2: &'a [f64],
+    f: &'a [f64],
+    w: &'a [f64],
 }
 
 /// A fluid particle's sums over its neighbours.
