@@ -6,7 +6,9 @@
 //! Each run goes to its own directory under the work directory; with
 //! `reuse`, a run whose `report.json` describes the same case (name,
 //! spacing, particle counts, body force, density diffusion, end time,
-//! start) and finished is read back instead of run again, so the document can be
+//! start: a warm start from another of its runs by that run's place under
+//! the work directory, so the record's runs match under any `--work`) and
+//! finished is read back instead of run again, so the document can be
 //! rebuilt, or a few cases rerun, without rerunning all of them. What
 //! the runs measured is also copied into the record under the docs
 //! (`record`), which `reuse` falls back on, so that works on a fresh clone.
@@ -139,10 +141,10 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
                 continue;
             }
             let kept = record::place(run, &opts.work, &record);
-            if let Some(r) = read_back(&run.job, &run.job.out) {
+            if let Some(r) = read_back(&run.job, &run.job.out, &opts.work) {
                 run.report = Some(r);
             } else if let Some((r, dir)) =
-                kept.and_then(|dir| read_back(&run.job, &dir).map(|r| (r, dir)))
+                kept.and_then(|dir| read_back(&run.job, &dir, &opts.work).map(|r| (r, dir)))
             {
                 run.report = Some(r);
                 run.source = dir;
@@ -589,7 +591,7 @@ fn at_spacing(case: &Case, dp: f64, changes: &mut Vec<String>) -> Case {
 
 /// The report in `dir` (the job's directory or its record), when it
 /// describes the job's case, from the same start, and the run finished.
-fn read_back(job: &Job, dir: &Path) -> Option<Report> {
+fn read_back(job: &Job, dir: &Path, work: &Path) -> Option<Report> {
     let text = std::fs::read_to_string(dir.join("report.json")).ok()?;
     let r: Report = serde_json::from_str(&text).ok()?;
     let same = r.case.name == job.case.name
@@ -598,7 +600,7 @@ fn read_back(job: &Job, dir: &Path) -> Option<Report> {
         // (and a warm start's are its frame's).
         && (r.case.fluid == job.set.counts().fluid
             || matches!(job.case.initial, Initial::From { .. }))
-        && r.case.initial == job.case.initial.describe()
+        && same_start(&r.case.initial, &job.case.initial, work)
         && r.case.walls == job.set.counts().wall
         && r.case.body_force == job.case.body_force
         && r.case.diffusion == job.case.physics.diffusion
@@ -608,4 +610,81 @@ fn read_back(job: &Job, dir: &Path) -> Option<Report> {
         && r.simulated_time <= job.case.time.end + 2.0 * r.last_dt
         && r.outcome.finished();
     same.then_some(r)
+}
+
+/// Whether a report's start (`Initial::describe`'s words) is the job's. A
+/// warm start from another run of this validation names that run's
+/// directory, which lies under the work directory: the report's may lie
+/// under another one (the record's runs went to `target/validation`), so
+/// the path is compared from the work directory down, with the same scale.
+fn same_start(reported: &str, start: &Initial, work: &Path) -> bool {
+    let words = start.describe();
+    if reported == words {
+        return true;
+    }
+    let Initial::From { dir, scale } = start else {
+        return false;
+    };
+    let Ok(rel) = dir.strip_prefix(work) else {
+        return false;
+    };
+    // The words around the path: what they read with an empty one.
+    let bare = Initial::From {
+        dir: PathBuf::new(),
+        scale: *scale,
+    }
+    .describe();
+    let head = "from the last frame of ";
+    let Some(tail) = bare.strip_prefix(head) else {
+        return false;
+    };
+    reported
+        .strip_prefix(head)
+        .and_then(|r| r.strip_suffix(tail))
+        .is_some_and(|path| !rel.as_os_str().is_empty() && Path::new(path).ends_with(rel))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A chained point read back from the record (run under
+    /// `target/validation`) matches the same point run under another work
+    /// directory; another point, scale or start does not.
+    #[test]
+    fn a_warm_start_matches_from_any_work_directory() {
+        let work = Path::new("/tmp/other");
+        let start = |dir: &str, scale: f64| Initial::From {
+            dir: PathBuf::from(dir),
+            scale,
+        };
+        let recorded = "from the last frame of target/validation/duct3d_fre/force_1, \
+                        velocities and pressures × 2";
+        assert!(same_start(
+            recorded,
+            &start("/tmp/other/duct3d_fre/force_1", 2.0),
+            work
+        ));
+        assert!(!same_start(
+            recorded,
+            &start("/tmp/other/duct3d_fre/force_2", 2.0),
+            work
+        ));
+        assert!(!same_start(
+            recorded,
+            &start("/tmp/other/duct3d_fre/force_1", 1.5),
+            work
+        ));
+        assert!(!same_start(
+            recorded,
+            &start("/elsewhere/duct3d_fre/force_1", 2.0),
+            work
+        ));
+        assert!(!same_start(recorded, &Initial::Developed, work));
+        let unscaled = "from the last frame of target/validation/a/b";
+        assert!(same_start(unscaled, &start("/tmp/other/a/b", 1.0), work));
+        assert!(!same_start(unscaled, &start("/tmp/other/a/b", 2.0), work));
+        assert!(same_start("rest", &Initial::Rest, work));
+        assert!(!same_start("rest", &Initial::Developed, work));
+    }
 }
