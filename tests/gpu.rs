@@ -287,6 +287,10 @@ const CPU_ONLY: &[(&str, &str)] = &[
         "f64x4_from_fn",
         "the CPU pair loop's packed lanes (physics::real); WGSL has vectors of its own",
     ),
+    (
+        "mirror_fit_add_fields",
+        "MirrorFit::add with the neighbour's (p, u, v, w) already packed (the CPU's fit source packs them once per evaluation); the shader's mirror_fit_add makes the same sums",
+    ),
     ("f64x4_abs", "a lane-wise abs of the CPU's packed lanes"),
     ("f64x4_max", "a lane-wise max of the CPU's packed lanes"),
     (
