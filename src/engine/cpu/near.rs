@@ -17,8 +17,8 @@ use crate::physics::kernel::Kernel;
 
 /// The neighbours of one point within the support 2h, in list order. The
 /// vectors are padded to a multiple of four with copies of the last pair
-/// (the pair loop reads them four at a time, one bounds check per group);
-/// `len` is the pairs' count.
+/// (the pair loop reads them four at a time, without a bounds check per
+/// lane); `len` is the pairs' count.
 #[derive(Default)]
 pub(super) struct Near {
     n: usize,
