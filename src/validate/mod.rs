@@ -628,14 +628,15 @@ fn same_start(reported: &str, start: &Initial, work: &Path) -> bool {
     let Ok(rel) = dir.strip_prefix(work) else {
         return false;
     };
-    // The words around the path: what they read with an empty one.
-    let bare = Initial::From {
-        dir: PathBuf::new(),
+    // The words around the path, from `describe` itself with a marker for
+    // the path.
+    const MARK: &str = "\u{0}";
+    let marked = Initial::From {
+        dir: PathBuf::from(MARK),
         scale: *scale,
     }
     .describe();
-    let head = "from the last frame of ";
-    let Some(tail) = bare.strip_prefix(head) else {
+    let Some((head, tail)) = marked.split_once(MARK) else {
         return false;
     };
     reported
