@@ -8,7 +8,9 @@
 //! step, particle-steps/s, pairs/s per core (pairs within 2h × evaluations ×
 //! steps over the time and the threads) and, on x86-64, the time-stamp
 //! counter's cycles per pair per core (the TSC runs at the nominal clock, not
-//! the boosted one), then the step's wall time by stage. The GPU backend
+//! the boosted one), then the step's wall time by stage and the pair loop's
+//! clusters of four (the fluid in them, their list entries, the share of
+//! the lanes tested that are pairs). The GPU backend
 //! prints particle-steps/s, evaluations per step and pairs/s (its pairs
 //! counted by the CPU backend's lists for the same particles).
 //!
@@ -135,6 +137,16 @@ fn bench(
         rounds(),
     );
     println!("  time by stage: {}", b.stage_times().breakdown());
+    if pairs.clustered > 0 {
+        println!(
+            "  clusters of four: {:.1}% of the fluid, {:.1} list entries per clustered particle \
+             (lanes that are a pair: {:.0}%)",
+            100.0 * pairs.clustered as f64 / fluid,
+            4.0 * pairs.cluster_entries as f64 / pairs.clustered as f64,
+            100.0 * pairs.within as f64 / fluid * pairs.clustered as f64
+                / (4.0 * pairs.cluster_entries as f64),
+        );
+    }
 }
 
 /// The timed rounds per case: CHAN_BENCH_ROUNDS, default 3 (more where

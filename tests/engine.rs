@@ -564,11 +564,14 @@ fn corrected_pressure_term_gives_the_gradient() {
 }
 
 /// The packed pair loop's AVX2 build and its baseline build (`CHAN_NO_AVX2`)
-/// give the same bits: every frame and probe of three short runs that take
-/// all of its paths (2D inlet/outlet with density diffusion and the shift;
-/// 2D DBC walls with the artificial viscosity; a 3D duct with the tensor
-/// laminar term and the corrected pressure term) are byte for byte equal.
-/// On a CPU without AVX2 both runs take the baseline build.
+/// give the same bits, and so do the fluid in clusters of four and every
+/// particle over its own list (`CHAN_NO_CLUSTERS`): every frame and probe of
+/// three short runs that take all of their paths (2D inlet/outlet with
+/// density diffusion and the shift; 2D DBC walls with the artificial
+/// viscosity; a 3D periodic duct, clusters beside the seam that keep their
+/// own lists, with the tensor laminar term and the corrected pressure
+/// term) are byte for byte equal. On a CPU without AVX2 the first two runs
+/// take the baseline build.
 #[test]
 fn packed_loop_builds_give_the_same_bits() {
     let cases = [
@@ -590,33 +593,37 @@ fn packed_loop_builds_give_the_same_bits() {
     for text in cases {
         let dir = tempfile::tempdir().unwrap();
         std::fs::write(dir.path().join("c.chan"), text).unwrap();
-        let run = |out: &str, no_avx2: bool| {
+        let run = |out: &str, env: Option<&str>| {
             let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_chan"));
             cmd.args(["run", "c.chan", "--quiet", "--backend", "cpu", "--out", out])
                 .current_dir(dir.path());
-            if no_avx2 {
-                cmd.env("CHAN_NO_AVX2", "1");
+            if let Some(var) = env {
+                cmd.env(var, "1");
             }
             let o = cmd.output().expect("chan runs");
             assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         };
-        run("a", false);
-        run("b", true);
-        let mut compared = 0;
-        for e in std::fs::read_dir(dir.path().join("a")).unwrap() {
-            let name = e.unwrap().file_name();
-            let n = name.to_string_lossy();
-            if n.ends_with(".vtp") || n.ends_with(".csv") {
-                let a = std::fs::read(dir.path().join("a").join(&name)).unwrap();
-                let b = std::fs::read(dir.path().join("b").join(&name)).unwrap();
-                assert!(
-                    a == b,
-                    "{}: {n} differs between the two builds",
-                    text.lines().next().unwrap()
-                );
-                compared += 1;
+        run("a", None);
+        // The baseline build; every particle over its own list, without
+        // the clusters of four.
+        for (other, var) in [("b", "CHAN_NO_AVX2"), ("c", "CHAN_NO_CLUSTERS")] {
+            run(other, Some(var));
+            let mut compared = 0;
+            for e in std::fs::read_dir(dir.path().join("a")).unwrap() {
+                let name = e.unwrap().file_name();
+                let n = name.to_string_lossy();
+                if n.ends_with(".vtp") || n.ends_with(".csv") {
+                    let a = std::fs::read(dir.path().join("a").join(&name)).unwrap();
+                    let b = std::fs::read(dir.path().join(other).join(&name)).unwrap();
+                    assert!(
+                        a == b,
+                        "{}: {n} differs with {var}",
+                        text.lines().next().unwrap()
+                    );
+                    compared += 1;
+                }
             }
+            assert!(compared >= 4, "{compared} files compared");
         }
-        assert!(compared >= 4, "{compared} files compared");
     }
 }

@@ -222,7 +222,12 @@ fn physics_names() -> (Vec<String>, Vec<String>) {
         let text = std::fs::read_to_string(&path).unwrap();
         let mut owner = module.clone();
         for line in text.lines() {
-            if let Some(rest) = line.strip_prefix("impl ") {
+            if let Some(rest) = line.strip_prefix("impl") {
+                // `impl X`, `impl<T: Real> X<T>`: the type after the generics.
+                let rest = match rest.strip_prefix('<') {
+                    Some(g) => g.split_once("> ").map_or("", |(_, r)| r),
+                    None => rest.trim_start(),
+                };
                 owner = snake(rest.split([' ', '<']).next().unwrap());
             } else if line == "}" {
                 owner = module.clone();
@@ -292,6 +297,23 @@ const CPU_ONLY: &[(&str, &str)] = &[
         "MirrorFit::add with the neighbour's (p, u, v, w) already packed (the CPU's fit source packs them once per evaluation); the shader's mirror_fit_add makes the same sums",
     ),
     ("f64x4_abs", "a lane-wise abs of the CPU's packed lanes"),
+    ("f64x4_sqrt", "a lane-wise square root of the CPU's packed lanes"),
+    (
+        "kernel_inside",
+        "the support test of kernel_w and kernel_grad_factor, apart for the CPU's clusters of four, whose lanes are masked",
+    ),
+    (
+        "kernel_w_inside",
+        "kernel_w past its support test (the CPU's clusters of four mask their lanes instead)",
+    ),
+    (
+        "kernel_grad_factor_inside",
+        "kernel_grad_factor past its support test (the CPU's clusters of four mask their lanes instead)",
+    ),
+    (
+        "gradient_sum_lane",
+        "one lane of the CPU's packed gradient sums (the clusters of four)",
+    ),
     ("f64x4_max", "a lane-wise max of the CPU's packed lanes"),
     (
         "timestep_viscous_limit",

@@ -19,26 +19,50 @@ use super::real::Real;
 /// Accumulates the renormalised density gradient of one particle,
 /// ∇ρᵢ = Mᵢ⁻¹ Σⱼ (ρⱼ − ρᵢ) ∇ᵢWᵢⱼ Vⱼ with Mᵢ = Σⱼ ∇ᵢWᵢⱼ ⊗ (rⱼ − rᵢ) Vⱼ,
 /// exact for a linear field in any neighbourhood that spans the dimension.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct GradientSum {
-    m: [[f64; 3]; 3],
-    g: [f64; 3],
+/// Generic over the number (`Real`): the CPU's clusters sum four particles'
+/// gradients in packed lanes by the same operations.
+#[derive(Debug, Clone, Copy)]
+pub struct GradientSum<T = f64> {
+    m: [[T; 3]; 3],
+    g: [T; 3],
 }
 
-impl GradientSum {
+impl<T: Real> Default for GradientSum<T> {
+    fn default() -> Self {
+        let z = T::splat(0.0);
+        GradientSum {
+            m: [[z; 3]; 3],
+            g: [z; 3],
+        }
+    }
+}
+
+impl<T: Real> GradientSum<T> {
     /// A neighbour j: `grad` = ∇ᵢWᵢⱼ, `rij` = rᵢ − rⱼ, `drho_j_minus_i` =
     /// ρⱼ − ρᵢ, `volume_j` = Vⱼ.
-    #[inline]
-    pub fn add(&mut self, grad: [f64; 3], rij: [f64; 3], drho_j_minus_i: f64, volume_j: f64) {
+    #[inline(always)]
+    pub fn add(&mut self, grad: [T; 3], rij: [T; 3], drho_j_minus_i: T, volume_j: T) {
         for a in 0..3 {
             let ga = grad[a] * volume_j;
-            self.g[a] += ga * drho_j_minus_i;
+            self.g[a] = self.g[a] + ga * drho_j_minus_i;
             for b in 0..3 {
-                self.m[a][b] -= ga * rij[b];
+                self.m[a][b] = self.m[a][b] - ga * rij[b];
             }
         }
     }
+}
 
+impl GradientSum<super::real::F64x4> {
+    /// Lane l's sums.
+    pub fn lane(&self, l: usize) -> GradientSum {
+        GradientSum {
+            m: self.m.map(|row| row.map(|x| x.0[l])),
+            g: self.g.map(|x| x.0[l]),
+        }
+    }
+}
+
+impl GradientSum {
     /// The gradient; zero where the neighbours do not span `dim` directions
     /// (then ψ falls back to Molteni–Colagrossi's ρᵢ − ρⱼ for this particle).
     pub fn finish(&self, dim: usize) -> [f64; 3] {

@@ -1,5 +1,6 @@
 //! Wendland C2 kernel (the paper's "quintic Wendland", eq. 7), support 2h.
 
+use super::real::Real;
 use std::f64::consts::PI;
 
 /// The neighbour grid's cells are 2h + SKIN·h: the skin lets particles move
@@ -50,9 +51,24 @@ impl Kernel {
         if q >= 2.0 {
             return 0.0;
         }
-        let t = 1.0 - 0.5 * q;
+        self.w_inside(r)
+    }
+
+    /// r lies inside the support (the test `w` and `grad_factor` make).
+    #[inline(always)]
+    pub fn inside(&self, r: f64) -> bool {
+        r * self.inv_h < 2.0
+    }
+
+    /// `w` for r inside the support, without the test: the packed pair
+    /// loops evaluate it for lanes whose pairs may lie outside, and mask
+    /// those lanes' terms out (a branch per lane would mispredict).
+    #[inline(always)]
+    pub fn w_inside<T: Real>(&self, r: T) -> T {
+        let q = r * T::splat(self.inv_h);
+        let t = T::splat(1.0) - T::splat(0.5) * q;
         let t2 = t * t;
-        self.alpha * t2 * t2 * (2.0 * q + 1.0)
+        T::splat(self.alpha) * t2 * t2 * (T::splat(2.0) * q + T::splat(1.0))
     }
 
     /// F such that ∇ᵢWᵢⱼ = F · rᵢⱼ (rᵢⱼ = rᵢ − rⱼ):
@@ -63,8 +79,16 @@ impl Kernel {
         if q >= 2.0 {
             return 0.0;
         }
-        let t = 1.0 - 0.5 * q;
-        self.grad_c * t * t * t
+        self.grad_factor_inside(r)
+    }
+
+    /// `grad_factor` for r inside the support, without the test (as
+    /// `w_inside`).
+    #[inline(always)]
+    pub fn grad_factor_inside<T: Real>(&self, r: T) -> T {
+        let q = r * T::splat(self.inv_h);
+        let t = T::splat(1.0) - T::splat(0.5) * q;
+        T::splat(self.grad_c) * t * t * t
     }
 }
 

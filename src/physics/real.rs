@@ -47,6 +47,11 @@ impl F64x4 {
     }
 
     #[inline(always)]
+    pub fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+
+    #[inline(always)]
     pub fn max(self, o: Self) -> Self {
         self.zip(o, f64::max)
     }

@@ -3,10 +3,13 @@
 //! physics term per pair contribution, and the removal of the shift's mean
 //! streamwise part (the GPU's `slab_sum` and `slab_remove`).
 //!
-//! A fluid particle's neighbours are taken four at a time, their terms in
-//! packed lanes (`physics::real::F64x4`), their sums one neighbour after
-//! another, so the results are the one-pair-at-a-time loop's bit for bit;
-//! the loop runs an AVX2 build of itself where the CPU has AVX2.
+//! The fluid in clusters of four (module `clusters`) takes each neighbour
+//! once for its four particles, one particle per packed lane
+//! (`physics::real::F64x4`), each lane summing its own pairs in its own
+//! list's order. A fluid particle outside a cluster takes its neighbours
+//! four at a time, their terms in packed lanes and their sums one neighbour
+//! after another. Both are the one-pair-at-a-time loop's results bit for
+//! bit, and run an AVX2 build of themselves where the CPU has AVX2.
 //!
 //! A fluid particle's wall neighbours are summed in the same loop as its
 //! fluid neighbours, in the cell-sorted order: a separate wall loop would
@@ -14,6 +17,7 @@
 //! particle's own density rate is its own function.
 
 use super::buffers::is_buffer;
+use super::clusters::Lanes;
 use super::near::Near;
 use super::{CpuBackend, Limits};
 use crate::case::{PressureGradient, ViscosityModel, WallModel};
@@ -401,6 +405,225 @@ impl Interaction<'_> {
     }
 }
 
+/// A cluster's sums over its neighbours, lane l for member l (as `Sums`).
+#[derive(Clone, Copy, Default)]
+struct LaneSums {
+    dr: F64x4,
+    diff: F64x4,
+    lap_norm: F64x4,
+    mw: F64x4,
+    mu_max: F64x4,
+    a: [F64x4; 3],
+    visc: [F64x4; 3],
+    sh: [F64x4; 3],
+}
+
+/// What a cluster's pass gives each of its four particles.
+#[derive(Clone, Copy, Default)]
+struct ClusterOut {
+    acc: [[f64; 3]; 4],
+    ddrho: [f64; 4],
+    shift: [[f64; 3]; 4],
+    sum: [f64; 4],
+    force: [f64; 4],
+    mu: [f64; 4],
+}
+
+impl Interaction<'_> {
+    /// Continuity and momentum for a cluster's four fluid particles over
+    /// the union of their lists (`clusters`): the AVX2 build where the CPU
+    /// has it.
+    #[inline]
+    fn cluster<const D: usize>(&self, near: &mut Lanes, m: [u32; 4], list: &[u32]) -> ClusterOut {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2.
+            return unsafe { self.cluster_avx2::<D>(near, m, list) };
+        }
+        self.cluster_packed::<D>(near, m, list)
+    }
+
+    /// `cluster_packed` compiled with AVX2 (no FMA: the same roundings).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn cluster_avx2<const D: usize>(
+        &self,
+        near: &mut Lanes,
+        m: [u32; 4],
+        list: &[u32],
+    ) -> ClusterOut {
+        self.cluster_packed::<D>(near, m, list)
+    }
+
+    /// `fluid_packed`'s sums with the lanes turned round: lane l is member
+    /// l, each neighbour is broadcast to all four, and a lane adds only its
+    /// own pairs (within its support, not itself), in the union's index
+    /// order, which is its own list's. Every operation of a pair is the one
+    /// `pairs` does for it, so each lane's sums are that loop's bit for bit.
+    #[inline(always)]
+    fn cluster_packed<const D: usize>(
+        &self,
+        near: &mut Lanes,
+        m: [u32; 4],
+        list: &[u32],
+    ) -> ClusterOut {
+        let s = F64x4::splat;
+        let kernel = self.kernel;
+        let h = kernel.h;
+        let pi: [&Props; 4] = m.map(|i| &self.props[i as usize]);
+        let v_i: [F64x4; 3] = [0, 1, 2].map(|c| lane(&pi, |p| p.v[c]));
+        let rho_i = lane(&pi, |p| p.rho);
+        let inv_rho_i = lane(&pi, |p| p.inv_rho);
+        let vol_i = lane(&pi, |p| p.vol);
+        let p_i = lane(&pi, |p| p.p);
+        let p_over_i = p_i * inv_rho_i;
+        let drho_i = lane(&pi, |p| p.drho);
+        let grad_i: [F64x4; 3] = [0, 1, 2].map(|c| lane(&pi, |p| p.grad[c]));
+        let zero = s(0.0);
+        let mut sums = LaneSums::default();
+        let mut moments = (self.viscous == ViscosityModel::LaminarTensor)
+            .then(|| [viscosity::LaplacianMoments::default(); 4]);
+        let mut pressure = (self.pressure == PressureGradient::Corrected)
+            .then(|| [(momentum::GradientMoments::default(), [0.0f64; 3]); 4]);
+        near.gather::<D>(&kernel, self.pos, m, list, self.pb > 0.0, |_| true);
+        for k in 0..near.len() {
+            let (j, d, r2, f, mask) = (near.j[k], near.d[k], near.r2[k], near.f[k], near.mask[k]);
+            let pj = &self.props[j as usize];
+            let vol_j = s(pj.vol);
+            let m_j = s(pj.m);
+            let rho_j = s(pj.rho);
+            let inv_rho_j = s(pj.inv_rho);
+            // The prescribed wall velocity (0) in continuity.
+            let mut vij_d = zero;
+            let mut vv = [zero; 3];
+            let mut vv_d = zero;
+            for c in 0..D {
+                vij_d = vij_d + (v_i[c] - s(pj.v[c])) * d[c];
+                vv[c] = v_i[c] - s(pj.vv[c]);
+                vv_d = vv_d + vv[c] * d[c];
+            }
+            sums.dr = sums.dr + continuity::rate(vol_j, vij_d * f);
+            if self.pb > 0.0 {
+                let w = near.w[k];
+                let ws = shifting::pair(vol_i, vol_j, f);
+                for c in 0..D {
+                    sums.sh[c] = sums.sh[c] + ws * d[c];
+                }
+                sums.mw = sums.mw + m_j * w;
+            }
+            let r2e = r2 + s(self.eta2);
+            let rho_sum = rho_i + rho_j;
+            let inv_den = s(1.0) / (rho_sum * r2e);
+            let inv_r2e = inv_den * rho_sum;
+            // Fluid–fluid pairs only (as in `pairs`).
+            if self.dhc > 0.0 && !pj.wall && !pj.buffer {
+                let grad_j = [s(pj.grad[0]), s(pj.grad[1]), s(pj.grad[2])];
+                let psi = diffusion::psi(drho_i - s(pj.drho), grad_i, grad_j, d);
+                let t = diffusion::rate(s(self.dhc), psi, f * r2, r2e, vol_j);
+                sums.diff = sums.diff + t;
+            }
+            let d_of = |l: usize| [d[0].0[l], d[1].0[l], d[2].0[l]];
+            let p_j = s(pj.p);
+            let sp = match pressure.as_mut() {
+                Some(pr) => {
+                    let sd = momentum::pressure_difference(vol_j, p_i, p_j, inv_rho_i, f);
+                    for l in mask.lanes() {
+                        pr[l].0.add::<D>(pj.vol, f.0[l], d_of(l));
+                        for c in 0..D {
+                            pr[l].1[c] += sd.0[l] * d[c].0[l];
+                        }
+                    }
+                    zero
+                }
+                None => momentum::pressure_split(
+                    m_j,
+                    p_over_i,
+                    p_j * inv_rho_j,
+                    inv_rho_i,
+                    inv_rho_j,
+                    f,
+                ),
+            };
+            match self.viscous {
+                ViscosityModel::Laminar | ViscosityModel::LaminarTensor => {
+                    let k = viscosity::laminar(m_j, s(self.nu), f * r2, inv_den);
+                    let ln = viscosity::laplacian_norm(vol_j, f, r2, inv_r2e);
+                    sums.lap_norm = sums.lap_norm + ln;
+                    if let Some(mo) = moments.as_mut() {
+                        for l in mask.lanes() {
+                            let vv_l = [vv[0].0[l], vv[1].0[l], vv[2].0[l]];
+                            mo[l].add::<D>(ln.0[l], d_of(l), r2.0[l], k.0[l], vv_l);
+                        }
+                    }
+                    for c in 0..D {
+                        sums.a[c] = sums.a[c] + sp * d[c];
+                        sums.visc[c] = sums.visc[c] + k * vv[c];
+                    }
+                }
+                ViscosityModel::Artificial { alpha } => {
+                    for l in mask.lanes() {
+                        let sv = viscosity::artificial(
+                            pj.m, alpha, self.c0, h, vv_d.0[l], r2e.0[l], pi[l].rho, pj.rho, f.0[l],
+                        );
+                        for c in 0..D {
+                            sums.a[c].0[l] += (sp.0[l] + sv) * d[c].0[l];
+                        }
+                    }
+                }
+            }
+            let mu = (s(h) * vv_d * inv_r2e).abs();
+            // A masked lane's 0 changes no maximum (they are ≥ 0).
+            sums.mu_max = sums.mu_max.max(mask.keep(mu));
+        }
+        self.finish_lanes::<D>(&pi, &sums, moments.as_ref(), pressure.as_ref())
+    }
+
+    /// Each lane of a cluster finished as `fluid_packed` finishes its
+    /// particle. Not inlined: the lane-by-lane reads here made the compiler
+    /// keep the loop's sums in a transposed order, shuffled at every
+    /// neighbour.
+    #[inline(never)]
+    fn finish_lanes<const D: usize>(
+        &self,
+        pi: &[&Props; 4],
+        sums: &LaneSums,
+        moments: Option<&[viscosity::LaplacianMoments; 4]>,
+        pressure: Option<&[(momentum::GradientMoments, [f64; 3]); 4]>,
+    ) -> ClusterOut {
+        // Each lane finished as `fluid_packed` finishes its particle.
+        let mut out = ClusterOut::default();
+        for l in 0..4 {
+            let p = pi[l];
+            out.ddrho[l] = density_rate(p.rho, sums.dr.0[l], sums.diff.0[l]);
+            let scale = viscosity::renormalisation(sums.lap_norm.0[l], D);
+            let fixed = moments.and_then(|mo| mo[l].finish(D));
+            let mut acc = [sums.a[0].0[l], sums.a[1].0[l], sums.a[2].0[l]];
+            if let Some(pr) = pressure {
+                let (mm, ap) = pr[l];
+                let ap = mm.correct(ap, D).unwrap_or(ap);
+                for c in 0..D {
+                    acc[c] += ap[c];
+                }
+            }
+            for c in 0..3 {
+                acc[c] += self.g[c] + fixed.map_or(sums.visc[c].0[l] * scale, |v| v[c]);
+            }
+            out.acc[l] = acc;
+            if self.pb > 0.0 {
+                out.shift[l] = shifting::acceleration(
+                    self.pb,
+                    p.m,
+                    [sums.sh[0].0[l], sums.sh[1].0[l], sums.sh[2].0[l]],
+                );
+                out.sum[l] = sums.mw.0[l];
+            }
+            out.force[l] = (acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]).sqrt();
+            out.mu[l] = sums.mu_max.0[l];
+        }
+        out
+    }
+}
+
 /// A fluid particle's gathered pairs, each field cut to the same padded
 /// length (`w` empty with shifting off).
 struct Groups<'a> {
@@ -509,12 +732,38 @@ impl CpuBackend {
             #[cfg(target_arch = "x86_64")]
             avx2: super::use_avx2(),
         };
+        let dim = prm.dim;
+        // The clusters' particles first, four lanes at a time; the rest
+        // (walls, buffers, fluid outside a cluster) one by one below.
+        let clusters = &self.clusters;
+        let use_clusters = super::use_clusters();
+        let outs: Vec<ClusterOut> = if use_clusters {
+            self.pool.install(|| {
+                clusters
+                    .members
+                    .par_iter()
+                    .enumerate()
+                    .map_init(Lanes::default, |near, (k, &m)| {
+                        if dim == 2 {
+                            cx.cluster::<2>(near, m, clusters.list(k))
+                        } else {
+                            cx.cluster::<3>(near, m, clusters.list(k))
+                        }
+                    })
+                    .collect()
+            })
+        } else {
+            Vec::new()
+        };
+        // A member that is no longer fluid (a role change since the lists)
+        // takes the one-by-one path, which knows what it is now.
+        let in_cluster =
+            |i: usize| use_clusters && clusters.clustered[i] && !props[i].wall && !props[i].buffer;
         let acc = &mut self.acc;
         let ddrho = &mut self.ddrho;
         let shift = &mut self.shift;
         let wsum = &mut self.wsum;
-        let dim = prm.dim;
-        self.pool.install(|| {
+        let limits = self.pool.install(|| {
             acc.par_iter_mut()
                 .zip(ddrho.par_iter_mut())
                 .zip(shift.par_iter_mut())
@@ -523,7 +772,9 @@ impl CpuBackend {
                 .map_init(
                     Near::default,
                     |near, (i, (((acc_i, ddrho_i), shift_i), sum_i))| {
-                        if dim == 2 {
+                        if in_cluster(i) {
+                            Limits::default()
+                        } else if dim == 2 {
                             cx.particle::<2>(i, near, acc_i, ddrho_i, shift_i, sum_i)
                         } else {
                             cx.particle::<3>(i, near, acc_i, ddrho_i, shift_i, sum_i)
@@ -534,7 +785,22 @@ impl CpuBackend {
                     force: x.force.max(y.force),
                     mu: x.mu.max(y.mu),
                 })
-        })
+        });
+        let mut limits = limits;
+        for (m, o) in clusters.members.iter().zip(&outs) {
+            for (l, &i) in m.iter().enumerate() {
+                let i = i as usize;
+                if in_cluster(i) {
+                    acc[i] = o.acc[l];
+                    ddrho[i] = o.ddrho[l];
+                    shift[i] = o.shift[l];
+                    wsum[i] = o.sum[l];
+                    limits.force = limits.force.max(o.force[l]);
+                    limits.mu = limits.mu.max(o.mu[l]);
+                }
+            }
+        }
+        limits
     }
 
     /// Shifting on: remove the shift's mass-weighted mean streamwise part

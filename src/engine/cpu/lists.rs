@@ -81,6 +81,15 @@ impl CpuBackend {
                         .any(|&j| kind[j as usize] != Kind::Wall)
             })
             .collect();
+        self.clusters = super::clusters::Clusters::build(
+            pos,
+            kind,
+            &start,
+            &list,
+            self.domain.periodic_x.map(|(x0, x1)| x1 - x0),
+            self.grid.origin(),
+            self.domain.dp,
+        );
         self.nbr_start = start;
         self.nbr = list;
         let noslip = self.params.wall == WallModel::NoSlip;

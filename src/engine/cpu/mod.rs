@@ -9,11 +9,14 @@
 //! evaluation `eos`, `buffer_fits`, `wall_fits`, `gradients` (module
 //! `stages`) and `interaction` (module `interaction`); module `integrate`
 //! steps with the rates, module `buffers` changes the roles at the inlet
-//! and outlet planes. Every sum over neighbours starts from module `near`'s
-//! gathered pairs; module `timing` keeps the wall time of each stage.
+//! and outlet planes. Every sum over neighbours starts from gathered pairs:
+//! module `near`'s for one point, module `clusters`' for four fluid
+//! particles side by side (the pair loop and the density gradients); module
+//! `timing` keeps the wall time of each stage.
 
 mod buffers;
 mod checkpoint;
+mod clusters;
 mod integrate;
 mod interaction;
 mod lists;
@@ -79,6 +82,9 @@ pub struct CpuBackend {
     /// (no-slip) and of each buffer particle's mirror across its plane.
     mirror_start: Vec<u32>,
     mirror_nbr: Vec<u32>,
+    /// The fluid in clusters of four for the pair loop, with the union of
+    /// their lists (module `clusters`).
+    clusters: clusters::Clusters,
     /// Inlet/outlet buffers, when the case has them.
     buffers: Option<Buffers>,
     /// A role change created or removed particles: re-sort before the next step.
@@ -108,6 +114,10 @@ pub struct PairCounts {
     /// Fluid particles listed around the no-slip walls' mirror points and
     /// the buffers' mirrors (the wall fits' sums).
     pub fits: u64,
+    /// Fluid particles in the pair loop's clusters of four, and the
+    /// entries of their clusters' lists (each tested in four lanes).
+    pub clustered: u64,
+    pub cluster_entries: u64,
 }
 
 /// Maximum over the rates, for the time step.
@@ -184,6 +194,7 @@ impl CpuBackend {
             active_wall: Vec::new(),
             mirror_start: Vec::new(),
             mirror_nbr: Vec::new(),
+            clusters: clusters::Clusters::default(),
             buffers: None,
             dirty: false,
             pressure_stale: true,
@@ -223,6 +234,8 @@ impl CpuBackend {
             listed: 0,
             within: 0,
             fits: self.mirror_nbr.len() as u64,
+            clustered: 4 * self.clusters.members.len() as u64,
+            cluster_entries: self.clusters.entries() as u64,
         };
         // The pair loop's own gather, so the count is what it computes.
         let mut near = near::Near::default();
@@ -352,6 +365,14 @@ impl Backend for CpuBackend {
 /// (which runs the baseline builds, to check that the two give the same
 /// bits, or to rule the builds out of a problem).
 #[cfg(target_arch = "x86_64")]
+/// The pair loop takes the fluid in clusters of four (module `clusters`);
+/// `CHAN_NO_CLUSTERS=1` runs every particle over its own list instead (the
+/// same bits, for comparing the two).
+fn use_clusters() -> bool {
+    static CLUSTERS: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *CLUSTERS.get_or_init(|| std::env::var_os("CHAN_NO_CLUSTERS").is_none())
+}
+
 fn use_avx2() -> bool {
     static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *AVX2.get_or_init(|| {

@@ -2,6 +2,7 @@
 //! backend's entry points: `eos`, `buffer_fits`, `wall_fits`, `gradients`.
 
 use super::buffers::{is_buffer, plane_mirror};
+use super::clusters::Lanes;
 use super::near::Near;
 use super::CpuBackend;
 use crate::case::WallModel;
@@ -10,7 +11,7 @@ use crate::geometry::Kind;
 use crate::physics::boundary::MirrorFit;
 use crate::physics::diffusion;
 use crate::physics::kernel::Kernel;
-use crate::physics::real::F64x4;
+use crate::physics::real::{F64x4, Real};
 use rayon::prelude::*;
 
 /// What a fit at a mirror point reads: the particles' state and the kernel.
@@ -222,6 +223,10 @@ impl CpuBackend {
         let (grid, kernel, dim, rho0) = (&self.grid, prm.kernel, prm.dim, prm.eos.rho0);
         let (pos, drho, mass, kind) = (&s.pos, &s.drho, &s.mass, &s.kind);
         let (start, list) = (&self.nbr_start, &self.nbr);
+        let clusters = &self.clusters;
+        let use_clusters = super::use_clusters();
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = super::use_avx2();
         self.pool.install(|| {
             // Each neighbour's volume once, not once per pair (a division).
             let vol: Vec<f64> = mass
@@ -229,10 +234,36 @@ impl CpuBackend {
                 .zip(drho.par_iter())
                 .map(|(&m, &d)| m / (rho0 + d))
                 .collect();
-            (0..pos.len())
+            let src = GradientSource {
+                kernel,
+                dim,
+                pos,
+                drho,
+                kind,
+                vol: &vol,
+            };
+            // The clusters' particles four lanes at a time, the rest below.
+            let lanes: Vec<[[f64; 3]; 4]> = if use_clusters {
+                clusters
+                    .members
+                    .par_iter()
+                    .enumerate()
+                    .map_init(Lanes::default, |ln, (k, &m)| {
+                        #[cfg(target_arch = "x86_64")]
+                        if avx2 {
+                            // SAFETY: `avx2` is set only where the CPU reports AVX2.
+                            return unsafe { src.cluster_avx2(ln, m, clusters.list(k)) };
+                        }
+                        src.cluster(ln, m, clusters.list(k))
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            let mut out: Vec<[f64; 3]> = (0..pos.len())
                 .into_par_iter()
                 .map_init(Near::default, |near, i| {
-                    if kind[i] != Kind::Fluid {
+                    if kind[i] != Kind::Fluid || (use_clusters && clusters.clustered[i]) {
                         return [0.0; 3];
                     }
                     let list = &list[start[i] as usize..start[i + 1] as usize];
@@ -245,7 +276,60 @@ impl CpuBackend {
                     }
                     g.finish(dim)
                 })
-                .collect()
+                .collect();
+            for (m, g) in clusters.members.iter().zip(&lanes) {
+                for (l, &i) in m.iter().enumerate() {
+                    // A member no longer fluid keeps its 0.
+                    if kind[i as usize] == Kind::Fluid {
+                        out[i as usize] = g[l];
+                    }
+                }
+            }
+            out
         })
+    }
+}
+
+/// What the density gradients read.
+struct GradientSource<'a> {
+    kernel: Kernel,
+    dim: usize,
+    pos: &'a [[f64; 3]],
+    drho: &'a [f64],
+    kind: &'a [Kind],
+    vol: &'a [f64],
+}
+
+impl GradientSource<'_> {
+    /// `cluster` compiled with AVX2 (no FMA: the same roundings).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn cluster_avx2(&self, ln: &mut Lanes, m: [u32; 4], list: &[u32]) -> [[f64; 3]; 4] {
+        self.cluster(ln, m, list)
+    }
+
+    /// The gradients of a cluster's four particles (module `clusters`),
+    /// each lane summing its own fluid neighbours in its own list's order
+    /// by the operations the one-particle loop does: the same bits.
+    #[inline(always)]
+    fn cluster(&self, ln: &mut Lanes, m: [u32; 4], list: &[u32]) -> [[f64; 3]; 4] {
+        let s = F64x4::splat;
+        let (pos, drho, kind, vol) = (self.pos, self.drho, self.kind, self.vol);
+        let drho_i = F64x4::from_fn(|l| drho[m[l] as usize]);
+        ln.gather::<3>(&self.kernel, pos, m, list, false, |j| {
+            kind[j] == Kind::Fluid
+        });
+        let mut g = diffusion::GradientSum::<F64x4>::default();
+        for k in 0..ln.len() {
+            // A lane the entry is no pair of has F = 0 and adds zeros.
+            let (j, d, f) = (ln.j[k] as usize, ln.d[k], ln.f[k]);
+            g.add(
+                [f * d[0], f * d[1], f * d[2]],
+                d,
+                s(drho[j]) - drho_i,
+                s(vol[j]),
+            );
+        }
+        std::array::from_fn(|l| g.lane(l).finish(self.dim))
     }
 }
