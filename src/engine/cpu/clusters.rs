@@ -1,6 +1,6 @@
-//! Clusters of four fluid particles for the pair loop: four consecutive
-//! fluid particles of the cell-sorted order, and the union of their
-//! neighbour lists, built with the lists.
+//! Clusters of four fluid particles for the pair loop and the density
+//! gradients: four fluid particles close together (consecutive in Morton
+//! order), and the union of their neighbour lists, built with the lists.
 //!
 //! The pair loop takes a cluster's four particles as the four lanes and its
 //! neighbours one at a time, each broadcast to every lane: a neighbour's
@@ -22,7 +22,8 @@ use rayon::prelude::*;
 /// The clusters of one list build.
 #[derive(Default)]
 pub(super) struct Clusters {
-    /// The four fluid particles of each cluster, in sorted order.
+    /// The four fluid particles of each cluster (consecutive in Morton
+    /// order, not in the arrays' order).
     pub(super) members: Vec<[u32; 4]>,
     /// The union of the members' lists, in index order (CSR).
     start: Vec<u32>,
@@ -47,9 +48,8 @@ impl Clusters {
     ) -> Self {
         let list = |i: u32| &nbr[start[i as usize] as usize..start[i as usize + 1] as usize];
         // Four fluid particles close together make a cluster whose union
-        // is little more than each one's list: the fluid in Morton order of
-        // cells one spacing wide (four consecutive in it are mostly a 2 × 2
-        // block of the lattice).
+        // is little more than each one's list: the fluid in Morton order
+        // (four consecutive in it are mostly a 2 × 2 block of the lattice).
         let mut fluid: Vec<(u64, u32)> = (0..pos.len() as u32)
             .filter(|&i| kind[i as usize] == Kind::Fluid)
             .map(|i| (morton(pos[i as usize], origin, dp), i))
@@ -245,8 +245,9 @@ impl Mask {
     }
 }
 
-/// The Morton (Z-order) key of the lattice cell of spacing `dp` that holds
-/// `p`: 21 bits per axis, interleaved.
+/// The Morton (Z-order) key of `p` on cells a quarter of the spacing `dp`
+/// wide (one particle per cell, whatever the lattice's offset from
+/// `origin`): 21 bits per axis, interleaved.
 fn morton(p: [f64; 3], origin: [f64; 3], dp: f64) -> u64 {
     fn spread(v: u64) -> u64 {
         let mut x = v & 0x1f_ffff;
