@@ -238,6 +238,18 @@ impl Interaction<'_> {
         if k0 < n {
             self.pairs::<D>(pi, &g, k0, n - k0, &mut sums);
         }
+        let f = self.finish::<D>(pi, sums);
+        *acc_i = f.acc;
+        *ddrho_i = f.ddrho;
+        *shift_i = f.shift;
+        *sum_i = f.sum;
+        f.limits
+    }
+
+    /// A fluid particle's rates from its sums over its neighbours (the
+    /// one-particle loop's and a cluster's lane alike).
+    #[inline(always)]
+    fn finish<const D: usize>(&self, pi: &Props, sums: Sums) -> Finished {
         let Sums {
             mut a,
             visc,
@@ -251,7 +263,7 @@ impl Interaction<'_> {
             mw,
         } = sums;
         let mu_max = mu_max.0.into_iter().fold(0.0f64, f64::max);
-        *ddrho_i = density_rate(pi.rho, dr, diff);
+        let ddrho = density_rate(pi.rho, dr, diff);
         // The tensor form where its moments are well conditioned, else
         // (a particle with few neighbours) the trace's.
         let scale = viscosity::renormalisation(lap_norm, D);
@@ -266,14 +278,20 @@ impl Interaction<'_> {
         for c in 0..3 {
             a[c] += self.g[c] + fixed.map_or(visc[c] * scale, |v| v[c]);
         }
-        *acc_i = a;
-        if self.pb > 0.0 {
-            *shift_i = shifting::acceleration(self.pb, pi.m, sh);
-            *sum_i = mw;
-        }
-        Limits {
-            force: (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt(),
-            mu: mu_max,
+        let (shift, sum) = if self.pb > 0.0 {
+            (shifting::acceleration(self.pb, pi.m, sh), mw)
+        } else {
+            ([0.0; 3], 0.0)
+        };
+        Finished {
+            acc: a,
+            ddrho,
+            shift,
+            sum,
+            limits: Limits {
+                force: (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt(),
+                mu: mu_max,
+            },
         }
     }
 
@@ -579,7 +597,7 @@ impl Interaction<'_> {
     }
 
     /// Each lane of a cluster finished as `fluid_packed` finishes its
-    /// particle. Not inlined: the lane-by-lane reads here made the compiler
+    /// particle (`finish`). Not inlined: the lane-by-lane reads here made the compiler
     /// keep the loop's sums in a transposed order, shuffled at every
     /// neighbour.
     #[inline(never)]
@@ -590,35 +608,31 @@ impl Interaction<'_> {
         moments: Option<&[viscosity::LaplacianMoments; 4]>,
         pressure: Option<&[(momentum::GradientMoments, [f64; 3]); 4]>,
     ) -> ClusterOut {
-        // Each lane finished as `fluid_packed` finishes its particle.
         let mut out = ClusterOut::default();
         for l in 0..4 {
-            let p = pi[l];
-            out.ddrho[l] = density_rate(p.rho, sums.dr.0[l], sums.diff.0[l]);
-            let scale = viscosity::renormalisation(sums.lap_norm.0[l], D);
-            let fixed = moments.and_then(|mo| mo[l].finish(D));
-            let mut acc = [sums.a[0].0[l], sums.a[1].0[l], sums.a[2].0[l]];
-            if let Some(pr) = pressure {
-                let (mm, ap) = pr[l];
-                let ap = mm.correct(ap, D).unwrap_or(ap);
-                for c in 0..D {
-                    acc[c] += ap[c];
-                }
-            }
-            for c in 0..3 {
-                acc[c] += self.g[c] + fixed.map_or(sums.visc[c].0[l] * scale, |v| v[c]);
-            }
-            out.acc[l] = acc;
-            if self.pb > 0.0 {
-                out.shift[l] = shifting::acceleration(
-                    self.pb,
-                    p.m,
-                    [sums.sh[0].0[l], sums.sh[1].0[l], sums.sh[2].0[l]],
-                );
-                out.sum[l] = sums.mw.0[l];
-            }
-            out.force[l] = (acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]).sqrt();
-            out.mu[l] = sums.mu_max.0[l];
+            let lane3 = |v: &[F64x4; 3]| [v[0].0[l], v[1].0[l], v[2].0[l]];
+            let f = self.finish::<D>(
+                pi[l],
+                Sums {
+                    a: lane3(&sums.a),
+                    visc: lane3(&sums.visc),
+                    lap_norm: sums.lap_norm.0[l],
+                    moments: moments.map(|mo| mo[l]),
+                    pressure: pressure.map(|pr| pr[l]),
+                    dr: sums.dr.0[l],
+                    diff: sums.diff.0[l],
+                    // The lane's maximum (≥ 0) and zeros: the same fold.
+                    mu_max: F64x4([sums.mu_max.0[l], 0.0, 0.0, 0.0]),
+                    sh: lane3(&sums.sh),
+                    mw: sums.mw.0[l],
+                },
+            );
+            out.acc[l] = f.acc;
+            out.ddrho[l] = f.ddrho;
+            out.shift[l] = f.shift;
+            out.sum[l] = f.sum;
+            out.force[l] = f.limits.force;
+            out.mu[l] = f.limits.mu;
         }
         out
     }
@@ -632,6 +646,15 @@ struct Groups<'a> {
     r2: &'a [f64],
     f: &'a [f64],
     w: &'a [f64],
+}
+
+/// A fluid particle's rates (`Interaction::finish`).
+struct Finished {
+    acc: [f64; 3],
+    ddrho: f64,
+    shift: [f64; 3],
+    sum: f64,
+    limits: Limits,
 }
 
 /// A fluid particle's sums over its neighbours.
