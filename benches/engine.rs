@@ -22,7 +22,9 @@
 //! `expansion3d` the 3D sudden expansion with its inlet and outlet at 10
 //! across (the validation's spacing; also prints the simulated time a step
 //! covers, to size a run); `big` the 33-across duct ten times longer (2M
-//! particles). No CHAN_BENCH runs `2d` and `3d`. CHAN_BENCH_ROUNDS sets the
+//! particles); `case:FILE` any case file as written (e.g.
+//! `case:examples/expansion2d.chan`, 200 steps a round). No CHAN_BENCH runs
+//! `2d` and `3d`. CHAN_BENCH_ROUNDS sets the
 //! timed rounds (default 3; the best is kept) and CHAN_BENCH_STEPS the steps
 //! per round (default the case's).
 
@@ -240,6 +242,10 @@ fn main() {
             1,
             threads,
         );
+    }
+    if let Some(path) = only.strip_prefix("case:") {
+        let (c, set) = case(path, &|_| {});
+        bench(path, &c, &set, 200, threads);
     }
     if only == "expansion3d" {
         let (c, set) = at_spacing("examples/expansion3d.chan", 4.925e-5);

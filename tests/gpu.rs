@@ -1216,7 +1216,11 @@ fn density_gradient_matches_physics() {
                     let drho = (-(slope[0] * rij[0] + slope[1] * rij[1] + slope[2] * rij[2])) as f32
                         as f64;
                     let vol = (x.next(0.9, 1.1) * t.params.dp * t.params.dp) as f32 as f64;
-                    sum.add(grad, rij, drho, vol);
+                    if dim == 2 {
+                        sum.add::<2>(grad, rij, drho, vol);
+                    } else {
+                        sum.add::<3>(grad, rij, drho, vol);
+                    }
                     for a in 0..3 {
                         g_sum[a] += grad[a] * vol * drho;
                         g_abs[a] += (grad[a] * vol * drho).abs();

@@ -39,13 +39,20 @@ impl<T: Real> Default for GradientSum<T> {
 
 impl<T: Real> GradientSum<T> {
     /// A neighbour j: `grad` = ∇ᵢWᵢⱼ, `rij` = rᵢ − rⱼ, `drho_j_minus_i` =
-    /// ρⱼ − ρᵢ, `volume_j` = Vⱼ.
+    /// ρⱼ − ρᵢ, `volume_j` = Vⱼ; the first D components only (in 2D the
+    /// third's would be zeros, which `finish(2)` does not read).
     #[inline(always)]
-    pub fn add(&mut self, grad: [T; 3], rij: [T; 3], drho_j_minus_i: T, volume_j: T) {
-        for a in 0..3 {
+    pub fn add<const D: usize>(
+        &mut self,
+        grad: [T; 3],
+        rij: [T; 3],
+        drho_j_minus_i: T,
+        volume_j: T,
+    ) {
+        for a in 0..D {
             let ga = grad[a] * volume_j;
             self.g[a] = self.g[a] + ga * drho_j_minus_i;
-            for b in 0..3 {
+            for b in 0..D {
                 self.m[a][b] = self.m[a][b] - ga * rij[b];
             }
         }
@@ -130,7 +137,7 @@ mod tests {
                 let r = (rij[0] * rij[0] + rij[1] * rij[1]).sqrt();
                 if r > 0.0 && r < 2.0 * h {
                     let f = k.grad_factor(r);
-                    g.add(
+                    g.add::<2>(
                         [f * rij[0], f * rij[1], 0.0],
                         rij,
                         rho(xj, yj) - rho(x, y),
@@ -215,7 +222,7 @@ mod tests {
                     if r > 0.0 && r < 2.0 * h {
                         let f = k.grad_factor(r);
                         let rho = 2.0 * rj[0] - rj[1] + 0.5 * rj[2];
-                        g.add([f * rij[0], f * rij[1], f * rij[2]], rij, rho, 1.0);
+                        g.add::<3>([f * rij[0], f * rij[1], f * rij[2]], rij, rho, 1.0);
                     }
                 }
             }

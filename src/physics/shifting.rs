@@ -83,7 +83,9 @@ impl Slabs {
     #[inline]
     pub fn at(&self, x: f64) -> (usize, f64) {
         let u = (x - self.origin) / self.width - 0.5;
-        let b = u.floor().clamp(0.0, (self.n - 2) as f64);
+        // Truncation is the floor wherever the clamp keeps it (u ≥ 0), and
+        // inlines where `floor` is a call (x86-64 without SSE4.1).
+        let b = (u as i64 as f64).clamp(0.0, (self.n - 2) as f64);
         (b as usize, (u - b).clamp(0.0, 1.0))
     }
 
@@ -101,15 +103,21 @@ impl Slabs {
     ) {
         use rayon::prelude::*;
         const CHUNK: usize = 8192;
+        // Each fluid particle's slab and weight, once (a division each);
+        // None for the rest.
+        let at: Vec<Option<(usize, f64)>> = (0..m.len())
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map(|i| fluid(i).then(|| self.at(x(i))))
+            .collect();
         let sh: &[[f64; 3]] = shift;
         // Each chunk's sums over the slabs it touches (from its first one).
-        let parts: Vec<(usize, Vec<[f64; 2]>)> = (0..m.len().div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let range = c * CHUNK..((c + 1) * CHUNK).min(m.len());
+        let parts: Vec<(usize, Vec<[f64; 2]>)> = at
+            .par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, at)| {
                 let (mut lo, mut hi) = (usize::MAX, 0);
-                for i in range.clone().filter(|&i| fluid(i)) {
-                    let b = self.at(x(i)).0;
+                for &(b, _) in at.iter().flatten() {
                     lo = lo.min(b);
                     hi = hi.max(b + 1);
                 }
@@ -117,8 +125,9 @@ impl Slabs {
                     return (0, Vec::new());
                 }
                 let mut sum = vec![[0.0f64; 2]; hi - lo + 1];
-                for i in range.filter(|&i| fluid(i)) {
-                    let (b, f) = self.at(x(i));
+                for (k, a) in at.iter().enumerate() {
+                    let Some((b, f)) = *a else { continue };
+                    let i = c * CHUNK + k;
                     for (j, w) in [(b - lo, 1.0 - f), (b + 1 - lo, f)] {
                         sum[j][0] += w * m[i] * sh[i][0];
                         sum[j][1] += w * m[i];
@@ -138,12 +147,15 @@ impl Slabs {
             .iter()
             .map(|s| if s[1] > 0.0 { s[0] / s[1] } else { 0.0 })
             .collect();
-        shift.par_iter_mut().enumerate().for_each(|(i, s)| {
-            if fluid(i) {
-                let (b, f) = self.at(x(i));
-                s[0] -= (1.0 - f) * mean[b] + f * mean[b + 1];
-            }
-        });
+        shift
+            .par_iter_mut()
+            .zip(at.par_iter())
+            .with_min_len(CHUNK)
+            .for_each(|(s, a)| {
+                if let Some((b, f)) = *a {
+                    s[0] -= (1.0 - f) * mean[b] + f * mean[b + 1];
+                }
+            });
     }
 }
 

@@ -162,9 +162,9 @@ impl Lanes {
         );
         let mut k = 0;
         for &j in list {
-            if !keep(j as usize) {
-                continue;
-            }
+            // Stored in any case and kept by advancing k: no branch on
+            // `keep` (walls interleave with the fluid in the union).
+            let kept = keep(j as usize);
             let xj = pos[j as usize];
             let d = [xi[0] - s(xj[0]), xi[1] - s(xj[1]), xi[2] - s(xj[2])];
             let mut r2 = s(0.0);
@@ -176,7 +176,7 @@ impl Lanes {
             dout[k] = d;
             r2o[k] = r2;
             mo[k] = within.and(Mask::from_fn(|l| j != m[l]));
-            k += usize::from(!within.none());
+            k += usize::from(kept & !within.none());
         }
         self.n = k;
         let zero = s(0.0);

@@ -19,7 +19,7 @@
 use super::buffers::is_buffer;
 use super::clusters::Lanes;
 use super::near::Near;
-use super::{CpuBackend, Limits};
+use super::{CpuBackend, Limits, CHUNK};
 use crate::case::{PressureGradient, ViscosityModel, WallModel};
 use crate::engine::grid::Grid;
 use crate::geometry::Kind;
@@ -760,24 +760,28 @@ impl CpuBackend {
         // (walls, buffers, fluid outside a cluster) one by one below.
         let clusters = &self.clusters;
         let use_clusters = super::use_clusters();
-        let outs: Vec<ClusterOut> = if use_clusters {
-            self.pool.install(|| {
-                clusters
-                    .members
-                    .par_iter()
-                    .enumerate()
-                    .map_init(Lanes::default, |near, (k, &m)| {
-                        if dim == 2 {
-                            cx.cluster::<2>(near, m, clusters.list(k))
-                        } else {
-                            cx.cluster::<3>(near, m, clusters.list(k))
-                        }
-                    })
-                    .collect()
-            })
+        let n_out = if use_clusters {
+            clusters.members.len()
         } else {
-            Vec::new()
+            0
         };
+        let mut outs = vec![ClusterOut::default(); n_out];
+        self.pool.install(|| {
+            outs.par_chunks_mut(CHUNK).enumerate().for_each_init(
+                Lanes::default,
+                |near, (c, outs)| {
+                    for (k, out) in outs.iter_mut().enumerate() {
+                        let k = c * CHUNK + k;
+                        let (m, list) = (clusters.members[k], clusters.list(k));
+                        *out = if dim == 2 {
+                            cx.cluster::<2>(near, m, list)
+                        } else {
+                            cx.cluster::<3>(near, m, list)
+                        };
+                    }
+                },
+            )
+        });
         // A member that is no longer fluid (a role change since the lists)
         // takes the one-by-one path, which knows what it is now.
         let in_cluster =
@@ -786,28 +790,36 @@ impl CpuBackend {
         let ddrho = &mut self.ddrho;
         let shift = &mut self.shift;
         let wsum = &mut self.wsum;
+        let max = |x: Limits, y: Limits| Limits {
+            force: x.force.max(y.force),
+            mu: x.mu.max(y.mu),
+        };
+        // In chunks: rayon's folders move a task's `Near` once per chunk.
         let limits = self.pool.install(|| {
-            acc.par_iter_mut()
-                .zip(ddrho.par_iter_mut())
-                .zip(shift.par_iter_mut())
-                .zip(wsum.par_iter_mut())
+            acc.par_chunks_mut(CHUNK)
+                .zip(ddrho.par_chunks_mut(CHUNK))
+                .zip(shift.par_chunks_mut(CHUNK))
+                .zip(wsum.par_chunks_mut(CHUNK))
                 .enumerate()
-                .map_init(
-                    Near::default,
-                    |near, (i, (((acc_i, ddrho_i), shift_i), sum_i))| {
+                .map_init(Near::default, |near, (c, (((acc, ddrho), shift), wsum))| {
+                    let mut lim = Limits::default();
+                    for k in 0..acc.len() {
+                        let i = c * CHUNK + k;
                         if in_cluster(i) {
-                            Limits::default()
-                        } else if dim == 2 {
-                            cx.particle::<2>(i, near, acc_i, ddrho_i, shift_i, sum_i)
-                        } else {
-                            cx.particle::<3>(i, near, acc_i, ddrho_i, shift_i, sum_i)
+                            continue;
                         }
-                    },
-                )
-                .reduce(Limits::default, |x, y| Limits {
-                    force: x.force.max(y.force),
-                    mu: x.mu.max(y.mu),
+                        let (a, dd, sh, ws) =
+                            (&mut acc[k], &mut ddrho[k], &mut shift[k], &mut wsum[k]);
+                        let l = if dim == 2 {
+                            cx.particle::<2>(i, near, a, dd, sh, ws)
+                        } else {
+                            cx.particle::<3>(i, near, a, dd, sh, ws)
+                        };
+                        lim = max(lim, l);
+                    }
+                    lim
                 })
+                .reduce(Limits::default, max)
         });
         let mut limits = limits;
         for (m, o) in clusters.members.iter().zip(&outs) {

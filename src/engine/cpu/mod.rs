@@ -365,6 +365,12 @@ impl Backend for CpuBackend {
 /// (which runs the baseline builds, to check that the two give the same
 /// bits, or to rule the builds out of a problem).
 #[cfg(target_arch = "x86_64")]
+/// Particles a parallel task takes at a time: a task's scratch (`Near`,
+/// `Lanes`) is set up, and moved by rayon's folders, once per chunk, not
+/// per particle (per particle, those moves were 4–5% of a 2D inlet/outlet
+/// step).
+const CHUNK: usize = 128;
+
 /// The pair loop takes the fluid in clusters of four (module `clusters`);
 /// `CHAN_NO_CLUSTERS=1` runs every particle over its own list instead (the
 /// same bits, for comparing the two).

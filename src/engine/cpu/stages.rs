@@ -4,7 +4,7 @@
 use super::buffers::{is_buffer, plane_mirror};
 use super::clusters::Lanes;
 use super::near::Near;
-use super::CpuBackend;
+use super::{CpuBackend, CHUNK};
 use crate::case::WallModel;
 use crate::engine::grid::Grid;
 use crate::geometry::Kind;
@@ -142,28 +142,25 @@ impl CpuBackend {
         let source = self.fit_source();
         let (grid, pos, kind) = (source.grid, source.pos, source.kind);
         let (mstart, mlist) = (&self.mirror_start, &self.mirror_nbr);
-        let out: Vec<(usize, f64, [f64; 3])> = self.pool.install(|| {
-            (0..pos.len())
-                .into_par_iter()
-                .filter(|&b| is_buffer(kind[b]))
-                .map_init(Near::default, |near, b| {
-                    let inlet = kind[b] == Kind::InletBuffer;
-                    let m = plane_mirror(pos[b], if inlet { buf.inlet_x } else { buf.outlet_x });
-                    let list = &mlist[mstart[b] as usize..mstart[b + 1] as usize];
-                    let fit = source.fit(near, m, list, true);
-                    // The fluid's pressure field continued linearly to the buffer particle.
-                    let off = grid.separation(pos[b], m);
-                    if inlet {
-                        (b, fit.finish(dim, off).0, [buf.velocity, 0.0, 0.0])
-                    } else {
-                        (b, buf.pressure, fit.mean_velocity())
-                    }
-                })
-                .collect()
+        let ids = indices_where(pos.len(), |b| is_buffer(kind[b]));
+        let out = self.pool.install(|| {
+            in_chunks(&ids, |near, b| {
+                let inlet = kind[b] == Kind::InletBuffer;
+                let m = plane_mirror(pos[b], if inlet { buf.inlet_x } else { buf.outlet_x });
+                let list = &mlist[mstart[b] as usize..mstart[b + 1] as usize];
+                let fit = source.fit(near, m, list, true);
+                // The fluid's pressure field continued linearly to the buffer particle.
+                let off = grid.separation(pos[b], m);
+                if inlet {
+                    (fit.finish(dim, off).0, [buf.velocity, 0.0, 0.0])
+                } else {
+                    (buf.pressure, fit.mean_velocity())
+                }
+            })
         });
         let eos = self.params.eos;
         let s = &mut self.state;
-        for (b, p, v) in out {
+        for (b, (p, v)) in out {
             s.pressure[b] = p;
             s.drho[b] = eos.drho(p);
             s.vel[b] = v;
@@ -182,23 +179,18 @@ impl CpuBackend {
         let mirror = &self.mirror;
         let (mstart, mlist) = (&self.mirror_start, &self.mirror_nbr);
         let active = &self.active_wall;
-        let wall: Vec<(usize, f64, [f64; 3])> = self.pool.install(|| {
-            (0..pos.len())
-                .into_par_iter()
-                .filter(|&w| active[w])
-                .map_init(Near::default, |near, w| {
-                    let m = mirror[w];
-                    let list = &mlist[mstart[w] as usize..mstart[w + 1] as usize];
-                    let fit = source.fit(near, m, list, false);
-                    let off = grid.separation(pos[w], m);
-                    let (p, v) = fit.finish(dim, off);
-                    (w, p, v)
-                })
-                .collect()
+        let ids = indices_where(pos.len(), |w| active[w]);
+        let wall = self.pool.install(|| {
+            in_chunks(&ids, |near, w| {
+                let m = mirror[w];
+                let list = &mlist[mstart[w] as usize..mstart[w + 1] as usize];
+                let fit = source.fit(near, m, list, false);
+                fit.finish(dim, grid.separation(pos[w], m))
+            })
         });
         let eos = self.params.eos;
         let s = &mut self.state;
-        for (w, p, v) in wall {
+        for (w, (p, v)) in wall {
             s.pressure[w] = p;
             s.drho[w] = eos.drho(p);
             self.wall_v[w] = v;
@@ -218,15 +210,22 @@ impl CpuBackend {
 
     /// `gradients`, with the diffusion term on.
     fn density_gradients(&self) -> Vec<[f64; 3]> {
+        if self.params.dim == 2 {
+            self.density_gradients_in::<2>()
+        } else {
+            self.density_gradients_in::<3>()
+        }
+    }
+
+    /// `density_gradients` in D dimensions: the sums over D components only
+    /// (in 2D the third's terms are zeros, which the 2 × 2 solve never read).
+    fn density_gradients_in<const D: usize>(&self) -> Vec<[f64; 3]> {
         let prm = &self.params;
         let s = &self.state;
-        let (grid, kernel, dim, rho0) = (&self.grid, prm.kernel, prm.dim, prm.eos.rho0);
-        let (pos, drho, mass, kind) = (&s.pos, &s.drho, &s.mass, &s.kind);
-        let (start, list) = (&self.nbr_start, &self.nbr);
+        let rho0 = prm.eos.rho0;
+        let (drho, mass, kind) = (&s.drho, &s.mass, &s.kind);
         let clusters = &self.clusters;
         let use_clusters = super::use_clusters();
-        #[cfg(target_arch = "x86_64")]
-        let avx2 = super::use_avx2();
         self.pool.install(|| {
             // Each neighbour's volume once, not once per pair (a division).
             let vol: Vec<f64> = mass
@@ -235,48 +234,44 @@ impl CpuBackend {
                 .map(|(&m, &d)| m / (rho0 + d))
                 .collect();
             let src = GradientSource {
-                kernel,
-                dim,
-                pos,
+                grid: &self.grid,
+                kernel: prm.kernel,
+                pos: &s.pos,
                 drho,
                 kind,
                 vol: &vol,
+                start: &self.nbr_start,
+                list: &self.nbr,
+                #[cfg(target_arch = "x86_64")]
+                avx2: super::use_avx2(),
             };
             // The clusters' particles four lanes at a time, the rest below.
-            let lanes: Vec<[[f64; 3]; 4]> = if use_clusters {
-                clusters
-                    .members
-                    .par_iter()
-                    .enumerate()
-                    .map_init(Lanes::default, |ln, (k, &m)| {
-                        #[cfg(target_arch = "x86_64")]
-                        if avx2 {
-                            // SAFETY: `avx2` is set only where the CPU reports AVX2.
-                            return unsafe { src.cluster_avx2(ln, m, clusters.list(k)) };
-                        }
-                        src.cluster(ln, m, clusters.list(k))
-                    })
-                    .collect()
+            let n_lanes = if use_clusters {
+                clusters.members.len()
             } else {
-                Vec::new()
+                0
             };
-            let mut out: Vec<[f64; 3]> = (0..pos.len())
-                .into_par_iter()
-                .map_init(Near::default, |near, i| {
-                    if kind[i] != Kind::Fluid || (use_clusters && clusters.clustered[i]) {
-                        return [0.0; 3];
+            let mut lanes = vec![[[0.0; 3]; 4]; n_lanes];
+            lanes.par_chunks_mut(CHUNK).enumerate().for_each_init(
+                Lanes::default,
+                |ln, (c, out)| {
+                    for (k, out) in out.iter_mut().enumerate() {
+                        let k = c * CHUNK + k;
+                        *out = src.cluster::<D>(ln, clusters.members[k], clusters.list(k));
                     }
-                    let list = &list[start[i] as usize..start[i + 1] as usize];
-                    near.gather::<3>(grid, &kernel, pos, pos[i], list, |j| kind[j] == Kind::Fluid);
-                    near.grad_factors(&kernel);
-                    let mut g = diffusion::GradientSum::default();
-                    for k in 0..near.len() {
-                        let (j, d, f) = (near.j[k] as usize, near.d[k], near.f[k]);
-                        g.add([f * d[0], f * d[1], f * d[2]], d, drho[j] - drho[i], vol[j]);
+                },
+            );
+            let mut out = vec![[0.0; 3]; s.len()];
+            out.par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each_init(Near::default, |near, (c, out)| {
+                    for (k, out) in out.iter_mut().enumerate() {
+                        let i = c * CHUNK + k;
+                        if kind[i] == Kind::Fluid && !(use_clusters && clusters.clustered[i]) {
+                            *out = src.particle::<D>(near, i);
+                        }
                     }
-                    g.finish(dim)
-                })
-                .collect();
+                });
             for (m, g) in clusters.members.iter().zip(&lanes) {
                 for (l, &i) in m.iter().enumerate() {
                     // A member no longer fluid keeps its 0.
@@ -290,46 +285,111 @@ impl CpuBackend {
     }
 }
 
+/// The indices below `n` that `pick` takes, in increasing order.
+fn indices_where(n: usize, pick: impl Fn(usize) -> bool) -> Vec<u32> {
+    (0..n as u32).filter(|&i| pick(i as usize)).collect()
+}
+
+/// `f` for each of `ids` in parallel, in chunks of `CHUNK` sharing one
+/// `Near`; the results paired with their index, in `ids`' order.
+fn in_chunks<'a, T: Send + 'a>(
+    ids: &'a [u32],
+    f: impl Fn(&mut Near, usize) -> T + Sync,
+) -> impl Iterator<Item = (usize, T)> + 'a {
+    let parts: Vec<Vec<T>> = ids
+        .par_chunks(CHUNK)
+        .map_init(Near::default, |near, ch| {
+            ch.iter().map(|&i| f(near, i as usize)).collect()
+        })
+        .collect();
+    ids.iter()
+        .map(|&i| i as usize)
+        .zip(parts.into_iter().flatten())
+}
+
 /// What the density gradients read.
 struct GradientSource<'a> {
+    grid: &'a Grid,
     kernel: Kernel,
-    dim: usize,
     pos: &'a [[f64; 3]],
     drho: &'a [f64],
     kind: &'a [Kind],
     vol: &'a [f64],
+    start: &'a [u32],
+    list: &'a [u32],
+    /// The CPU has AVX2: the clusters' sums run their AVX build.
+    #[cfg(target_arch = "x86_64")]
+    avx2: bool,
 }
 
 impl GradientSource<'_> {
-    /// `cluster` compiled with AVX2 (no FMA: the same roundings).
+    /// Fluid particle i's gradient over its own list's fluid neighbours.
+    fn particle<const D: usize>(&self, near: &mut Near, i: usize) -> [f64; 3] {
+        let (kernel, pos, drho, kind, vol) =
+            (&self.kernel, self.pos, self.drho, self.kind, self.vol);
+        let list = &self.list[self.start[i] as usize..self.start[i + 1] as usize];
+        near.gather::<D>(self.grid, kernel, pos, pos[i], list, |j| {
+            kind[j] == Kind::Fluid
+        });
+        near.grad_factors(kernel);
+        let mut g = diffusion::GradientSum::default();
+        for k in 0..near.len() {
+            let (j, d, f) = (near.j[k] as usize, near.d[k], near.f[k]);
+            g.add::<D>([f * d[0], f * d[1], f * d[2]], d, drho[j] - drho[i], vol[j]);
+        }
+        g.finish(D)
+    }
+
+    /// The gradients of a cluster's four particles: the AVX2 build where
+    /// the CPU has it.
+    fn cluster<const D: usize>(&self, ln: &mut Lanes, m: [u32; 4], list: &[u32]) -> [[f64; 3]; 4] {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2.
+            return unsafe { self.cluster_avx2::<D>(ln, m, list) };
+        }
+        self.cluster_sums::<D>(ln, m, list)
+    }
+
+    /// `cluster_sums` compiled with AVX2 (no FMA: the same roundings).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn cluster_avx2(&self, ln: &mut Lanes, m: [u32; 4], list: &[u32]) -> [[f64; 3]; 4] {
-        self.cluster(ln, m, list)
+    fn cluster_avx2<const D: usize>(
+        &self,
+        ln: &mut Lanes,
+        m: [u32; 4],
+        list: &[u32],
+    ) -> [[f64; 3]; 4] {
+        self.cluster_sums::<D>(ln, m, list)
     }
 
     /// The gradients of a cluster's four particles (module `clusters`),
     /// each lane summing its own fluid neighbours in its own list's order
     /// by the operations the one-particle loop does: the same bits.
     #[inline(always)]
-    fn cluster(&self, ln: &mut Lanes, m: [u32; 4], list: &[u32]) -> [[f64; 3]; 4] {
+    fn cluster_sums<const D: usize>(
+        &self,
+        ln: &mut Lanes,
+        m: [u32; 4],
+        list: &[u32],
+    ) -> [[f64; 3]; 4] {
         let s = F64x4::splat;
         let (pos, drho, kind, vol) = (self.pos, self.drho, self.kind, self.vol);
         let drho_i = F64x4::from_fn(|l| drho[m[l] as usize]);
-        ln.gather::<3>(&self.kernel, pos, m, list, false, |j| {
+        ln.gather::<D>(&self.kernel, pos, m, list, false, |j| {
             kind[j] == Kind::Fluid
         });
         let mut g = diffusion::GradientSum::<F64x4>::default();
         for k in 0..ln.len() {
             // A lane the entry is no pair of has F = 0 and adds zeros.
             let (j, d, f) = (ln.j[k] as usize, ln.d[k], ln.f[k]);
-            g.add(
+            g.add::<D>(
                 [f * d[0], f * d[1], f * d[2]],
                 d,
                 s(drho[j]) - drho_i,
                 s(vol[j]),
             );
         }
-        std::array::from_fn(|l| g.lane(l).finish(self.dim))
+        std::array::from_fn(|l| g.lane(l).finish(D))
     }
 }
