@@ -790,10 +790,6 @@ impl CpuBackend {
         let ddrho = &mut self.ddrho;
         let shift = &mut self.shift;
         let wsum = &mut self.wsum;
-        let max = |x: Limits, y: Limits| Limits {
-            force: x.force.max(y.force),
-            mu: x.mu.max(y.mu),
-        };
         // In chunks: rayon's folders move a task's `Near` once per chunk.
         let limits = self.pool.install(|| {
             acc.par_chunks_mut(CHUNK)
@@ -815,11 +811,11 @@ impl CpuBackend {
                         } else {
                             cx.particle::<3>(i, near, a, dd, sh, ws)
                         };
-                        lim = max(lim, l);
+                        lim = lim.max(l);
                     }
                     lim
                 })
-                .reduce(Limits::default, max)
+                .reduce(Limits::default, Limits::max)
         });
         let mut limits = limits;
         for (m, o) in clusters.members.iter().zip(&outs) {
@@ -830,8 +826,10 @@ impl CpuBackend {
                     ddrho[i] = o.ddrho[l];
                     shift[i] = o.shift[l];
                     wsum[i] = o.sum[l];
-                    limits.force = limits.force.max(o.force[l]);
-                    limits.mu = limits.mu.max(o.mu[l]);
+                    limits = limits.max(Limits {
+                        force: o.force[l],
+                        mu: o.mu[l],
+                    });
                 }
             }
         }

@@ -127,6 +127,16 @@ struct Limits {
     mu: f64,
 }
 
+impl Limits {
+    /// Each limit's larger (they are ≥ 0).
+    fn max(self, o: Limits) -> Limits {
+        Limits {
+            force: self.force.max(o.force),
+            mu: self.mu.max(o.mu),
+        }
+    }
+}
+
 impl CpuBackend {
     /// `threads` = 0 uses every core. Panics where the thread pool cannot
     /// be built; [`CpuBackend::try_new`] says why instead.
