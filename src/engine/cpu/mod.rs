@@ -370,11 +370,6 @@ impl Backend for CpuBackend {
     }
 }
 
-/// Whether the neighbour sums run their AVX2 builds (the pair loop's, the
-/// mirror fits'): where the CPU has AVX2 and `CHAN_NO_AVX2` is not set
-/// (which runs the baseline builds, to check that the two give the same
-/// bits, or to rule the builds out of a problem).
-#[cfg(target_arch = "x86_64")]
 /// Particles a parallel task takes at a time: a task's scratch (`Near`,
 /// `Lanes`) is set up, and moved by rayon's folders, once per chunk, not
 /// per particle (per particle, those moves were 4–5% of a 2D inlet/outlet
@@ -389,6 +384,11 @@ fn use_clusters() -> bool {
     *CLUSTERS.get_or_init(|| std::env::var_os("CHAN_NO_CLUSTERS").is_none())
 }
 
+/// Whether the neighbour sums run their AVX2 builds (the pair loop's, the
+/// mirror fits'): where the CPU has AVX2 and `CHAN_NO_AVX2` is not set
+/// (which runs the baseline builds, to check that the two give the same
+/// bits, or to rule the builds out of a problem).
+#[cfg(target_arch = "x86_64")]
 fn use_avx2() -> bool {
     static AVX2: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *AVX2.get_or_init(|| {
