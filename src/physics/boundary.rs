@@ -25,15 +25,17 @@
 use super::cholesky;
 use super::real::{F64x4, Real};
 
-/// Weighted least-squares sums for a linear fit f(r) ≈ a + b·(r − r_m) of
-/// pressure and velocity around a point r_m.
+/// Weighted least-squares sums for a linear fit f(r) ≈ a + b·(r_m − r) of
+/// pressure and velocity around a point r_m (the slope taken along
+/// r_m − r, the separation the neighbours are gathered with: no negation
+/// per neighbour).
 ///
 /// Both sums are kept as rows of four, each row's four sums updated by the
 /// same multiplier (`w φ_a`), so a neighbour's update is a few packed
 /// operations; every entry is still its own sum in neighbour order.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct MirrorFit {
-    /// Σ w φ φᵀ, φ = (1, dx, dy, dz): row a holds Σ w φ_a φ_b for every b
+    /// Σ w φ φᵀ, φ = (1, d): row a holds Σ w φ_a φ_b for every b
     /// (the solve reads the upper triangle).
     m: [[f64; 4]; 4],
     /// Σ w φ_a f_k: row a, column k for f = (p, u, v, w).
@@ -41,7 +43,7 @@ pub struct MirrorFit {
 }
 
 impl MirrorFit {
-    /// Add a fluid particle at offset d = r_f − r_m with weight w = W·V.
+    /// Add a fluid particle at separation d = r_m − r_f with weight w = W·V.
     #[inline(always)]
     pub fn add(&mut self, w: f64, d: [f64; 3], p: f64, v: [f64; 3]) {
         self.add_fields(w, d, F64x4([p, v[0], v[1], v[2]]));
@@ -72,8 +74,8 @@ impl MirrorFit {
         ]
     }
 
-    /// (p at `offset` from r_m, −v at r_m): the wall particle's pressure and
-    /// the ghost velocity for a wall at rest. `dim` is 2 or 3.
+    /// (p at `offset` = r − r_m, −v at r_m): the wall particle's pressure
+    /// and the ghost velocity for a wall at rest. `dim` is 2 or 3.
     pub fn finish(&self, dim: usize, offset: [f64; 3]) -> (f64, [f64; 3]) {
         let w0 = self.m[0][0];
         if w0 <= 0.0 {
@@ -89,8 +91,9 @@ impl MirrorFit {
                     let b = [0, 1, 2, 3].map(|a| self.rhs[a][k]);
                     let x = cholesky::solve(l, &b, n);
                     if k == 0 {
-                        // Pressure: extrapolate to the wall particle.
-                        x[0] + (1..n).map(|c| x[c] * offset[c - 1]).sum::<f64>()
+                        // Pressure: extrapolated to the wall particle, along
+                        // r_m − r = −offset (a negation is exact).
+                        x[0] + (1..n).map(|c| x[c] * -offset[c - 1]).sum::<f64>()
                     } else {
                         // Velocity: at the mirror point.
                         x[0]
@@ -115,7 +118,7 @@ mod tests {
         for i in -3..=3 {
             for j in 0..4 {
                 let r = [i as f64, j as f64 + 0.5, 0.0];
-                let d = [r[0], r[1] - 1.5, 0.0];
+                let d = [-r[0], 1.5 - r[1], 0.0];
                 let w = 1.0 / (1.0 + d[0] * d[0] + d[1] * d[1]);
                 fit.add(w, d, 10.0 - 2.0 * r[1], [3.0 * r[1], 0.0, 0.0]);
             }
@@ -140,7 +143,7 @@ mod tests {
             for j in -2..=2 {
                 for k in 0..3 {
                     let r = [i as f64, j as f64, k as f64 + 0.5];
-                    let d = [r[0] - m[0], r[1] - m[1], r[2] - m[2]];
+                    let d = [m[0] - r[0], m[1] - r[1], m[2] - r[2]];
                     let w = 1.0 / (1.0 + d[0] * d[0] + d[1] * d[1] + d[2] * d[2]);
                     fit.add(w, d, p(r), v(r));
                 }

@@ -57,6 +57,25 @@ impl<T: Real> GradientSum<T> {
             }
         }
     }
+
+    /// `add`'s terms of the gradient sums alone (the packed loop sums them
+    /// with row 0 of the matrix in one pass, its other rows in another:
+    /// six accumulators live instead of twelve, each sum in `add`'s order).
+    #[inline(always)]
+    pub fn add_g<const D: usize>(&mut self, grad: [T; 3], drho_j_minus_i: T, volume_j: T) {
+        for a in 0..D {
+            self.g[a] = self.g[a] + grad[a] * volume_j * drho_j_minus_i;
+        }
+    }
+
+    /// `add`'s terms of the matrix's row a alone (`grad_a` = ∂ᵢWᵢⱼ/∂x_a).
+    #[inline(always)]
+    pub fn add_m_row<const D: usize>(&mut self, a: usize, grad_a: T, rij: [T; 3], volume_j: T) {
+        let ga = grad_a * volume_j;
+        for b in 0..D {
+            self.m[a][b] = self.m[a][b] - ga * rij[b];
+        }
+    }
 }
 
 impl GradientSum<super::real::F64x4> {

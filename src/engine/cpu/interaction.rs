@@ -453,24 +453,43 @@ impl Interaction<'_> {
     /// has it.
     #[inline]
     fn cluster<const D: usize>(&self, near: &mut Lanes, m: [u32; 4], list: &[u32]) -> ClusterOut {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is set only where the CPU reports AVX2.
-            return unsafe { self.cluster_avx2::<D>(near, m, list) };
+        // The shift and the density diffusion as constants of the build:
+        // without them their lane sums and the neighbour's fields they read
+        // are not kept live through the loop (fewer registers spilled).
+        match (self.pb > 0.0, self.dhc > 0.0) {
+            (false, false) => self.cluster_in::<D, false, false>(near, m, list),
+            (false, true) => self.cluster_in::<D, false, true>(near, m, list),
+            (true, false) => self.cluster_in::<D, true, false>(near, m, list),
+            (true, true) => self.cluster_in::<D, true, true>(near, m, list),
         }
-        self.cluster_packed::<D>(near, m, list)
     }
 
-    /// `cluster_packed` compiled with AVX2 (no FMA: the same roundings).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn cluster_avx2<const D: usize>(
+    /// `cluster` with SHIFT = (pb > 0) and DIFFUSION = (δ > 0).
+    #[inline]
+    fn cluster_in<const D: usize, const SHIFT: bool, const DIFFUSION: bool>(
         &self,
         near: &mut Lanes,
         m: [u32; 4],
         list: &[u32],
     ) -> ClusterOut {
-        self.cluster_packed::<D>(near, m, list)
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU reports AVX2.
+            return unsafe { self.cluster_avx2::<D, SHIFT, DIFFUSION>(near, m, list) };
+        }
+        self.cluster_packed::<D, SHIFT, DIFFUSION>(near, m, list)
+    }
+
+    /// `cluster_packed` compiled with AVX2 (no FMA: the same roundings).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn cluster_avx2<const D: usize, const SHIFT: bool, const DIFFUSION: bool>(
+        &self,
+        near: &mut Lanes,
+        m: [u32; 4],
+        list: &[u32],
+    ) -> ClusterOut {
+        self.cluster_packed::<D, SHIFT, DIFFUSION>(near, m, list)
     }
 
     /// `fluid_packed`'s sums with the lanes turned round: lane l is member
@@ -479,7 +498,7 @@ impl Interaction<'_> {
     /// order, which is its own list's. Every operation of a pair is the one
     /// `pairs` does for it, so each lane's sums are that loop's bit for bit.
     #[inline(always)]
-    fn cluster_packed<const D: usize>(
+    fn cluster_packed<const D: usize, const SHIFT: bool, const DIFFUSION: bool>(
         &self,
         near: &mut Lanes,
         m: [u32; 4],
@@ -503,7 +522,7 @@ impl Interaction<'_> {
             .then(|| [viscosity::LaplacianMoments::default(); 4]);
         let mut pressure = (self.pressure == PressureGradient::Corrected)
             .then(|| [(momentum::GradientMoments::default(), [0.0f64; 3]); 4]);
-        near.gather::<D>(&kernel, self.pos, m, list, self.pb > 0.0, |_| true);
+        near.gather::<D>(&kernel, self.pos, m, list, SHIFT, |_| true);
         for k in 0..near.len() {
             let (j, d, r2, f, mask) = (near.j[k], near.d[k], near.r2[k], near.f[k], near.mask[k]);
             let pj = &self.props[j as usize];
@@ -521,7 +540,7 @@ impl Interaction<'_> {
                 vv_d = vv_d + vv[c] * d[c];
             }
             sums.dr = sums.dr + continuity::rate(vol_j, vij_d * f);
-            if self.pb > 0.0 {
+            if SHIFT {
                 let w = near.w[k];
                 let ws = shifting::pair(vol_i, vol_j, f);
                 for c in 0..D {
@@ -534,7 +553,7 @@ impl Interaction<'_> {
             let inv_den = s(1.0) / (rho_sum * r2e);
             let inv_r2e = inv_den * rho_sum;
             // Fluid–fluid pairs only (as in `pairs`).
-            if self.dhc > 0.0 && !pj.wall && !pj.buffer {
+            if DIFFUSION && !pj.wall && !pj.buffer {
                 let grad_j = [s(pj.grad[0]), s(pj.grad[1]), s(pj.grad[2])];
                 let psi = diffusion::psi(drho_i - s(pj.drho), grad_i, grad_j, d);
                 let t = diffusion::rate(s(self.dhc), psi, f * r2, r2e, vol_j);

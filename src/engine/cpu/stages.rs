@@ -64,10 +64,10 @@ impl FitSource<'_> {
         let pairs = near.j[..n].iter().zip(&near.d[..n]).zip(&near.w[..n]);
         for ((&f, d), &w) in pairs {
             let f = f as usize;
-            // r_f − m: the gathered separation is m − r_f, and a
-            // difference's negation is exact.
-            let d = d.map(|x| -x);
-            fit.add_fields(w * self.vol[f], d, self.fields[f]);
+            // The gathered separation m − r_f as it is: negated here, the
+            // compiler folded the negations into subtractions blended with
+            // the row's first lane, a third more instructions per neighbour.
+            fit.add_fields(w * self.vol[f], *d, self.fields[f]);
         }
         fit
     }
@@ -380,15 +380,21 @@ impl GradientSource<'_> {
             kind[j] == Kind::Fluid
         });
         let mut g = diffusion::GradientSum::<F64x4>::default();
-        for k in 0..ln.len() {
+        let n = ln.len();
+        let entries = || ln.j[..n].iter().zip(&ln.d[..n]).zip(&ln.f[..n]);
+        // Two passes over the entries, six of the twelve packed sums in
+        // each: with all twelve live the compiler spilled them and shuffled
+        // the lanes (a third of a 3D expansion's step in one build).
+        for ((&j, d), &f) in entries() {
             // A lane the entry is no pair of has F = 0 and adds zeros.
-            let (j, d, f) = (ln.j[k] as usize, ln.d[k], ln.f[k]);
-            g.add::<D>(
-                [f * d[0], f * d[1], f * d[2]],
-                d,
-                s(drho[j]) - drho_i,
-                s(vol[j]),
-            );
+            let (j, grad) = (j as usize, [f * d[0], f * d[1], f * d[2]]);
+            g.add_g::<D>(grad, s(drho[j]) - drho_i, s(vol[j]));
+            g.add_m_row::<D>(0, grad[0], *d, s(vol[j]));
+        }
+        for ((&j, d), &f) in entries() {
+            for a in 1..D {
+                g.add_m_row::<D>(a, f * d[a], *d, s(vol[j as usize]));
+            }
         }
         std::array::from_fn(|l| g.lane(l).finish(D))
     }

@@ -38,7 +38,8 @@ fn accumulate(i: u32, cm: vec3<i32>, om: vec3<i32>, fluid_only: bool) -> MirrorF
             continue;
         }
         let w = kernel_w(sqrt(r2)) * mass(f) / (P.rest_density + vel[f].w);
-        mirror_fit_add(&fit, w, d * inv_h, pv[f].w, vel[f].xyz);
+        // r_m − r_f, the fit's separation.
+        mirror_fit_add(&fit, w, -d * inv_h, pv[f].w, vel[f].xyz);
     }
     return fit;
 }

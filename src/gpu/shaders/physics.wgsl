@@ -281,14 +281,15 @@ fn timestep_dt(cfl: f32, h: f32, c0: f32, visc_limit: f32, max_force: f32, max_m
 
 // Weighted least-squares sums of a linear fit of p and v around a point
 // (physics/boundary.rs, MirrorFit): m = Σ w φ φᵀ, rhs[a] = Σ w φₐ (p, v),
-// φ = (1, d), offsets d in units of h so the normal matrix stays far from
-// f32's underflow.
+// φ = (1, d), d = r_m − r_f in units of h so the normal matrix stays far
+// from f32's underflow (the slopes are along r_m − r, as in the Rust).
 struct MirrorFit {
     m: array<vec4<f32>, 4>,
     rhs: array<vec4<f32>, 4>,
 }
 
-// A fluid particle at offset d (in h) with weight w = W·V (MirrorFit::add).
+// A fluid particle at separation d = r_m − r_f (in h) with weight w = W·V
+// (MirrorFit::add).
 fn mirror_fit_add(fit: ptr<function, MirrorFit>, w: f32, d: vec3<f32>, p: f32, v: vec3<f32>) {
     let phi = vec4<f32>(1.0, d);
     let val = vec4<f32>(p, v);
@@ -377,7 +378,8 @@ fn mirror_fit_solve(fit: MirrorFit, dim: u32, offset: vec3<f32>) -> vec4<f32> {
         }
         x[r] = s / a[r][r];
     }
-    let p = x[0].x + x[1].x * offset.x + x[2].x * offset.y + x[3].x * offset.z;
+    // Along r_m − r = −offset.
+    let p = x[0].x - x[1].x * offset.x - x[2].x * offset.y - x[3].x * offset.z;
     return vec4<f32>(p, x[0].yzw);
 }
 
