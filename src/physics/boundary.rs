@@ -83,25 +83,19 @@ impl MirrorFit {
         }
         // The fit has 1 + dim unknowns (no z in 2D).
         let n = dim + 1;
-        let chol = cholesky::factor(&self.m, n, 1e-6);
-        let mut out = [0.0f64; 4];
-        for (k, o) in out.iter_mut().enumerate() {
-            *o = match &chol {
-                Some(l) => {
-                    let b = [0, 1, 2, 3].map(|a| self.rhs[a][k]);
-                    let x = cholesky::solve(l, &b, n);
-                    if k == 0 {
-                        // Pressure: extrapolated to the wall particle, along
-                        // r_m − r = −offset (a negation is exact).
-                        x[0] + (1..n).map(|c| x[c] * -offset[c - 1]).sum::<f64>()
-                    } else {
-                        // Velocity: at the mirror point.
-                        x[0]
-                    }
-                }
-                None => self.rhs[0][k] / w0,
-            };
-        }
+        let out = match cholesky::factor(&self.m, n, 1e-6) {
+            Some(l) => {
+                // The four fields' solves at once, field k in lane k (row a
+                // of `rhs` is already (p, u, v, w)).
+                let x = cholesky::solve(&l, &self.rhs.map(F64x4), n);
+                // Pressure: extrapolated to the wall particle, along
+                // r_m − r = −offset (a negation is exact); velocity: at the
+                // mirror point.
+                let p = x[0].0[0] + (1..n).map(|c| x[c].0[0] * -offset[c - 1]).sum::<f64>();
+                [p, x[0].0[1], x[0].0[2], x[0].0[3]]
+            }
+            None => self.rhs[0].map(|r| r / w0),
+        };
         (out[0], [-out[1], -out[2], -out[3]])
     }
 }

@@ -2,6 +2,8 @@
 //! (the wall's mirror fit, 4 × 4; the tensor Laplacian, 6 × 6): Cholesky
 //! on the leading n × n block of an N × N array, with a conditioning test.
 
+use super::real::Real;
+
 /// The Cholesky factor L (M = L Lᵀ, lower triangle) of the leading n × n
 /// block of the symmetric M whose upper triangle is given; None where it
 /// is ill-conditioned: the Hadamard ratio det/Π diag (Π Lᵢᵢ²/Mᵢᵢ, 1 for
@@ -37,23 +39,24 @@ pub fn factor<const N: usize>(
 }
 
 /// x with L Lᵀ x = b over the leading n entries (forward, then back
-/// substitution).
-pub fn solve<const N: usize>(l: &[[f64; N]; N], b: &[f64; N], n: usize) -> [f64; N] {
-    let mut y = [0.0f64; N];
+/// substitution); b may be packed lanes (`F64x4`), each lane solved by the
+/// operations of its own scalar solve.
+pub fn solve<T: Real, const N: usize>(l: &[[f64; N]; N], b: &[T; N], n: usize) -> [T; N] {
+    let mut y = [T::splat(0.0); N];
     for i in 0..n {
         let mut s = b[i];
         for k in 0..i {
-            s -= l[i][k] * y[k];
+            s = s - T::splat(l[i][k]) * y[k];
         }
-        y[i] = s / l[i][i];
+        y[i] = s / T::splat(l[i][i]);
     }
-    let mut x = [0.0f64; N];
+    let mut x = [T::splat(0.0); N];
     for i in (0..n).rev() {
         let mut s = y[i];
         for k in i + 1..n {
-            s -= l[k][i] * x[k];
+            s = s - T::splat(l[k][i]) * x[k];
         }
-        x[i] = s / l[i][i];
+        x[i] = s / T::splat(l[i][i]);
     }
     x
 }

@@ -385,15 +385,21 @@ impl GradientSource<'_> {
         // Two passes over the entries, six of the twelve packed sums in
         // each: with all twelve live the compiler spilled them and shuffled
         // the lanes (a third of a 3D expansion's step in one build).
+        // (In 2D the six sums fit one pass.)
+        let first = if D == 2 { 2 } else { 1 };
         for ((&j, d), &f) in entries() {
             // A lane the entry is no pair of has F = 0 and adds zeros.
             let (j, grad) = (j as usize, [f * d[0], f * d[1], f * d[2]]);
             g.add_g::<D>(grad, s(drho[j]) - drho_i, s(vol[j]));
-            g.add_m_row::<D>(0, grad[0], *d, s(vol[j]));
+            for a in 0..first {
+                g.add_m_row::<D>(a, grad[a], *d, s(vol[j]));
+            }
         }
-        for ((&j, d), &f) in entries() {
-            for a in 1..D {
-                g.add_m_row::<D>(a, f * d[a], *d, s(vol[j as usize]));
+        if first < D {
+            for ((&j, d), &f) in entries() {
+                for a in first..D {
+                    g.add_m_row::<D>(a, f * d[a], *d, s(vol[j as usize]));
+                }
             }
         }
         std::array::from_fn(|l| g.lane(l).finish(D))
