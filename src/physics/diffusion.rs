@@ -49,18 +49,16 @@ impl<T: Real> GradientSum<T> {
         drho_j_minus_i: T,
         volume_j: T,
     ) {
+        self.add_g::<D>(grad, drho_j_minus_i, volume_j);
         for a in 0..D {
-            let ga = grad[a] * volume_j;
-            self.g[a] = self.g[a] + ga * drho_j_minus_i;
-            for b in 0..D {
-                self.m[a][b] = self.m[a][b] - ga * rij[b];
-            }
+            self.add_m_row::<D>(a, grad[a], rij, volume_j);
         }
     }
 
-    /// `add`'s terms of the gradient sums alone (the packed loop sums them
-    /// with row 0 of the matrix in one pass, its other rows in another:
-    /// six accumulators live instead of twelve, each sum in `add`'s order).
+    /// `add`'s terms of the gradient sums alone (the packed loop over a
+    /// cluster sums them with the matrix's first row in one pass, its other
+    /// rows in another: six accumulators live instead of twelve; every sum
+    /// is its own, so the split leaves each one's order alone).
     #[inline(always)]
     pub fn add_g<const D: usize>(&mut self, grad: [T; 3], drho_j_minus_i: T, volume_j: T) {
         for a in 0..D {
