@@ -298,11 +298,11 @@ const CPU_ONLY: &[(&str, &str)] = &[
     ),
     (
         "gradient_sum_add_g",
-        "GradientSum::add's gradient sums alone, for the CPU's packed loop over a cluster (in two passes); the shader's gradient_sum_add makes the same sums",
+        "GradientSum::add's gradient sums alone, for the CPU's packed loop over a cluster (in passes of six sums); the shader's gradient_sum_add makes the same sums",
     ),
     (
         "gradient_sum_add_m_row",
-        "GradientSum::add's matrix row alone, for the CPU's packed loop over a cluster (in two passes); the shader's gradient_sum_add makes the same sums",
+        "GradientSum::add's matrix row alone, for the CPU's packed loop over a cluster (in passes of six sums); the shader's gradient_sum_add makes the same sums",
     ),
     ("f64x4_abs", "a lane-wise abs of the CPU's packed lanes"),
     ("f64x4_sqrt", "a lane-wise square root of the CPU's packed lanes"),

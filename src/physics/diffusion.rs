@@ -56,9 +56,10 @@ impl<T: Real> GradientSum<T> {
     }
 
     /// `add`'s terms of the gradient sums alone (the packed loop over a
-    /// cluster sums them with the matrix's first row in one pass, its other
-    /// rows in another: six accumulators live instead of twelve; every sum
-    /// is its own, so the split leaves each one's order alone).
+    /// cluster sums them with the matrix's first row in one pass and, in
+    /// 3D, its other rows in another: six accumulators live instead of
+    /// twelve; every sum is its own, so the split leaves each one's order
+    /// alone).
     #[inline(always)]
     pub fn add_g<const D: usize>(&mut self, grad: [T; 3], drho_j_minus_i: T, volume_j: T) {
         for a in 0..D {

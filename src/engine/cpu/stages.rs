@@ -66,7 +66,8 @@ impl FitSource<'_> {
             let f = f as usize;
             // The gathered separation m − r_f as it is: negated here, the
             // compiler folded the negations into subtractions blended with
-            // the row's first lane, a third more instructions per neighbour.
+            // the row's first lane (the fits counted a fifth more
+            // instructions).
             fit.add_fields(w * self.vol[f], *d, self.fields[f]);
         }
         fit
@@ -382,10 +383,11 @@ impl GradientSource<'_> {
         let mut g = diffusion::GradientSum::<F64x4>::default();
         let n = ln.len();
         let entries = || ln.j[..n].iter().zip(&ln.d[..n]).zip(&ln.f[..n]);
-        // Two passes over the entries, six of the twelve packed sums in
-        // each: with all twelve live the compiler spilled them and shuffled
-        // the lanes (a third of a 3D expansion's step in one build).
-        // (In 2D the six sums fit one pass.)
+        // In 3D two passes over the entries, six of the twelve packed sums
+        // in each: with all twelve live the compiler spilled them and
+        // shuffled the lanes (a third of a 3D expansion's step in one
+        // build). In 2D the six sums fit one pass (in two, one build packed
+        // them across the matrix instead of the lanes).
         let first = if D == 2 { 2 } else { 1 };
         for ((&j, d), &f) in entries() {
             // A lane the entry is no pair of has F = 0 and adds zeros.
