@@ -27,7 +27,9 @@ use crate::physics::real::{F64x4, Real};
 use crate::physics::{continuity, diffusion, momentum, shifting, viscosity};
 use rayon::prelude::*;
 
-/// What a neighbour contributes, gathered once per evaluation.
+/// What a neighbour contributes, gathered once per evaluation (128 bytes;
+/// aligned to 64 bytes, two cache lines a record, the 3D expansion ran 4%
+/// slower side by side: measured, not understood, so left at 8).
 #[derive(Clone, Copy)]
 struct Props {
     v: [f64; 3],
@@ -523,8 +525,19 @@ impl Interaction<'_> {
         let mut pressure = (self.pressure == PressureGradient::Corrected)
             .then(|| [(momentum::GradientMoments::default(), [0.0f64; 3]); 4]);
         near.gather::<D>(&kernel, self.pos, m, list, SHIFT, |_| true);
-        for k in 0..near.len() {
-            let (j, d, r2, f, mask) = (near.j[k], near.d[k], near.r2[k], near.f[k], near.mask[k]);
+        // Every field cut to the gathered length, which the loop's bound
+        // then covers: no bounds check inside it.
+        let n = near.len();
+        let (js, ds, r2s, fs, ms) = (
+            &near.j[..n],
+            &near.d[..n],
+            &near.r2[..n],
+            &near.f[..n],
+            &near.mask[..n],
+        );
+        let wts = if SHIFT { &near.w[..n] } else { &[][..] };
+        for k in 0..n {
+            let (j, d, r2, f, mask) = (js[k], ds[k], r2s[k], fs[k], ms[k]);
             let pj = &self.props[j as usize];
             let vol_j = s(pj.vol);
             let m_j = s(pj.m);
@@ -541,7 +554,7 @@ impl Interaction<'_> {
             }
             sums.dr = sums.dr + continuity::rate(vol_j, vij_d * f);
             if SHIFT {
-                let w = near.w[k];
+                let w = wts[k];
                 let ws = shifting::pair(vol_i, vol_j, f);
                 for c in 0..D {
                     sums.sh[c] = sums.sh[c] + ws * d[c];
