@@ -124,6 +124,11 @@ enum Command {
         /// Read back runs that finished instead of running them again.
         #[arg(long)]
         reuse: bool,
+        /// Continue a stopped `chan validate` in the same work directory:
+        /// keep the runs it finished, resume the stopped ones from their
+        /// checkpoints, run the rest (never the record's).
+        #[arg(long, conflicts_with = "reuse")]
+        resume: bool,
         /// Run only these cases (comma-separated names); the others are
         /// read back where their runs are there.
         #[arg(long, value_delimiter = ',')]
@@ -227,6 +232,7 @@ fn main() -> ExitCode {
             work,
             docs,
             reuse,
+            resume,
             only,
             threads,
             backend,
@@ -236,6 +242,7 @@ fn main() -> ExitCode {
             work,
             docs,
             reuse,
+            resume,
             only,
             threads: capped(threads),
             backend: backend.into(),

@@ -79,6 +79,7 @@ fn result(
         signal: None,
         started_utc: "2026-12-18T09:00:00Z".into(),
         finished_utc: "2026-12-18T09:01:00Z".into(),
+        resumed_utc: None,
         // A start-up ramp, then the exact value.
         flow_rates: FlowRates {
             stations,
@@ -581,6 +582,7 @@ fn report_names_buffer_particles_and_records_provenance() {
         threads_requested: 0,
         started_utc: r.started_utc.clone(),
         finished_utc: r.finished_utc.clone(),
+        resumed_utc: None,
         input: Some("c.chan".into()),
         input_copy: Some("input.chan".into()),
         overrides: Vec::new(),

@@ -7,20 +7,23 @@ use chan::validate::manifest::{Manifest, Quantity};
 use std::path::Path;
 use support::chan;
 
+/// `chan validate m.toml`, work `runs`, docs `docs`, CPU, quiet.
+const ARGS: [&str; 9] = [
+    "validate",
+    "m.toml",
+    "--work",
+    "runs",
+    "--docs",
+    "docs",
+    "--backend",
+    "cpu",
+    "-q",
+];
+
 /// `chan validate m.toml` in `d` (work `runs`, docs `docs`, CPU), with
 /// `--reuse` or not; asserts that it succeeds and returns its stderr.
 fn validate(d: &Path, reuse: bool) -> String {
-    let mut args = vec![
-        "validate",
-        "m.toml",
-        "--work",
-        "runs",
-        "--docs",
-        "docs",
-        "--backend",
-        "cpu",
-        "-q",
-    ];
+    let mut args = ARGS.to_vec();
     if reuse {
         args.push("--reuse");
     }
@@ -292,6 +295,40 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         doc.contains("Station filter: Gaussian along x, σ = 1.7 dp"),
         "{doc}"
     );
+    // One invocation ran every run: the page states how long the machine
+    // took, at least the longest run and at most their sum (side by side).
+    let walls: Vec<f64> = ["tiny", "tiny/dp_1", "tiny_fre/force_1", "tiny_fre/force_2"]
+        .iter()
+        .map(|r| {
+            let t = std::fs::read_to_string(d.join("runs").join(r).join("report.json")).unwrap();
+            let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+            v["wall_seconds"].as_f64().unwrap()
+        })
+        .collect();
+    let line = doc
+        .lines()
+        .find(|l| l.starts_with("Machine time to rebuild this page from scratch, measured: "))
+        .unwrap_or_else(|| panic!("no machine time in\n{doc}"));
+    assert!(
+        line.contains("from one `chan validate m.toml --work runs --docs docs --backend cpu -q`"),
+        "{line}"
+    );
+    let hours: f64 = line
+        .trim_start_matches("Machine time to rebuild this page from scratch, measured: ")
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let (longest, sum) = (
+        walls.iter().cloned().fold(0.0, f64::max) / 3600.0,
+        walls.iter().sum::<f64>() / 3600.0,
+    );
+    // The page rounds to 0.01 h; finish times are whole seconds.
+    assert!(
+        hours >= longest - 0.006 && hours <= sum + 0.006,
+        "{hours} h against {longest}…{sum}"
+    );
     // The spread between stations, beside the finest a window resolves:
     // one particle's volume dp² over what the mean Q carries in the window.
     let r: serde_json::Value =
@@ -373,6 +410,14 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
         serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
     assert!(r["case"]["diffusion"].is_null(), "{}", r["case"]);
     assert!(stderr.contains("tiny: 1 run(s)"), "{stderr}");
+    // Its runs now come from two invocations, one with --reuse: not a
+    // rebuild from scratch, and the page says so.
+    let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+    assert!(!doc.contains("from scratch, measured"), "{doc}");
+    assert!(
+        doc.contains("-q --reuse` (1 run)") && doc.contains("-q` (3 runs)"),
+        "{doc}"
+    );
 
     // The runs' record (next to the figures) holds what the document needs:
     // without the work directory, as on a fresh clone, nothing runs and the
@@ -725,8 +770,10 @@ fn validate_chains_a_force_sweep_that_does_not_start_at_rest_and_resumes_a_point
 }
 
 /// A validation stopped by a signal (Ctrl-C) mid-run: exit code 130, the
-/// page and the record as they were (here: not written), the run's
-/// checkpoint kept; `chan validate` again resumes it and writes the page.
+/// page and the record as they were, the run's checkpoint kept; the same
+/// command with `--resume` resumes it, runs what had not run yet (not the
+/// record's older run of it), writes the page and says how long the
+/// machine took, the pause left out.
 #[cfg(unix)]
 #[test]
 fn an_interrupted_validation_writes_nothing_and_resumes() {
@@ -740,17 +787,38 @@ fn an_interrupted_validation_writes_nothing_and_resumes() {
         )
         .replace("vtk off", "vtk every 0.002 s");
     std::fs::write(d.join("tiny.chan"), case).unwrap();
+    let entry = |name: &str, end: &str| {
+        format!(
+            "[[case]]\nname = \"{name}\"\nexample = \"tiny.chan\"\ntitle = \"{name} plates\"\n\
+             source = \"s\"\n{end}[[case.target]]\nquantity = \"flow_rate\"\n"
+        )
+    };
     std::fs::write(
         d.join("m.toml"),
-        "paper = \"p\"\npaper_hardware = \"h\"\n[[case]]\nname = \"tiny\"\n\
-         example = \"tiny.chan\"\ntitle = \"tiny plates\"\nsource = \"s\"\n\
-         [[case.target]]\nquantity = \"flow_rate\"\n",
+        format!(
+            "paper = \"p\"\npaper_hardware = \"h\"\n{}{}",
+            entry("tiny", ""),
+            entry("quick", "end_time = 0.004\nend_why = \"short\"\n")
+        ),
     )
     .unwrap();
+    let args = [&ARGS[..], &["--threads", "1"][..]].concat();
+    // An older run of `quick` in the record only.
+    let out = chan(&[&args[..], &["--only", "quick"][..]].concat(), d);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let quick = d.join("docs/validation/runs/quick/report.json");
+    let older = std::fs::read_to_string(&quick).unwrap();
+    std::fs::remove_dir_all(d.join("runs/quick")).unwrap();
+    let page = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+
+    // One at a time, the longer first: stopped in `tiny`, before `quick`.
     let out = d.join("runs/tiny");
     let child = Command::new(env!("CARGO_BIN_EXE_chan"))
-        .args(["validate", "m.toml", "--work", "runs", "--docs", "docs"])
-        .args(["--backend", "cpu", "-q", "--threads", "1"])
+        .args(&args)
         .current_dir(d)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -760,14 +828,54 @@ fn an_interrupted_validation_writes_nothing_and_resumes() {
     let stderr = String::from_utf8_lossy(&stopped.stderr);
     assert_eq!(stopped.status.code(), Some(130), "{stderr}");
     assert!(stderr.contains("stopped by a signal"), "{stderr}");
-    assert!(!d.join("docs/validation.md").exists(), "{stderr}");
+    assert!(
+        stderr.contains("the same command with `--resume` continues"),
+        "{stderr}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(d.join("docs/validation.md")).unwrap(),
+        page
+    );
     assert!(!d.join("docs/validation/runs/tiny/report.json").exists());
     assert!(chan::run::checkpoint::path(&out).exists());
-    let stderr = validate(d, true);
+    assert!(!d.join("runs/quick").exists(), "{stderr}");
+
+    let resumed = chan(&[&args[..], &["--resume"][..]].concat(), d);
+    let stderr = String::from_utf8_lossy(&resumed.stderr);
+    assert!(resumed.status.success(), "{stderr}");
     assert!(stderr.contains("resuming the checkpoint"), "{stderr}");
+    assert!(stderr.contains("quick: 1 run(s)"), "{stderr}");
+    assert!(d.join("runs/quick/report.json").is_file(), "{stderr}");
+    assert_ne!(std::fs::read_to_string(&quick).unwrap(), older);
     let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
     assert!(doc.contains("0.3 s, end time"), "{doc}");
     assert!(d.join("docs/validation/runs/tiny/report.json").is_file());
+    // The resumed run says when it resumed, and the page counts both of its
+    // stretches, not the pause between.
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert!(
+        r["provenance"]["resumed_utc"].is_string(),
+        "{}",
+        r["provenance"]
+    );
+    assert!(
+        doc.contains(
+            "Every run above came from one `chan validate m.toml --work runs --docs docs \
+             --backend cpu -q --threads 1`, stopped and continued with `--resume`"
+        ),
+        "{doc}"
+    );
+
+    // With --reuse instead, a run not in the work directory is read back
+    // from the record: what --resume is for.
+    let out = chan(&[&args[..], &["--resume", "--reuse"][..]].concat(), d);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// A `flowrate.csv`'s rows (t, then Q per station).

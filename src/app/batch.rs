@@ -242,6 +242,7 @@ pub fn run_one(job: &Job, threads: usize, choice: Where, quiet: bool) -> Result<
         threads_requested: threads,
         started_utc: result.started_utc.clone(),
         finished_utc: result.finished_utc.clone(),
+        resumed_utc: result.resumed_utc.clone(),
         input: job.input.as_ref().map(|p| p.display().to_string()),
         input_copy: job
             .input

@@ -22,6 +22,10 @@ pub struct Provenance {
     pub threads_requested: usize,
     pub started_utc: String,
     pub finished_utc: String,
+    /// When the run last resumed from a checkpoint: its wall time ran from
+    /// the start until it stopped, then from here to the finish.
+    #[serde(default)]
+    pub resumed_utc: Option<String>,
     /// The input case as given on the command line, when the run read one.
     pub input: Option<String>,
     /// Its copy, relative to the output directory.
@@ -70,6 +74,37 @@ pub fn rfc3339(t: SystemTime) -> String {
     )
 }
 
+/// Seconds since 1970-01-01T00:00:00Z of a time [`rfc3339`] wrote
+/// (`YYYY-MM-DDTHH:MM:SSZ`); None for anything else.
+pub fn parse_rfc3339(s: &str) -> Option<i64> {
+    let b = s.as_bytes();
+    if b.len() != 20 || [b[4], b[7], b[10], b[13], b[16], b[19]] != *b"--T::Z" {
+        return None;
+    }
+    let field = |r: std::ops::Range<usize>| -> Option<i64> {
+        let t = s.get(r)?;
+        if !t.bytes().all(|c| c.is_ascii_digit()) {
+            return None;
+        }
+        t.parse().ok()
+    };
+    let (year, month, day) = (field(0..4)?, field(5..7)?, field(8..10)?);
+    let (hour, min, sec) = (field(11..13)?, field(14..16)?, field(17..19)?);
+    if !(1..=12).contains(&month) || !(1..=31).contains(&day) || hour > 23 || min > 59 || sec > 60 {
+        return None;
+    }
+    // Days from the civil date (H. Hinnant's algorithm, the inverse of the
+    // one above).
+    let y = year - i64::from(month <= 2);
+    let era = y.div_euclid(400);
+    let yoe = y.rem_euclid(400);
+    let mp = (month + 9) % 12;
+    let doy = (153 * mp + 2) / 5 + day - 1;
+    let doe = yoe * 365 + yoe / 4 - yoe / 100 + doy;
+    let days = era * 146_097 + doe - 719_468;
+    Some(days * 86_400 + hour * 3600 + min * 60 + sec)
+}
+
 /// Copy the input case into `out` as [`INPUT_COPY`] (atomically: the input
 /// may be that very file).
 pub fn copy_input(input: &Path, out: &Path) -> std::io::Result<()> {
@@ -89,5 +124,21 @@ mod tests {
         assert_eq!(at(951_782_400), "2000-02-29T00:00:00Z");
         assert_eq!(at(1_798_025_411), "2026-12-23T11:30:11Z");
         assert_eq!(at(4_107_542_399), "2100-02-28T23:59:59Z");
+    }
+
+    #[test]
+    fn rfc3339_read_back() {
+        for s in [0, 951_782_400, 1_798_025_411, 4_107_542_399, 1_709_164_799] {
+            let text = rfc3339(UNIX_EPOCH + Duration::from_secs(s));
+            assert_eq!(parse_rfc3339(&text), Some(s as i64), "{text}");
+        }
+        for bad in [
+            "",
+            "2026-12-23 11:30:11Z",
+            "2026-13-01T00:00:00Z",
+            "2026-12-23T11:30:11",
+        ] {
+            assert_eq!(parse_rfc3339(bad), None, "{bad}");
+        }
     }
 }

@@ -127,6 +127,7 @@ pub fn run_with(
         packing,
         started,
         started_utc,
+        resumed_utc,
         wall_before,
         ..
     } = run;
@@ -157,6 +158,7 @@ pub fn run_with(
         outcome,
         started_utc,
         finished_utc: crate::io::provenance::now_utc(),
+        resumed_utc,
         flow_rates: sampler.flow,
         profiles,
         shear,
@@ -185,6 +187,8 @@ struct Loop<'a> {
     progress: Progress,
     started: Instant,
     started_utc: String,
+    /// When it resumed from a checkpoint, if it did.
+    resumed_utc: Option<String>,
     /// Wall time of the run before it was resumed, s.
     wall_before: f64,
     last_checkpoint: Instant,
@@ -233,6 +237,7 @@ impl<'a> Loop<'a> {
             progress: Progress::new(opts.progress),
             started: Instant::now(),
             started_utc: crate::io::provenance::now_utc(),
+            resumed_utc: None,
             wall_before: 0.0,
             last_checkpoint: Instant::now(),
         })
@@ -250,6 +255,7 @@ impl<'a> Loop<'a> {
         self.frames.restore(run.frames, run.last_frame_step);
         self.packing = run.packing;
         self.started_utc = run.started_utc;
+        self.resumed_utc = Some(crate::io::provenance::now_utc());
         self.wall_before = run.wall_seconds;
         Ok(run.last_dt)
     }

@@ -152,6 +152,9 @@ pub struct RunResult {
     /// Wall-clock start and end of the run, UTC, RFC 3339.
     pub started_utc: String,
     pub finished_utc: String,
+    /// When it last resumed from a checkpoint (UTC, RFC 3339): its wall
+    /// time ran from `started_utc` until it stopped, then from here.
+    pub resumed_utc: Option<String>,
     pub flow_rates: FlowRates,
     pub profiles: Vec<ProfileSeries>,
     pub shear: Vec<ShearResult>,

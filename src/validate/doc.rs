@@ -143,6 +143,139 @@ fn wall(e: &EntryRuns) -> Option<f64> {
     )
 }
 
+/// The union of intervals `(start, end)`, s: how long at least one ran.
+fn union_length(mut spans: Vec<(f64, f64)>) -> f64 {
+    spans.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut total = 0.0;
+    let mut open: Option<(f64, f64)> = None;
+    for (a, b) in spans {
+        open = match open {
+            Some((s, e)) if a <= e => Some((s, e.max(b))),
+            Some((s, e)) => {
+                total += e - s;
+                Some((a, b))
+            }
+            None => Some((a, b)),
+        };
+    }
+    total + open.map_or(0.0, |(s, e)| e - s)
+}
+
+/// The wall-clock intervals a run ran in, s since 1970 (from its
+/// report's provenance): the wall time ending at its finish, or, for one
+/// resumed from a checkpoint, from its start until it stopped and from
+/// the resumption to the finish. None without the times.
+fn run_spans(r: &crate::report::Report) -> Option<Vec<(f64, f64)>> {
+    use crate::io::provenance::parse_rfc3339;
+    let p = r.provenance.as_ref()?;
+    let end = parse_rfc3339(&p.finished_utc)? as f64;
+    let resumed = p.resumed_utc.as_deref().and_then(parse_rfc3339);
+    let start = parse_rfc3339(&p.started_utc).map(|t| t as f64);
+    Some(match (resumed, start) {
+        (Some(again), Some(start)) => {
+            let again = again as f64;
+            let before = (r.wall_seconds - (end - again)).max(0.0);
+            vec![(start, start + before), (again, end)]
+        }
+        _ => vec![(end - r.wall_seconds, end)],
+    })
+}
+
+/// How long the machine took for the runs on the page: the time during
+/// which at least one of them ran (`run_spans`), so runs side by side
+/// count once, and the invocations they came from. Only when one
+/// `chan validate` without `--reuse` or `--only` ran them all (continued
+/// with `--resume` if it was stopped) is it the time to rebuild the page
+/// from scratch.
+fn machine_time(entries: &[EntryRuns]) -> Option<String> {
+    let mut spans = Vec::new();
+    let mut commands: Vec<(String, usize)> = Vec::new();
+    let (mut all, mut counted) = (0, 0);
+    for e in entries.iter().filter(|e| e.entry.skip.is_none()) {
+        for run in e.runs() {
+            all += 1;
+            let Some(r) = &run.report else { continue };
+            let (Some(p), Some(s)) = (&r.provenance, run_spans(r)) else {
+                continue;
+            };
+            counted += 1;
+            spans.extend(s);
+            // The program's path says where it was built, not what ran.
+            let cmd = std::iter::once("chan")
+                .chain(p.command_line.iter().skip(1).map(String::as_str))
+                .collect::<Vec<_>>()
+                .join(" ");
+            match commands.iter_mut().find(|c| c.0 == cmd) {
+                Some(c) => c.1 += 1,
+                None => commands.push((cmd, 1)),
+            }
+        }
+    }
+    let first = spans.iter().map(|s| s.0).reduce(f64::min)?;
+    let last = spans.iter().map(|s| s.1).reduce(f64::max)?;
+    let when = |t: f64| {
+        crate::io::provenance::rfc3339(
+            std::time::UNIX_EPOCH + std::time::Duration::from_secs(t.max(0.0) as u64),
+        )
+    };
+    let secs = union_length(spans);
+    let took = format!("{:.2} h ({})", secs / 3600.0, minutes(secs));
+    // The invocation each run came from, less `--resume`: one for a
+    // validation that was stopped and continued.
+    let bases: Vec<String> = commands
+        .iter()
+        .map(|(c, _)| {
+            c.split(' ')
+                .filter(|w| *w != "--resume")
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
+    let from_scratch = counted == all
+        && bases.iter().all(|b| *b == bases[0])
+        && bases[0].split(' ').nth(1) == Some("validate")
+        && !bases[0]
+            .split(' ')
+            .any(|w| w == "--reuse" || w.starts_with("--only"));
+    let list = |cmds: &[(String, usize)]| -> String {
+        cmds.iter()
+            .map(|(c, n)| format!("`{c}` ({n} run{})", if *n == 1 { "" } else { "s" }))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let span = format!("{} to {} (UTC)", when(first), when(last));
+    let resumed = commands
+        .iter()
+        .any(|(c, _)| c.split(' ').any(|w| w == "--resume"));
+    Some(if from_scratch && !resumed {
+        format!(
+            "Machine time to rebuild this page from scratch, measured: {took}. Every run \
+             above came from one `{}`, {span}, side by side as it scheduled them; this is \
+             the time during which at least one of them ran (each run's wall time, ending at \
+             its finish).",
+            commands[0].0
+        )
+    } else if from_scratch {
+        format!(
+            "Machine time to rebuild this page from scratch, measured: {took}. Every run \
+             above came from one `{}`, stopped and continued with `--resume`: {}, {span}; this \
+             is the time during which at least one of them ran (a resumed run's wall time \
+             before it stopped counts from its start, the rest up to its finish), not the \
+             pause.",
+            bases[0],
+            list(&commands)
+        )
+    } else {
+        format!(
+            "Machine time of the runs above: {took} during which at least one of them ran \
+             (each run's wall time, ending at its finish; {counted} of {all} runs with a \
+             finish time), {span}, from {}. No single `chan validate` without `--reuse` or \
+             `--only` ran them all, so this is not the time to rebuild the page from scratch.",
+            list(&commands)
+        )
+    })
+}
+
 /// Write the document and its figures; returns the document's path.
 pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<PathBuf, String> {
     let fig_dir = opts.docs.join("validation");
@@ -172,7 +305,8 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
          from the runs' results, which are kept in [`{record}`](validation/runs) (each run's report, \
          station flow rates and, for a cross-section map, the binned velocities); \
          `--only NAME` reruns one case into `{}` and replaces its record; without `--reuse` \
-         every case runs again (hours on 2 cores).\n",
+         every case runs again (hours on 2 cores), and a run of it that was stopped continues \
+         with `--resume` (the runs it finished kept, the stopped ones from their checkpoints).\n",
         m.paper,
         m.paper_hardware,
         opts.work.display(),
@@ -289,6 +423,10 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
             total / 3600.0,
             done.len()
         );
+    }
+
+    if let Some(t) = machine_time(entries) {
+        let _ = writeln!(s, "{t}\n");
     }
 
     for e in entries {

@@ -13,6 +13,11 @@
 //! the runs measured is also copied into the record under the docs
 //! (`record`), which `reuse` falls back on, so that works on a fresh clone.
 //!
+//! A stopped validation continues with `resume`: the runs its work
+//! directory finished are read back (never the record's, which would mix
+//! an older run into a rebuild from scratch), the stopped ones resume from
+//! their checkpoints and the rest run.
+//!
 //! A sweep whose points chain (`app::chain`, as `chan run` runs it) runs
 //! from its first point not read back, each later point again too.
 //!
@@ -42,6 +47,10 @@ pub struct Options {
     /// Where `validation.md` and `validation/*.svg` go.
     pub docs: PathBuf,
     pub reuse: bool,
+    /// Continue a stopped validation in `work`: read back what the work
+    /// directory finished (never the record), resume the stopped runs from
+    /// their checkpoints, run the rest.
+    pub resume: bool,
     /// Run only these entries (by name); the others are read back when
     /// their reports are there. Empty: all.
     pub only: Vec<String>,
@@ -137,10 +146,13 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
             e.entry.skip.is_none() && (opts.only.is_empty() || opts.only.contains(&e.entry.name));
         // Read back what matches; run the rest when the entry is selected.
         for run in e.runs_mut() {
-            if selected && !opts.reuse {
+            if selected && !opts.reuse && !opts.resume {
                 continue;
             }
-            let kept = record::place(run, &opts.work, &record);
+            // Continuing a validation: what it has not run yet runs, not
+            // an older run's record.
+            let kept =
+                record::place(run, &opts.work, &record).filter(|_| !(selected && opts.resume));
             if let Some(r) = read_back(&run.job, &run.job.out, &opts.work) {
                 run.report = Some(r);
             } else if let Some((r, dir)) =
@@ -204,10 +216,13 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
                 checkpoints,
             };
             let job = Box::new(job);
-            tasks.push((cost(r), Task::Run { entry, at, job }));
+            tasks.push((cost(r, &opts.work, &record), Task::Run { entry, at, job }));
         }
         if let (Some(from), Some(param)) = (chain_from, e.sweep) {
-            let total = e.points[from..].iter().map(|p| cost(&p.1)).sum();
+            let total = e.points[from..]
+                .iter()
+                .map(|p| cost(&p.1, &opts.work, &record))
+                .sum();
             let chain = Task::Chain {
                 entry,
                 from,
@@ -221,6 +236,14 @@ pub fn validate(opts: &Options) -> Result<(Vec<EntryRuns>, PathBuf), String> {
     execute(&mut entries, tasks, opts, checkpoints)?;
     for e in &entries {
         interrupted(e)?;
+    }
+    // Between two runs: none was stopped, some did not start.
+    if crate::run::signals::stop_requested() {
+        return Err(
+            "stopped by a signal before every run had started; validation.md and the \
+                    record are left as they were (the same command with `--resume` continues)"
+                .into(),
+        );
     }
     record::save(&entries, &opts.work, &record)?;
     let path = doc::write(&manifest, &entries, opts)?;
@@ -239,8 +262,10 @@ fn interrupted(e: &EntryRuns) -> Result<(), String> {
     match stopped {
         Some(run) => Err(format!(
             "{} stopped by a signal at t = {} s; validation.md and the record are left as they \
-             were (its checkpoint is in {}: `chan validate --reuse`, with the same --only, resumes \
-             it and keeps the runs that finished; without --reuse they run again)",
+             were (its checkpoint is in {}: the same command with `--resume` continues: it keeps \
+             the runs that finished, resumes the stopped ones and runs the rest; `--reuse` would \
+             also read back the record's runs for those not run yet, and without either every run \
+             starts again)",
             run.job.case.name,
             crate::io::format::num(run.report.as_ref().map_or(0.0, |r| r.simulated_time)),
             run.job.out.display()
@@ -343,17 +368,38 @@ enum Task {
     },
 }
 
-/// Particle-steps to the end time, roughly (the acoustic step only): the
-/// queue runs the longest first, so that no core waits alone at the end.
-fn cost(run: &Run) -> f64 {
+/// What a run costs, roughly: particles × steps × neighbours in the
+/// kernel's support (a 3D pair loop is several times a 2D one's per
+/// particle). The steps are those of this run's last report, in the work
+/// directory or the record, where one of the same case and spacing is
+/// there (most runs stop once steady, far before their end time); else
+/// the steps to the end time at the acoustic or viscous limit. The queue
+/// runs the longest first, so that no core waits alone at the end.
+fn cost(run: &Run, work: &Path, record: &Path) -> f64 {
     let (case, set) = (&run.job.case, &run.job.set);
     let p = crate::engine::Params::new(case, &set.domain);
-    set.len() as f64 * case.time.end * p.eos.c0 / p.h()
+    let h = p.h();
+    let dt = (p.cfl * h / p.eos.c0).min(crate::physics::timestep::viscous_limit(h, p.nu, None));
+    let last = [Some(run.job.out.clone()), record::place(run, work, record)]
+        .into_iter()
+        .flatten()
+        .find_map(|dir| {
+            let text = std::fs::read_to_string(dir.join("report.json")).ok()?;
+            let r: Report = serde_json::from_str(&text).ok()?;
+            let same = r.case.name == case.name && r.case.dp == case.particles.spacing;
+            (same && r.outcome.finished()).then_some(r.steps as f64)
+        });
+    let steps = last.unwrap_or(case.time.end / dt);
+    let neighbours = (p.kernel.support() / p.dp).powi(p.dim as i32);
+    set.len() as f64 * steps * neighbours
 }
 
 enum Ran {
     Run(Box<Result<batch::Done, String>>),
     Chain(Result<Vec<chain::Ran>, chain::Unbuilt>),
+    /// A stop signal came before its turn: it did not start (`--resume`
+    /// runs it).
+    NotStarted,
 }
 
 /// Runs the queue (with each task's cost) side by side, the longest first,
@@ -373,6 +419,9 @@ fn execute(
         opts.backend,
         |k, threads, alone| {
             let quiet = opts.quiet || !alone;
+            if crate::run::signals::stop_requested() {
+                return Ran::NotStarted;
+            }
             match &tasks[k] {
                 Task::Run { job, .. } => {
                     let r = batch::run_one(job, threads, opts.backend, quiet);
@@ -441,6 +490,7 @@ fn execute(
                     run.report = Some(d.report);
                 }
             }
+            (_, Ran::NotStarted) => {}
             _ => unreachable!("each task has its own kind of result"),
         }
     }
