@@ -379,7 +379,8 @@ fn cost(run: &Run, work: &Path, record: &Path) -> f64 {
     let (case, set) = (&run.job.case, &run.job.set);
     let p = crate::engine::Params::new(case, &set.domain);
     let h = p.h();
-    let dt = (p.cfl * h / p.eos.c0).min(crate::physics::timestep::viscous_limit(h, p.nu, None));
+    let visc = crate::physics::timestep::viscous_limit(h, p.nu, None);
+    let dt = crate::physics::timestep::dt(p.cfl, h, p.eos.c0, visc, 0.0, 0.0);
     let last = [Some(run.job.out.clone()), record::place(run, work, record)]
         .into_iter()
         .flatten()
