@@ -98,22 +98,32 @@ impl Steady {
         while self.chunk_end <= t * (1.0 + SLACK) {
             self.chunk_end += self.chunk;
         }
-        // Keep two windows: drop the oldest chunk while the rest span them.
         let w = self.window * (1.0 - SLACK);
-        let mut total: f64 = self.chunks.iter().map(|(s, _)| s).sum();
-        while self.chunks.len() > 1 && total - self.chunks[0].0 >= 2.0 * w {
-            total -= self.chunks.pop_front().map_or(0.0, |(s, _)| s);
-        }
-        // The newest chunks spanning a window, and the ones before them.
+        // The newest chunks spanning a window, and the ones before them
+        // spanning another. Chunks close at the first sample past their
+        // scheduled end, so their spans jitter about the chunk: a window can
+        // take one more chunk than w/chunk, and the window before it must
+        // then reach one further back (keeping exactly 2w of chunks left it a
+        // hair short at every comparison, and a run that jitters that way
+        // never stopped).
         let mut now_span = 0.0;
         let mut split = self.chunks.len();
         while split > 0 && now_span < w {
             split -= 1;
             now_span += self.chunks[split].0;
         }
-        if total - now_span < w {
+        let mut then_span = 0.0;
+        let mut from = split;
+        while from > 0 && then_span < w {
+            from -= 1;
+            then_span += self.chunks[from].0;
+        }
+        if now_span < w || then_span < w {
             return false;
         }
+        // Later windows start no earlier: the chunks before these are done.
+        self.chunks.drain(..from);
+        let split = split - from;
         let then = span_mean(self.chunks.range(..split));
         let now = span_mean(self.chunks.range(split..));
         let change = relative_change(&now, &then);
@@ -552,6 +562,38 @@ mod tests {
             t > 3.0,
             "{t}: the flow is within 0.3% of its final value only then"
         );
+    }
+
+    #[test]
+    fn a_constant_flow_is_steady_whatever_the_step() {
+        // As the sampler feeds the monitor: a sample at the first step past
+        // each sample time, so chunks close a fraction of a step after their
+        // scheduled ends and their spans jitter about the chunk. A constant
+        // flow must stop two windows and one more after the start, whatever
+        // the step (a duct's 3.3e-5 s made windows of chunks a hair short,
+        // and it never stopped).
+        let (w, chunk) = (0.1, 0.01);
+        for dt in [3.3e-5, 3.0151e-5, 3.333e-5, 4.1e-5, 1.7e-4, 9.9e-4, 2.3e-3] {
+            let mut st = Steady::new(1e-4, w, chunk, 1);
+            let period = st.sample_period();
+            let (mut t, mut next, mut stopped) = (0.0, period, None);
+            for k in 1..=(1.0 / dt) as u64 {
+                t = k as f64 * dt;
+                if t >= next {
+                    next += period;
+                    if st.sample(t, &[1.0]) {
+                        stopped = Some(t);
+                        break;
+                    }
+                }
+            }
+            let t = stopped.unwrap_or_else(|| panic!("dt {dt}: not steady by {t} s"));
+            assert!(
+                t <= 3.0 * w + 2.0 * chunk + dt,
+                "dt {dt}: stopped at {t}, two windows and one are {} s",
+                3.0 * w
+            );
+        }
     }
 
     #[test]
