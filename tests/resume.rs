@@ -2,6 +2,7 @@
 //! checkpoint ends bit for bit where the same run uninterrupted ends —
 //! every particle array, the flow-rate series, the profiles, the frames —
 //! for a periodic and an inlet/outlet case, symplectic and Verlet; a
+//! run resumed while its steady test runs stops steady at the same step; a
 //! checkpoint of another case is refused; `chan run --resume` after a
 //! SIGKILL and after a SIGTERM; and validation's runs continuing theirs.
 
@@ -64,7 +65,9 @@ fn start(
     CpuBackend,
 ) {
     let case = checked_case(src);
-    let set = chan::geometry::build(&case).unwrap();
+    let mut set = chan::geometry::build(&case).unwrap();
+    // The case's start, as `chan run` builds it (a no-op from rest).
+    chan::initial::apply(&case, &mut set, &chan::numerics::eos(&case)).unwrap();
     let params = Params::new(&case, &set.domain);
     let b = CpuBackend::new(
         params.clone(),
@@ -206,6 +209,30 @@ fn a_periodic_run_resumes_bit_for_bit_symplectic() {
 fn a_periodic_run_resumes_bit_for_bit_verlet() {
     // Stopped between two full steps of the Verlet cycle.
     resumes_bit_for_bit(&periodic("verlet every 7"), 240);
+}
+
+#[test]
+fn a_run_resumed_mid_test_stops_steady_at_the_same_step() {
+    // From the developed start the flow is steady within a few windows: a
+    // run stopped while the monitor's windows are filling and one stopped
+    // while they agree both stop steady where the straight run does (the
+    // monitor's chunks and its run of agreements carry over the checkpoint).
+    let src = periodic("symplectic")
+        .replacen("\nperiodic\n", "\nperiodic\ninitial developed\n", 1)
+        .replace(
+            "end 0.008 s  steady 1e-12 over 0.002 s",
+            "end 0.1 s  steady 1e-3 over 0.005 s",
+        );
+    let (_, ra) = straight(&src, tempfile::tempdir().unwrap().path());
+    assert!(
+        matches!(ra.outcome, chan::run::Outcome::Steady { .. }),
+        "{:?} at {} steps",
+        ra.outcome,
+        ra.steps
+    );
+    for stop in [ra.steps / 3, ra.steps - 12] {
+        resumes_bit_for_bit(&src, stop);
+    }
 }
 
 /// The first step after `after` that changed a particle's role at a plane:
