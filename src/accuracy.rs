@@ -33,24 +33,37 @@ pub struct Convergence {
     pub p: f64,
 }
 
-/// The records each study is read from: its coarser spacings and its own.
-const PLATES: [&str; 3] = [
-    include_str!("../docs/validation/runs/plates2d_periodic/dp_1/report.json"),
-    include_str!("../docs/validation/runs/plates2d_periodic/dp_2/report.json"),
-    include_str!("../docs/validation/runs/plates2d_periodic/report.json"),
+/// The records each study is read from, its coarser spacings and its own:
+/// each run's report and its flow-rate series.
+macro_rules! record {
+    ($dir:literal) => {
+        (
+            include_str!(concat!("../docs/validation/runs/", $dir, "/report.json")),
+            include_str!(concat!("../docs/validation/runs/", $dir, "/flowrate.csv")),
+        )
+    };
+}
+const PLATES: [(&str, &str); 3] = [
+    record!("plates2d_periodic/dp_1"),
+    record!("plates2d_periodic/dp_2"),
+    record!("plates2d_periodic"),
 ];
-const DUCT: [&str; 3] = [
-    include_str!("../docs/validation/runs/duct3d_periodic/dp_1/report.json"),
-    include_str!("../docs/validation/runs/duct3d_periodic/dp_2/report.json"),
-    include_str!("../docs/validation/runs/duct3d_periodic/report.json"),
+const DUCT: [(&str, &str); 3] = [
+    record!("duct3d_periodic/dp_1"),
+    record!("duct3d_periodic/dp_2"),
+    record!("duct3d_periodic"),
 ];
 
 /// The comparison the studies' reports give for the flow rate.
 const QUANTITY: &str = "flow rate Q, mean over stations";
 
-/// The measured point of one report: its narrowest section over its
-/// spacing, and the flow rate's error against the exact solution.
-fn point(report: &str) -> Result<Point, String> {
+/// The measured point of one record: its narrowest section over its
+/// spacing, and the flow rate's error against the exact solution, judged
+/// as the validation page judges it: over the steady test's window where
+/// the run stopped steady, over its second half where it went to its end
+/// time (the report's last output interval would read wherever a slow
+/// oscillation happened to be then).
+fn point((report, flowrate): (&str, &str)) -> Result<Point, String> {
     let r: serde_json::Value = serde_json::from_str(report).map_err(|e| e.to_string())?;
     let dp = r["case"]["dp"].as_f64().ok_or("no dp")?;
     let s = &r["case"]["sections"][0];
@@ -61,11 +74,25 @@ fn point(report: &str) -> Result<Point, String> {
             w.zip(h).map(|(w, h)| w.min(h)).ok_or("no section")?
         }
     };
-    let error = r["comparisons"]
+    let c = r["comparisons"]
         .as_array()
         .and_then(|cs| cs.iter().find(|c| c["name"] == QUANTITY))
-        .and_then(|c| c["rel_error"].as_f64())
         .ok_or_else(|| format!("no `{QUANTITY}`"))?;
+    let error = if r["outcome"]["kind"] == "end_time" {
+        let exact = c["analytic"].as_f64().ok_or("no analytic flow rate")?;
+        let rows: Vec<Vec<f64>> = flowrate
+            .lines()
+            .skip(1)
+            .filter_map(|l| l.split(',').map(|v| v.trim().parse().ok()).collect())
+            .collect();
+        let stations = rows.first().map_or(0, |row| row.len() - 1);
+        let half = crate::validate::measure::second_half_of(&vec![0.0; stations], &rows)
+            .ok_or("no second half in flowrate.csv")?;
+        let mean = half.iter().map(|h| h.mean).sum::<f64>() / half.len() as f64;
+        mean / exact - 1.0
+    } else {
+        c["rel_error"].as_f64().ok_or("no error")?
+    };
     Ok(Point {
         across: narrowest / dp,
         error,
@@ -116,10 +143,10 @@ impl Convergence {
     pub fn for_dim(dim: usize) -> &'static Convergence {
         static STUDIES: OnceLock<[Convergence; 2]> = OnceLock::new();
         let studies = STUDIES.get_or_init(|| {
-            let read = |what, records: [&str; 3]| {
+            let read = |what, records: [(&str, &str); 3]| {
                 let points = records
                     .iter()
-                    .map(|r| point(r).unwrap_or_else(|e| panic!("{what}'s record: {e}")))
+                    .map(|r| point(*r).unwrap_or_else(|e| panic!("{what}'s record: {e}")))
                     .collect();
                 Convergence::fit(what, points)
                     .unwrap_or_else(|| panic!("{what}: no power law through its record"))
