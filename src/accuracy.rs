@@ -80,14 +80,15 @@ fn point((report, flowrate): (&str, &str)) -> Result<Point, String> {
         .ok_or_else(|| format!("no `{QUANTITY}`"))?;
     let error = if r["outcome"]["kind"] == "end_time" {
         let exact = c["analytic"].as_f64().ok_or("no analytic flow rate")?;
-        let rows: Vec<Vec<f64>> = flowrate
-            .lines()
-            .skip(1)
-            .filter_map(|l| l.split(',').map(|v| v.trim().parse().ok()).collect())
+        use crate::validate::measure::{second_half_of, series_rows};
+        let stations: Vec<f64> = r["final_flow_rates"]["stations"]
+            .as_array()
+            .ok_or("no stations")?
+            .iter()
+            .filter_map(|x| x.as_f64())
             .collect();
-        let stations = rows.first().map_or(0, |row| row.len() - 1);
-        let half = crate::validate::measure::second_half_of(&vec![0.0; stations], &rows)
-            .ok_or("no second half in flowrate.csv")?;
+        let rows = series_rows(flowrate, stations.len());
+        let half = second_half_of(&stations, &rows).ok_or("no second half in flowrate.csv")?;
         let mean = half.iter().map(|h| h.mean).sum::<f64>() / half.len() as f64;
         mean / exact - 1.0
     } else {

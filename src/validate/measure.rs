@@ -389,13 +389,18 @@ pub fn series(run: &Run) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
     let r = run.report.as_ref()?;
     let stations = r.final_flow_rates.as_ref()?.stations.clone();
     let text = std::fs::read_to_string(run.source.join("flowrate.csv")).ok()?;
-    let rows: Vec<Vec<f64>> = text
-        .lines()
+    let rows = series_rows(&text, stations.len());
+    Some((stations, rows))
+}
+
+/// The rows of a `flowrate.csv` (t, then Q at each of `stations`), past its
+/// header; a row that does not parse to that many numbers is left out.
+pub fn series_rows(text: &str, stations: usize) -> Vec<Vec<f64>> {
+    text.lines()
         .skip(1)
         .filter_map(|l| l.split(',').map(|v| v.trim().parse().ok()).collect())
-        .filter(|row: &Vec<f64>| row.len() == stations.len() + 1)
-        .collect();
-    Some((stations, rows))
+        .filter(|row: &Vec<f64>| row.len() == stations + 1)
+        .collect()
 }
 
 /// One station's Q over the second half of a run.
