@@ -80,7 +80,7 @@ fn point((report, flowrate): (&str, &str)) -> Result<Point, String> {
         .ok_or_else(|| format!("no `{QUANTITY}`"))?;
     let error = if r["outcome"]["kind"] == "end_time" {
         let exact = c["analytic"].as_f64().ok_or("no analytic flow rate")?;
-        use crate::validate::measure::{second_half_of, series_rows};
+        use crate::timemean::{second_half_of, series_rows};
         let stations: Vec<f64> = r["final_flow_rates"]["stations"]
             .as_array()
             .ok_or("no stations")?

@@ -24,4 +24,5 @@ pub mod physics;
 pub mod reference;
 pub mod report;
 pub mod run;
+pub mod timemean;
 pub mod validate;

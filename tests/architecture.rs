@@ -15,7 +15,11 @@ fn sources(dir: &str) -> Vec<PathBuf> {
         }
     }
     let mut out = Vec::new();
-    walk(&Path::new(env!("CARGO_MANIFEST_DIR")).join(dir), &mut out);
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join(dir);
+    if root.is_file() {
+        return vec![root];
+    }
+    walk(&root, &mut out);
     out.sort();
     out
 }
@@ -165,6 +169,34 @@ fn the_run_and_the_outputs_never_reach_back_to_the_text_or_the_drivers() {
 #[test]
 fn the_text_stage_never_names_the_run_or_its_outputs() {
     never_names("src/lang", &["app", "gpu", "report", "run", "validate"]);
+    // The checker's expected accuracy reads the record through the one
+    // time-mean statistic, not through the validation that writes the page.
+    never_names(
+        "src/accuracy.rs",
+        &["app", "gpu", "lang", "report", "run", "validate"],
+    );
+    never_names(
+        "src/timemean.rs",
+        &[
+            "accuracy",
+            "analytic",
+            "app",
+            "case",
+            "engine",
+            "estimate",
+            "geometry",
+            "gpu",
+            "initial",
+            "io",
+            "lang",
+            "numerics",
+            "physics",
+            "reference",
+            "report",
+            "run",
+            "validate",
+        ],
+    );
 }
 
 #[test]

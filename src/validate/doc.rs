@@ -740,7 +740,7 @@ fn second_half(s: &mut String, run: &Run) {
     let (Some(r), Some((stations, series))) = (run.report.as_ref(), measure::series(run)) else {
         return;
     };
-    let Some(rows) = measure::second_half_of(&stations, &series) else {
+    let Some(rows) = crate::timemean::second_half_of(&stations, &series) else {
         return;
     };
     // Where the series has a second half, an end-time run is judged on it
@@ -860,7 +860,7 @@ fn starts(s: &mut String, own: &Run, other: &Run, o: &super::manifest::OtherStar
         word(own),
         word(other),
         o.why.trim().replace('\n', " "),
-        measure::BATCHES,
+        crate::timemean::BATCHES,
         word(own),
         word(other),
     );

@@ -383,7 +383,7 @@ pub fn stations(e: &EntryRuns, title: &str) -> Svg {
             let grey = RGBColor(120, 120, 120);
             chart
                 .draw_series(rows.iter().map(
-                    |&super::measure::HalfMean { x, mean: m, sd, .. }| {
+                    |&crate::timemean::HalfMean { x, mean: m, sd, .. }| {
                         ErrorBar::new_vertical(
                             x * 1e3,
                             (m - sd) * sy,

@@ -15,8 +15,9 @@
 //! rule resolves to the sampling interval, and a start that is inside from
 //! its first sample is said to be so.
 
-use super::measure::{second_half, series, HalfMean};
+use super::measure::{second_half, series};
 use super::Run;
+use crate::timemean::HalfMean;
 
 /// A mean over a run's second half and its standard deviation.
 pub type Mean = (f64, f64);
