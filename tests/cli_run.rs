@@ -438,6 +438,25 @@ fn outputs_a_user_reads() {
             "an empty or bad cell: {row}"
         );
     }
+    // shear.csv: the wall shear of each output interval's profile, the
+    // last one the report's.
+    let shear = std::fs::read_to_string(res.join("shear.csv")).unwrap();
+    let mut lines = shear.lines();
+    assert_eq!(lines.next().unwrap(), "t_s,shear_at_x=2.5e-4m", "{shear}");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 5, "{shear}");
+    let reported = json["comparisons"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["name"].as_str().unwrap().starts_with("wall shear rate"))
+        .unwrap()["measured"]
+        .as_f64()
+        .unwrap();
+    assert_eq!(rows[4][1], reported, "{shear}");
+    assert!(rows.windows(2).all(|w| w[0][0] < w[1][0]));
     // The .pvd says the scheduled times.
     let pvd = std::fs::read_to_string(res.join("small.pvd")).unwrap();
     for t in ["0", "0.01", "0.02", "0.03", "0.04", "0.05"] {

@@ -1084,3 +1084,89 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("is a sweep"), "{err}");
 }
+
+/// A run that goes to its end time is judged on its second half: the page's
+/// flow rate and wall shear are the means of `flowrate.csv`'s and
+/// `shear.csv`'s samples at t ≥ half the end time, each with the samples'
+/// standard deviation beside it, and the page says so.
+#[test]
+fn an_end_time_run_is_judged_on_its_second_half_with_standard_deviations() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let case = PLATES
+        .replace(
+            "time { end 0.1 s  steady 1e-4 over 0.01 s }",
+            "time { end 0.04 s }",
+        )
+        .replace("vtk off", "vtk every 0.004 s");
+    std::fs::write(d.join("tiny.chan"), case).unwrap();
+    let manifest = r#"
+paper = "the test paper"
+paper_hardware = "a test GPU"
+
+[[case]]
+name = "tiny"
+example = "tiny.chan"
+title = "tiny plates"
+source = "Figure 1"
+
+[[case.target]]
+quantity = "flow_rate"
+within = 0.5
+
+[[case.target]]
+quantity = "wall_shear"
+within = 0.5
+"#;
+    std::fs::write(d.join("m.toml"), manifest).unwrap();
+    validate(d, false);
+    let doc = std::fs::read_to_string(d.join("docs/validation.md")).unwrap();
+    let csv = |name: &str| -> Vec<Vec<f64>> {
+        std::fs::read_to_string(d.join("docs/validation/runs/tiny").join(name))
+            .unwrap()
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').map(|c| c.parse().unwrap()).collect())
+            .collect()
+    };
+    // Mean and (population) standard deviation of a column over the second
+    // half (t ≥ half the last sample's time).
+    let half = |rows: &[Vec<f64>], value: &dyn Fn(&[f64]) -> f64| {
+        let t_end = rows.last().unwrap()[0];
+        let v: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[0] >= 0.5 * t_end)
+            .map(|r| value(&r[1..]))
+            .collect();
+        assert!(v.len() >= 4, "{v:?}");
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64).sqrt();
+        (mean, sd)
+    };
+    let flow = csv("flowrate.csv");
+    let shear = csv("shear.csv");
+    let (q, q_sd) = half(&flow, &|q| q.iter().sum::<f64>() / q.len() as f64);
+    let (g, g_sd) = half(&shear, &|g| g[0]);
+    assert!(q_sd > 0.0 && g_sd > 0.0, "{q_sd} {g_sd}");
+    let num = chan::io::format::figure;
+    for (quantity, mean, sd, unit) in [
+        ("flow rate Q (mean over stations)", q, q_sd, "m²/s"),
+        ("velocity derivative at the wall, du/dn", g, g_sd, "1/s"),
+    ] {
+        let row = doc
+            .lines()
+            .find(|l| l.starts_with(&format!("| {quantity} |")))
+            .unwrap_or_else(|| panic!("no `{quantity}` row: {doc}"));
+        let shown = format!("| {} ± {} {unit} |", num(mean), num(sd));
+        assert!(row.contains(&shown), "{row} lacks {shown}");
+    }
+    assert!(
+        doc.contains(
+            "The run went to its end time, so the flow rate (the stations' mean, from \
+             `flowrate.csv`) and the velocity derivative at the wall (each output interval's \
+             profile fitted, from `shear.csv`) above are each its mean over the second half, \
+             t ≥ 0.02 s"
+        ),
+        "{doc}"
+    );
+}

@@ -22,7 +22,7 @@ pub mod signals;
 pub use checkpoint::{Checkpoint, Checkpointing, Origin};
 pub use packing::Packing;
 pub use result::{FlowRates, Outcome, ProfileSeries, RunResult, SeriesProfile, ShearResult};
-pub use series::profile_csv_name;
+pub use series::{profile_csv_name, SHEAR_CSV};
 pub use setup::scheduled;
 
 use crate::case::Case;
@@ -361,6 +361,7 @@ impl<'a> Loop<'a> {
                     self.out,
                     self.name,
                     &self.sampler.flow,
+                    &self.sampler.shear_series(),
                     self.sampler.profiles(),
                     &self.packing,
                 )?;
@@ -409,6 +410,7 @@ impl<'a> Loop<'a> {
             self.out,
             self.name,
             &self.sampler.flow,
+            &self.sampler.shear_series(),
             self.sampler.profiles(),
             &self.packing,
         )

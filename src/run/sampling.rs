@@ -391,18 +391,42 @@ impl<'a> Sampler<'a> {
                 let ser = &self.lines.lines[k].series;
                 ShearResult {
                     x: ser.x,
-                    rate: ser.profiles.last().and_then(|p| {
-                        let prof = Profile {
-                            bins: p.bins.clone(),
-                            coord: p.coord.clone(),
-                            u: p.u.clone(),
-                            samples: vec![1; p.coord.len()],
-                        };
-                        probes::wall_shear_rate(&prof, ser.walls?)
-                    }),
+                    rate: ser.profiles.last().and_then(|p| interval_shear(ser, p)),
                 }
             })
             .collect()
+    }
+
+    /// The shear probes' series for `shear.csv`: per output interval, each
+    /// probe's |du/dn| (mean of both walls) of that interval's profile, so
+    /// that a run judged on a time window has the rate's spread over it as
+    /// well as its mean.
+    pub fn shear_series(&self) -> ShearSeries {
+        let lines: Vec<&ProfileSeries> = self
+            .lines
+            .shear
+            .iter()
+            .map(|&k| &self.lines.lines[k].series)
+            .collect();
+        let times = lines.first().map(|l| l.times.clone()).unwrap_or_default();
+        let rows = (0..times.len())
+            .map(|i| {
+                lines
+                    .iter()
+                    .map(|l| {
+                        l.profiles
+                            .get(i)
+                            .and_then(|p| interval_shear(l, p))
+                            .map(|(lo, hi)| 0.5 * (lo + hi))
+                    })
+                    .collect()
+            })
+            .collect();
+        ShearSeries {
+            stations: lines.iter().map(|l| l.x).collect(),
+            times,
+            rows,
+        }
     }
 
     /// Add the current sample window's integrals to the flow-rate interval's.
@@ -499,6 +523,26 @@ impl Sampler<'_> {
         self.span = s.span;
         Ok(())
     }
+}
+
+/// |du/dn| at both walls of one output interval's profile of a line.
+fn interval_shear(ser: &ProfileSeries, p: &SeriesProfile) -> Option<(f64, f64)> {
+    let prof = Profile {
+        bins: p.bins.clone(),
+        coord: p.coord.clone(),
+        u: p.u.clone(),
+        samples: vec![1; p.coord.len()],
+    };
+    probes::wall_shear_rate(&prof, ser.walls?)
+}
+
+/// The shear probes' rates per output interval (`shear.csv`): None where
+/// an interval's profile had too few bins near a wall for the fit.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShearSeries {
+    pub stations: Vec<f64>,
+    pub times: Vec<f64>,
+    pub rows: Vec<Vec<Option<f64>>>,
 }
 
 #[cfg(test)]

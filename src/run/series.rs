@@ -1,13 +1,17 @@
-//! The run's CSV series: `flowrate.csv`, `packing.csv` and one CSV per profile probe,
+//! The run's CSV series: `flowrate.csv`, `shear.csv`, `packing.csv` and one CSV per profile probe,
 //! rewritten whole at every output so that an interrupted run leaves
 //! complete files.
 
 use super::result::{FlowRates, ProfileSeries};
+use super::sampling::ShearSeries;
 use super::{io, RunError};
 use crate::io::atomic::write_atomic;
 use crate::io::format::num;
 use std::fmt::Write as _;
 use std::path::Path;
+
+/// The shear probes' series, beside `flowrate.csv`.
+pub const SHEAR_CSV: &str = "shear.csv";
 
 /// The file name of profile probe k (0-based) of case `name`.
 pub fn profile_csv_name(name: &str, k: usize, x: f64) -> String {
@@ -55,12 +59,37 @@ fn flow_csv(flow: &FlowRates) -> String {
     s
 }
 
-/// flowrate.csv (when there are stations) and one profile CSV per profile
-/// probe, in the probes' order, into `out`.
+/// The CSV text of the shear probes' series: time, then |du/dn| (mean of
+/// both walls) at each station; an empty cell where the fit had too few bins.
+fn shear_csv(shear: &ShearSeries) -> String {
+    let mut s = String::from("t_s");
+    for x in &shear.stations {
+        let _ = write!(s, ",shear_at_x={}m", num(*x));
+    }
+    s.push('\n');
+    for (t, row) in shear.times.iter().zip(&shear.rows) {
+        let _ = write!(s, "{t:e}");
+        for v in row {
+            match v {
+                Some(v) => {
+                    let _ = write!(s, ",{v:e}");
+                }
+                None => s.push(','),
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// flowrate.csv (when there are stations), shear.csv (when there are shear
+/// probes) and one profile CSV per profile probe, in the probes' order,
+/// into `out`.
 pub(super) fn write_series<'s>(
     out: &Path,
     name: &str,
     flow: &FlowRates,
+    shear: &ShearSeries,
     profiles: impl Iterator<Item = &'s ProfileSeries>,
     packing: &[super::Packing],
 ) -> Result<(), RunError> {
@@ -71,6 +100,10 @@ pub(super) fn write_series<'s>(
     if !flow.stations.is_empty() {
         let path = out.join("flowrate.csv");
         write_atomic(&path, flow_csv(flow).as_bytes()).map_err(io(&path))?;
+    }
+    if !shear.stations.is_empty() {
+        let path = out.join(SHEAR_CSV);
+        write_atomic(&path, shear_csv(shear).as_bytes()).map_err(io(&path))?;
     }
     for (k, ser) in profiles.enumerate() {
         let path = out.join(profile_csv_name(name, k, ser.x));

@@ -303,7 +303,7 @@ pub fn write(m: &Manifest, entries: &[EntryRuns], opts: &Options) -> Result<Path
          its record used).\n\n\
          Rebuild this page: `cargo run --release -- validate {manifest} --reuse` writes it \
          from the runs' results, which are kept in [`{record}`](validation/runs) (each run's report, \
-         station flow rates and, for a cross-section map, the binned velocities); \
+         station flow rates, wall shear rates, packing and profile series and, for a cross-section map, the binned velocities); \
          `--only NAME` reruns one case into `{}` and replaces its record; without `--reuse` \
          every case runs again (hours on 2 cores), and a run of it that was stopped continues \
          with `--resume` (the runs it finished kept, the stopped ones from their checkpoints).\n",
@@ -562,6 +562,7 @@ fn section(s: &mut String, e: &EntryRuns, fig_dir: &Path) -> Result<(), String> 
         );
     }
     let _ = writeln!(s);
+    judged_on_half(s, en, base);
     if by_station(en) {
         second_half(s, base);
     }
@@ -731,6 +732,47 @@ fn window(w: f64) -> String {
     } else {
         String::new()
     }
+}
+
+/// Which of the flow rate and the wall's velocity derivative above an
+/// end-time run's second half gave (measure::measure_run), and over what.
+fn judged_on_half(s: &mut String, en: &Entry, run: &Run) {
+    let Some(r) = run.report.as_ref() else {
+        return;
+    };
+    if r.outcome != crate::run::Outcome::EndTime {
+        return;
+    }
+    let t_end = measure::series(run)
+        .and_then(|(_, rows)| rows.last().map(|row| row[0]))
+        .unwrap_or(r.simulated_time);
+    let mut what = Vec::new();
+    for t in &en.target {
+        let Some(m) = measure::measure_run(run, t.quantity, t.at) else {
+            continue;
+        };
+        match t.quantity {
+            Quantity::FlowRate if m.sd.is_some() => {
+                what.push("the flow rate (the stations' mean, from `flowrate.csv`)")
+            }
+            Quantity::WallShear if m.sd.is_some() => what.push(
+                "the velocity derivative at the wall (each output interval's profile fitted, \
+                 from `shear.csv`)",
+            ),
+            _ => {}
+        }
+    }
+    if what.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        s,
+        "The run went to its end time, so {} above {} its mean over the second half, \
+         t ≥ {} s, ± the standard deviation of its samples there.\n",
+        what.join(" and "),
+        if what.len() > 1 { "are each" } else { "is" },
+        num(0.5 * t_end)
+    );
 }
 
 /// The stations over the second half of the run against the last window,

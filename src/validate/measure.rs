@@ -198,11 +198,50 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
         sd: None,
     };
     match q {
-        Quantity::FlowRate => comparison(r, |n| {
-            n.starts_with("flow rate Q") && !n.contains(" at x = ") && !n.contains("lubrication")
-        })
-        .filter(|c| c.analytic.is_some())
-        .map(|c| from(c, label(&c.name, exact_name(r)))),
+        Quantity::FlowRate => {
+            let c = comparison(r, |n| {
+                n.starts_with("flow rate Q")
+                    && !n.contains(" at x = ")
+                    && !n.contains("lubrication")
+            })
+            .filter(|c| c.analytic.is_some())?;
+            // An end-time run: the second half's mean over the stations, and
+            // the standard deviation of that mean's samples.
+            let half = (r.outcome == crate::run::Outcome::EndTime)
+                .then(|| {
+                    let (_, rows) = series(run)?;
+                    let mean_rows: Vec<Vec<f64>> = rows
+                        .iter()
+                        .map(|row| {
+                            let q = &row[1..];
+                            vec![row[0], q.iter().sum::<f64>() / q.len() as f64]
+                        })
+                        .collect();
+                    second_half_of(&[0.0], &mean_rows)?.first().copied()
+                })
+                .flatten();
+            let reference_is = label(&c.name, exact_name(r));
+            Some(match (half, c.analytic) {
+                (Some(h), Some(exact)) => Measured {
+                    value: h.mean,
+                    reference: Some(exact),
+                    reference_is,
+                    error: Some((h.mean - exact) / exact.abs()),
+                    unit: c.unit.clone(),
+                    sd: Some(h.sd),
+                },
+                // A steady stop: the report's window, and beside it the
+                // stations' standard deviations over it, averaged (an upper
+                // bound on their mean's: equal where they move together).
+                _ => Measured {
+                    sd: station_means(run)
+                        .and_then(|m| m.sd)
+                        .filter(|sd| !sd.is_empty())
+                        .map(|sd| sd.iter().sum::<f64>() / sd.len() as f64),
+                    ..from(c, reference_is)
+                },
+            })
+        }
         // Computed here rather than read from the report, so that runs
         // written before the estimate took the built sections compare alike.
         Quantity::Lubrication => {
@@ -273,13 +312,37 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
         }
         Quantity::WallShear => {
             let c = comparison(r, |n| n.starts_with("wall shear rate"))?;
+            // A run that went to its end time is judged on its second half,
+            // as its flow rates are: the mean of its output intervals'
+            // rates there, with their standard deviation.
+            let half = (r.outcome == crate::run::Outcome::EndTime)
+                .then(|| shear_second_half(run))
+                .flatten();
+            let judged = |reference: Option<f64>, reference_is: String| match half {
+                Some(h) => Measured {
+                    value: h.mean,
+                    reference,
+                    reference_is,
+                    error: reference.map(|r| (h.mean - r) / r.abs()),
+                    unit: c.unit.clone(),
+                    sd: Some(h.sd),
+                },
+                None => Measured {
+                    value: c.measured,
+                    reference,
+                    reference_is,
+                    error: reference.map(|r| (c.measured - r) / r.abs()),
+                    unit: c.unit.clone(),
+                    sd: None,
+                },
+            };
             if c.analytic.is_some() {
                 let name = if r.case.dim == 2 {
                     "plane Poiseuille"
                 } else {
                     "the derivative of eq. (15a)"
                 };
-                return Some(from(c, name.into()));
+                return Some(judged(c.analytic, name.into()));
             }
             // An inlet channel of one section: the developed value for the
             // inflow, 6·(Q/H)/H between plates.
@@ -293,15 +356,10 @@ pub fn measure_run(run: &Run, q: Quantity, at: Option<f64>) -> Option<Measured> 
                 .analytic?;
             (inlet && r.case.dim == 2 && run.job.set.domain.segments.len() == 1).then(|| {
                 let h = reg.y.1 - reg.y.0;
-                let reference = 6.0 * q_in / (h * h);
-                Measured {
-                    value: c.measured,
-                    reference: Some(reference),
-                    reference_is: "developed plane Poiseuille of the inflow".into(),
-                    error: Some((c.measured - reference) / reference),
-                    unit: c.unit.clone(),
-                    sd: None,
-                }
+                judged(
+                    Some(6.0 * q_in / (h * h)),
+                    "developed plane Poiseuille of the inflow".into(),
+                )
             })
         }
         Quantity::FRe | Quantity::Linearity => None,
@@ -392,6 +450,17 @@ pub fn series(run: &Run) -> Option<(Vec<f64>, Vec<Vec<f64>>)> {
     let text = std::fs::read_to_string(run.source.join("flowrate.csv")).ok()?;
     let rows = series_rows(&text, stations.len());
     Some((stations, rows))
+}
+
+/// The first shear probe's rate over the second half of the run, from its
+/// `shear.csv` (None for records written before the run kept one).
+fn shear_second_half(run: &Run) -> Option<HalfMean> {
+    let text = std::fs::read_to_string(run.source.join(crate::run::SHEAR_CSV)).ok()?;
+    let stations = text.lines().next()?.split(',').count().checked_sub(1)?;
+    let rows = series_rows(&text, stations);
+    second_half_of(&vec![0.0; stations], &rows)?
+        .first()
+        .copied()
 }
 
 /// Per station, Q over the second half of the run, from its

@@ -25,9 +25,14 @@ pub fn place(run: &Run, work: &Path, record: &Path) -> Option<PathBuf> {
         .map(|rel| record.join(rel))
 }
 
-// The report, the stations' series and the packing's (which a record from
-// before it lacks).
-const FILES: [&str; 3] = ["report.json", "flowrate.csv", crate::run::packing::CSV];
+// The report, the stations' series, the shear probes' and the packing's
+// (which a record from before them lacks).
+const FILES: [&str; 4] = [
+    "report.json",
+    "flowrate.csv",
+    crate::run::SHEAR_CSV,
+    crate::run::packing::CSV,
+];
 const SLAB: &str = "cross_section.json";
 
 /// The cross-section at `x` of a run read back from its work directory
@@ -115,8 +120,8 @@ pub fn save(entries: &[EntryRuns], work: &Path, record: &Path) -> Result<(), Str
                 let (from, to) = (run.source.join(f), dest.join(f));
                 match std::fs::read(&from) {
                     Ok(bytes) => write_atomic(&to, &bytes).map_err(|err| io(&to, err))?,
-                    // A run without stations writes no flowrate.csv: drop an
-                    // older run's.
+                    // A run without stations (or shear probes) writes no
+                    // flowrate.csv (shear.csv): drop an older run's.
                     Err(_) if to.exists() => {
                         std::fs::remove_file(&to).map_err(|err| io(&to, err))?
                     }
