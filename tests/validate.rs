@@ -177,6 +177,16 @@ time { end 0.1 s  steady 1e-4 over 0.01 s }
 output \"res\" { vtk off  profile at x = 0.1 mm along y  flowrate at x = 0.1 mm, 0.3 mm  shear at x = 0.1 mm }
 ";
 
+/// PLATES without its steady stop, to `end`, with a frame every `vtk`.
+fn plates_to_end(end: &str, vtk: &str) -> String {
+    PLATES
+        .replace(
+            "time { end 0.1 s  steady 1e-4 over 0.01 s }",
+            &format!("time {{ end {end} }}"),
+        )
+        .replace("vtk off", &format!("vtk every {vtk}"))
+}
+
 const MANIFEST: &str = r#"
 paper = "the test paper"
 paper_hardware = "a test GPU"
@@ -780,13 +790,7 @@ fn an_interrupted_validation_writes_nothing_and_resumes() {
     use std::process::{Command, Stdio};
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let case = PLATES
-        .replace(
-            "time { end 0.1 s  steady 1e-4 over 0.01 s }",
-            "time { end 0.3 s }",
-        )
-        .replace("vtk off", "vtk every 0.002 s");
-    std::fs::write(d.join("tiny.chan"), case).unwrap();
+    std::fs::write(d.join("tiny.chan"), plates_to_end("0.3 s", "0.002 s")).unwrap();
     let entry = |name: &str, end: &str| {
         format!(
             "[[case]]\nname = \"{name}\"\nexample = \"tiny.chan\"\ntitle = \"{name} plates\"\n\
@@ -1093,13 +1097,7 @@ fn an_entry_runs_from_another_start_too_and_the_page_compares_the_two() {
 fn an_end_time_run_is_judged_on_its_second_half_with_standard_deviations() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let case = PLATES
-        .replace(
-            "time { end 0.1 s  steady 1e-4 over 0.01 s }",
-            "time { end 0.04 s }",
-        )
-        .replace("vtk off", "vtk every 0.004 s");
-    std::fs::write(d.join("tiny.chan"), case).unwrap();
+    std::fs::write(d.join("tiny.chan"), plates_to_end("0.04 s", "0.004 s")).unwrap();
     let manifest = r#"
 paper = "the test paper"
 paper_hardware = "a test GPU"
