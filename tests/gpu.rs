@@ -322,6 +322,22 @@ const CPU_ONLY: &[(&str, &str)] = &[
         "gradient_sum_lane",
         "one lane of the CPU's packed gradient sums (the clusters of four)",
     ),
+    (
+        "laplacian_moments_lane",
+        "one lane of the CPU's packed tensor moments (the clusters of four)",
+    ),
+    (
+        "gradient_moments_lane",
+        "one lane of the CPU's packed pressure moments (the clusters of four)",
+    ),
+    (
+        "laplacian_moments_add_one",
+        "LaplacianMoments::add for one neighbour of one particle (the CPU's per-particle loop); the shader's laplacian_moments_add makes the same sums",
+    ),
+    (
+        "gradient_moments_add_one",
+        "GradientMoments::add for one neighbour of one particle (the CPU's per-particle loop); the shader's gradient_moments_add makes the same sums",
+    ),
     ("f64x4_max", "a lane-wise max of the CPU's packed lanes"),
     (
         "timestep_viscous_limit",
@@ -1324,9 +1340,9 @@ fn laplacian_moments_match_physics() {
             ]
             .map(|c| c as f32 as f64);
             if dim == 2 {
-                m.add::<2>(ln, d, r2, k, vij);
+                m.add::<2>(ln, d, 1.0 / r2, k, vij);
             } else {
-                m.add::<3>(ln, d, r2, k, vij);
+                m.add::<3>(ln, d, 1.0 / r2, k, vij);
             }
             inp.push(v4(ln, d[0], d[1], d[2]));
             inp.push(v4(r2, k, 0.0, 0.0));

@@ -2,7 +2,7 @@
 //! force is added once per particle.)
 
 use super::cholesky;
-use super::real::Real;
+use super::real::{F64x4, Real};
 
 /// Coefficient s of −mⱼ (Pᵢ + Pⱼ)/(ρᵢρⱼ) ∇ᵢWᵢⱼ = s · rᵢⱼ, given ∇ᵢWᵢⱼ = F rᵢⱼ.
 #[inline]
@@ -49,23 +49,42 @@ pub fn pressure_difference<T: Real>(volume_j: T, p_i: T, p_j: T, inv_rho_i: T, g
 /// in 2D and 0.997 I in 3D, at every resolution, so a pressure-driven flow
 /// needs a gradient 0.8% (2D) steeper than the one that drives it, where a
 /// force-driven one needs none. Solving M x = the sum removes it.
+/// Generic over the lane type, as `viscosity::LaplacianMoments` is.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct GradientMoments {
+pub struct GradientMoments<T = f64> {
     /// M's upper triangle.
-    m: [[f64; 3]; 3],
+    m: [[T; 3]; 3],
 }
 
-impl GradientMoments {
-    /// One neighbour: its volume, kernel gradient factor F and separation d.
-    #[inline]
-    pub fn add<const D: usize>(&mut self, volume_j: f64, grad_f: f64, d: [f64; 3]) {
+impl<T: Real> GradientMoments<T> {
+    /// One neighbour: its volume, kernel gradient factor F (0 in a lane
+    /// that is no pair, which then adds zeros) and separation d.
+    #[inline(always)]
+    pub fn add<const D: usize>(&mut self, volume_j: T, grad_f: T, d: [T; 3]) {
         let w = -volume_j * grad_f;
         for a in 0..D {
             let wa = w * d[a];
             for b in a..D {
-                self.m[a][b] += wa * d[b];
+                self.m[a][b] = self.m[a][b] + wa * d[b];
             }
         }
+    }
+}
+
+impl GradientMoments<F64x4> {
+    /// Lane l's moment.
+    pub fn lane(&self, l: usize) -> GradientMoments {
+        GradientMoments {
+            m: self.m.map(|row| row.map(|v| v.0[l])),
+        }
+    }
+}
+
+impl GradientMoments {
+    /// `add` for one particle's one neighbour (as `LaplacianMoments::add_one`).
+    #[inline]
+    pub fn add_one<const D: usize>(&mut self, volume_j: f64, grad_f: f64, d: [f64; 3]) {
+        self.add::<D>(volume_j, grad_f, d);
     }
 
     /// The pressure acceleration `sum` (Σ s rᵢⱼ) with M⁻¹ applied, or None

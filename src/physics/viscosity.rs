@@ -1,7 +1,7 @@
 //! Viscous terms of the momentum equation.
 
 use super::cholesky;
-use super::real::Real;
+use super::real::{F64x4, Real};
 
 /// Laminar viscosity (eq. 5, Morris/Lo–Shao form): the coefficient k of
 /// mⱼ 4ν0 (rᵢⱼ·∇ᵢWᵢⱼ)/((ρᵢ+ρⱼ)(rᵢⱼ²+η²)) vᵢⱼ = k · vᵢⱼ, given
@@ -54,36 +54,67 @@ const PAIRS3: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1,
 /// (ŝ_p = ê_a ê_b for the index pair p) and S_c,q = Σ k v_ij,c ŝ_q, the
 /// viscous acceleration is Σ_q x_q S_c,q with G x = (1 on the diagonal
 /// pairs, 0 off it).
+/// Generic over the lane type so that a cluster's four particles sum their
+/// moments in packed lanes (`F64x4`), each lane by its scalar operations.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct LaplacianMoments {
-    g: [[f64; 6]; 6],
-    s: [[f64; 6]; 3],
+pub struct LaplacianMoments<T = f64> {
+    g: [[T; 6]; 6],
+    s: [[T; 6]; 3],
 }
 
-impl LaplacianMoments {
-    /// One neighbour: its `laplacian_norm` ln, separation d (|d|² = r2),
-    /// the laminar coefficient k and velocity difference vij.
-    #[inline]
-    pub fn add<const D: usize>(&mut self, ln: f64, d: [f64; 3], r2: f64, k: f64, vij: [f64; 3]) {
-        let inv = 1.0 / r2;
+impl<T: Real> LaplacianMoments<T> {
+    /// One neighbour: its `laplacian_norm` ln, separation d, 1/|d|², the
+    /// laminar coefficient k and velocity difference vij. A lane that is no
+    /// pair has ln = k = 0 and 1/|d|² = 0 (not ∞: its |d| may be 0), so it
+    /// adds zeros, which change no sum's bits.
+    #[inline(always)]
+    pub fn add<const D: usize>(&mut self, ln: T, d: [T; 3], inv_r2: T, k: T, vij: [T; 3]) {
         let pairs: &[(usize, usize)] = if D == 2 { &PAIRS2 } else { &PAIRS3 };
-        let mut sh = [0.0f64; 6];
+        let mut sh = [T::splat(0.0); 6];
         for (q, &(a, b)) in pairs.iter().enumerate() {
-            sh[q] = d[a] * d[b] * inv;
+            sh[q] = d[a] * d[b] * inv_r2;
         }
         let n = pairs.len();
         for p in 0..n {
             let lp = ln * sh[p];
             for q in p..n {
-                self.g[p][q] += lp * sh[q];
+                self.g[p][q] = self.g[p][q] + lp * sh[q];
             }
         }
         for c in 0..D {
             let kv = k * vij[c];
             for q in 0..n {
-                self.s[c][q] += kv * sh[q];
+                self.s[c][q] = self.s[c][q] + kv * sh[q];
             }
         }
+    }
+}
+
+impl LaplacianMoments<F64x4> {
+    /// Lane l's moments.
+    pub fn lane(&self, l: usize) -> LaplacianMoments {
+        LaplacianMoments {
+            g: self.g.map(|row| row.map(|v| v.0[l])),
+            s: self.s.map(|row| row.map(|v| v.0[l])),
+        }
+    }
+}
+
+impl LaplacianMoments {
+    /// `add` for one particle's one neighbour, left to the compiler to
+    /// inline or call (the packed `add` is always inlined into a cluster's
+    /// loop; inlined lane by lane into the one-particle loop it cost the
+    /// default's loop 2–3% more instructions).
+    #[inline]
+    pub fn add_one<const D: usize>(
+        &mut self,
+        ln: f64,
+        d: [f64; 3],
+        inv_r2: f64,
+        k: f64,
+        vij: [f64; 3],
+    ) {
+        self.add::<D>(ln, d, inv_r2, k, vij);
     }
 
     /// The viscous acceleration, or None where G is ill-conditioned (too
@@ -195,9 +226,9 @@ mod tests {
                         let ln = laplacian_norm(vol, f, r2, 1.0 / (r2 + eta2));
                         norm += ln;
                         if dim == 2 {
-                            mom.add::<2>(ln, d, r2, kc, [uij, 0.0, 0.0]);
+                            mom.add::<2>(ln, d, 1.0 / r2, kc, [uij, 0.0, 0.0]);
                         } else {
-                            mom.add::<3>(ln, d, r2, kc, [uij, 0.0, 0.0]);
+                            mom.add::<3>(ln, d, 1.0 / r2, kc, [uij, 0.0, 0.0]);
                         }
                     }
                 }

@@ -372,7 +372,7 @@ impl Interaction<'_> {
         let sp = match sums.pressure.as_mut() {
             Some((m, ap)) => {
                 for l in 0..valid {
-                    m.add::<D>(vol_j.0[l], f.0[l], nd[l]);
+                    m.add_one::<D>(vol_j.0[l], f.0[l], nd[l]);
                 }
                 let sd = momentum::pressure_difference(vol_j, s(pi.p), p_j, s(pi.inv_rho), f);
                 for c in 0..D {
@@ -400,7 +400,7 @@ impl Interaction<'_> {
                 if let Some(m) = sums.moments.as_mut() {
                     for l in 0..valid {
                         let vv_l = [vv[0].0[l], vv[1].0[l], vv[2].0[l]];
-                        m.add::<D>(ln.0[l], nd[l], r2.0[l], k.0[l], vv_l);
+                        m.add_one::<D>(ln.0[l], nd[l], 1.0 / r2.0[l], k.0[l], vv_l);
                     }
                 }
                 for c in 0..D {
@@ -455,20 +455,29 @@ impl Interaction<'_> {
     /// has it.
     #[inline]
     fn cluster<const D: usize>(&self, near: &mut Lanes, m: [u32; 4], list: &[u32]) -> ClusterOut {
-        // The shift and the density diffusion as constants of the build:
-        // without them their lane sums and the neighbour's fields they read
-        // are not kept live through the loop (fewer registers spilled).
-        match (self.pb > 0.0, self.dhc > 0.0) {
-            (false, false) => self.cluster_in::<D, false, false>(near, m, list),
-            (false, true) => self.cluster_in::<D, false, true>(near, m, list),
-            (true, false) => self.cluster_in::<D, true, false>(near, m, list),
-            (true, true) => self.cluster_in::<D, true, true>(near, m, list),
+        // The shift, the density diffusion and the moments of the tensor
+        // form and the corrected pressure as constants of the build: without
+        // them their lane sums and the neighbour's fields they read are not
+        // kept live through the loop (fewer registers spilled; the moments'
+        // branches alone cost the default's loop 2% more instructions).
+        let moments = self.viscous == ViscosityModel::LaminarTensor
+            || self.pressure == PressureGradient::Corrected;
+        match (self.pb > 0.0, self.dhc > 0.0, moments) {
+            (false, false, false) => self.cluster_in::<D, false, false, false>(near, m, list),
+            (false, true, false) => self.cluster_in::<D, false, true, false>(near, m, list),
+            (true, false, false) => self.cluster_in::<D, true, false, false>(near, m, list),
+            (true, true, false) => self.cluster_in::<D, true, true, false>(near, m, list),
+            (false, false, true) => self.cluster_in::<D, false, false, true>(near, m, list),
+            (false, true, true) => self.cluster_in::<D, false, true, true>(near, m, list),
+            (true, false, true) => self.cluster_in::<D, true, false, true>(near, m, list),
+            (true, true, true) => self.cluster_in::<D, true, true, true>(near, m, list),
         }
     }
 
-    /// `cluster` with SHIFT = (pb > 0) and DIFFUSION = (δ > 0).
+    /// `cluster` with SHIFT = (pb > 0), DIFFUSION = (δ > 0) and MOMENTS =
+    /// (the tensor form or the corrected pressure).
     #[inline]
-    fn cluster_in<const D: usize, const SHIFT: bool, const DIFFUSION: bool>(
+    fn cluster_in<const D: usize, const SHIFT: bool, const DIFFUSION: bool, const MOMENTS: bool>(
         &self,
         near: &mut Lanes,
         m: [u32; 4],
@@ -477,21 +486,26 @@ impl Interaction<'_> {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU reports AVX2.
-            return unsafe { self.cluster_avx2::<D, SHIFT, DIFFUSION>(near, m, list) };
+            return unsafe { self.cluster_avx2::<D, SHIFT, DIFFUSION, MOMENTS>(near, m, list) };
         }
-        self.cluster_packed::<D, SHIFT, DIFFUSION>(near, m, list)
+        self.cluster_packed::<D, SHIFT, DIFFUSION, MOMENTS>(near, m, list)
     }
 
     /// `cluster_packed` compiled with AVX2 (no FMA: the same roundings).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn cluster_avx2<const D: usize, const SHIFT: bool, const DIFFUSION: bool>(
+    fn cluster_avx2<
+        const D: usize,
+        const SHIFT: bool,
+        const DIFFUSION: bool,
+        const MOMENTS: bool,
+    >(
         &self,
         near: &mut Lanes,
         m: [u32; 4],
         list: &[u32],
     ) -> ClusterOut {
-        self.cluster_packed::<D, SHIFT, DIFFUSION>(near, m, list)
+        self.cluster_packed::<D, SHIFT, DIFFUSION, MOMENTS>(near, m, list)
     }
 
     /// `fluid_packed`'s sums with the lanes turned round: lane l is member
@@ -500,7 +514,12 @@ impl Interaction<'_> {
     /// order, which is its own list's. Every operation of a pair is the one
     /// `pairs` does for it, so each lane's sums are that loop's bit for bit.
     #[inline(always)]
-    fn cluster_packed<const D: usize, const SHIFT: bool, const DIFFUSION: bool>(
+    fn cluster_packed<
+        const D: usize,
+        const SHIFT: bool,
+        const DIFFUSION: bool,
+        const MOMENTS: bool,
+    >(
         &self,
         near: &mut Lanes,
         m: [u32; 4],
@@ -520,10 +539,12 @@ impl Interaction<'_> {
         let grad_i: [F64x4; 3] = [0, 1, 2].map(|c| lane(&pi, |p| p.grad[c]));
         let zero = s(0.0);
         let mut sums = LaneSums::default();
-        let mut moments = (self.viscous == ViscosityModel::LaminarTensor)
-            .then(|| [viscosity::LaplacianMoments::default(); 4]);
-        let mut pressure = (self.pressure == PressureGradient::Corrected)
-            .then(|| [(momentum::GradientMoments::default(), [0.0f64; 3]); 4]);
+        // The tensor form's and the corrected pressure's moments, in lanes
+        // too: a lane that is no pair adds zeros.
+        let mut moments = (MOMENTS && self.viscous == ViscosityModel::LaminarTensor)
+            .then(viscosity::LaplacianMoments::<F64x4>::default);
+        let mut pressure = (MOMENTS && self.pressure == PressureGradient::Corrected)
+            .then(|| (momentum::GradientMoments::<F64x4>::default(), [zero; 3]));
         near.gather::<D>(&kernel, self.pos, m, list, SHIFT, |_| true);
         // Every field cut to the gathered length, which the loop's bound
         // then covers: no bounds check inside it.
@@ -572,16 +593,13 @@ impl Interaction<'_> {
                 let t = diffusion::rate(s(self.dhc), psi, f * r2, r2e, vol_j);
                 sums.diff = sums.diff + t;
             }
-            let d_of = |l: usize| [d[0].0[l], d[1].0[l], d[2].0[l]];
             let p_j = s(pj.p);
             let sp = match pressure.as_mut() {
-                Some(pr) => {
+                Some((mo, ap)) => {
                     let sd = momentum::pressure_difference(vol_j, p_i, p_j, inv_rho_i, f);
-                    for l in mask.lanes() {
-                        pr[l].0.add::<D>(pj.vol, f.0[l], d_of(l));
-                        for c in 0..D {
-                            pr[l].1[c] += sd.0[l] * d[c].0[l];
-                        }
+                    mo.add::<D>(vol_j, f, d);
+                    for c in 0..D {
+                        ap[c] = ap[c] + sd * d[c];
                     }
                     zero
                 }
@@ -600,10 +618,10 @@ impl Interaction<'_> {
                     let ln = viscosity::laplacian_norm(vol_j, f, r2, inv_r2e);
                     sums.lap_norm = sums.lap_norm + ln;
                     if let Some(mo) = moments.as_mut() {
-                        for l in mask.lanes() {
-                            let vv_l = [vv[0].0[l], vv[1].0[l], vv[2].0[l]];
-                            mo[l].add::<D>(ln.0[l], d_of(l), r2.0[l], k.0[l], vv_l);
-                        }
+                        // 1/r² where the lane is a pair, 0 elsewhere (a
+                        // member's own entry has r² = 0).
+                        let inv_r2 = mask.keep(s(1.0) / r2);
+                        mo.add::<D>(ln, d, inv_r2, k, vv);
                     }
                     for c in 0..D {
                         sums.a[c] = sums.a[c] + sp * d[c];
@@ -637,8 +655,8 @@ impl Interaction<'_> {
         &self,
         pi: &[&Props; 4],
         sums: &LaneSums,
-        moments: Option<&[viscosity::LaplacianMoments; 4]>,
-        pressure: Option<&[(momentum::GradientMoments, [f64; 3]); 4]>,
+        moments: Option<&viscosity::LaplacianMoments<F64x4>>,
+        pressure: Option<&(momentum::GradientMoments<F64x4>, [F64x4; 3])>,
     ) -> ClusterOut {
         let mut out = ClusterOut::default();
         for l in 0..4 {
@@ -649,8 +667,8 @@ impl Interaction<'_> {
                     a: lane3(&sums.a),
                     visc: lane3(&sums.visc),
                     lap_norm: sums.lap_norm.0[l],
-                    moments: moments.map(|mo| mo[l]),
-                    pressure: pressure.map(|pr| pr[l]),
+                    moments: moments.map(|mo| mo.lane(l)),
+                    pressure: pressure.map(|(mo, ap)| (mo.lane(l), lane3(ap))),
                     dr: sums.dr.0[l],
                     diff: sums.diff.0[l],
                     // The lane's maximum (≥ 0) and zeros: the same fold.
