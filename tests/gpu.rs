@@ -330,14 +330,6 @@ const CPU_ONLY: &[(&str, &str)] = &[
         "gradient_moments_lane",
         "one lane of the CPU's packed pressure moments (the clusters of four)",
     ),
-    (
-        "laplacian_moments_add_one",
-        "LaplacianMoments::add for one neighbour of one particle (the CPU's per-particle loop); the shader's laplacian_moments_add makes the same sums",
-    ),
-    (
-        "gradient_moments_add_one",
-        "GradientMoments::add for one neighbour of one particle (the CPU's per-particle loop); the shader's gradient_moments_add makes the same sums",
-    ),
     ("f64x4_max", "a lane-wise max of the CPU's packed lanes"),
     (
         "timestep_viscous_limit",

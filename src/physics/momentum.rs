@@ -81,12 +81,6 @@ impl GradientMoments<F64x4> {
 }
 
 impl GradientMoments {
-    /// `add` for one particle's one neighbour (as `LaplacianMoments::add_one`).
-    #[inline]
-    pub fn add_one<const D: usize>(&mut self, volume_j: f64, grad_f: f64, d: [f64; 3]) {
-        self.add::<D>(volume_j, grad_f, d);
-    }
-
     /// The pressure acceleration `sum` (Σ s rᵢⱼ) with M⁻¹ applied, or None
     /// where M is ill-conditioned (neighbours on too few sides).
     pub fn correct(&self, sum: [f64; 3], dim: usize) -> Option<[f64; 3]> {

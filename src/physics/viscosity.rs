@@ -101,22 +101,6 @@ impl LaplacianMoments<F64x4> {
 }
 
 impl LaplacianMoments {
-    /// `add` for one particle's one neighbour, left to the compiler to
-    /// inline or call (the packed `add` is always inlined into a cluster's
-    /// loop; inlined lane by lane into the one-particle loop it cost the
-    /// default's loop 2–3% more instructions).
-    #[inline]
-    pub fn add_one<const D: usize>(
-        &mut self,
-        ln: f64,
-        d: [f64; 3],
-        inv_r2: f64,
-        k: f64,
-        vij: [f64; 3],
-    ) {
-        self.add::<D>(ln, d, inv_r2, k, vij);
-    }
-
     /// The viscous acceleration, or None where G is ill-conditioned (too
     /// few directions among the neighbours).
     pub fn finish(&self, dim: usize) -> Option<[f64; 3]> {

@@ -372,7 +372,7 @@ impl Interaction<'_> {
         let sp = match sums.pressure.as_mut() {
             Some((m, ap)) => {
                 for l in 0..valid {
-                    m.add_one::<D>(vol_j.0[l], f.0[l], nd[l]);
+                    m.add::<D>(vol_j.0[l], f.0[l], nd[l]);
                 }
                 let sd = momentum::pressure_difference(vol_j, s(pi.p), p_j, s(pi.inv_rho), f);
                 for c in 0..D {
@@ -400,7 +400,7 @@ impl Interaction<'_> {
                 if let Some(m) = sums.moments.as_mut() {
                     for l in 0..valid {
                         let vv_l = [vv[0].0[l], vv[1].0[l], vv[2].0[l]];
-                        m.add_one::<D>(ln.0[l], nd[l], 1.0 / r2.0[l], k.0[l], vv_l);
+                        m.add::<D>(ln.0[l], nd[l], 1.0 / r2.0[l], k.0[l], vv_l);
                     }
                 }
                 for c in 0..D {
@@ -455,29 +455,20 @@ impl Interaction<'_> {
     /// has it.
     #[inline]
     fn cluster<const D: usize>(&self, near: &mut Lanes, m: [u32; 4], list: &[u32]) -> ClusterOut {
-        // The shift, the density diffusion and the moments of the tensor
-        // form and the corrected pressure as constants of the build: without
-        // them their lane sums and the neighbour's fields they read are not
-        // kept live through the loop (fewer registers spilled; the moments'
-        // branches alone cost the default's loop 2% more instructions).
-        let moments = self.viscous == ViscosityModel::LaminarTensor
-            || self.pressure == PressureGradient::Corrected;
-        match (self.pb > 0.0, self.dhc > 0.0, moments) {
-            (false, false, false) => self.cluster_in::<D, false, false, false>(near, m, list),
-            (false, true, false) => self.cluster_in::<D, false, true, false>(near, m, list),
-            (true, false, false) => self.cluster_in::<D, true, false, false>(near, m, list),
-            (true, true, false) => self.cluster_in::<D, true, true, false>(near, m, list),
-            (false, false, true) => self.cluster_in::<D, false, false, true>(near, m, list),
-            (false, true, true) => self.cluster_in::<D, false, true, true>(near, m, list),
-            (true, false, true) => self.cluster_in::<D, true, false, true>(near, m, list),
-            (true, true, true) => self.cluster_in::<D, true, true, true>(near, m, list),
+        // The shift and the density diffusion as constants of the build:
+        // without them their lane sums and the neighbour's fields they read
+        // are not kept live through the loop (fewer registers spilled).
+        match (self.pb > 0.0, self.dhc > 0.0) {
+            (false, false) => self.cluster_in::<D, false, false>(near, m, list),
+            (false, true) => self.cluster_in::<D, false, true>(near, m, list),
+            (true, false) => self.cluster_in::<D, true, false>(near, m, list),
+            (true, true) => self.cluster_in::<D, true, true>(near, m, list),
         }
     }
 
-    /// `cluster` with SHIFT = (pb > 0), DIFFUSION = (δ > 0) and MOMENTS =
-    /// (the tensor form or the corrected pressure).
+    /// `cluster` with SHIFT = (pb > 0) and DIFFUSION = (δ > 0).
     #[inline]
-    fn cluster_in<const D: usize, const SHIFT: bool, const DIFFUSION: bool, const MOMENTS: bool>(
+    fn cluster_in<const D: usize, const SHIFT: bool, const DIFFUSION: bool>(
         &self,
         near: &mut Lanes,
         m: [u32; 4],
@@ -486,26 +477,21 @@ impl Interaction<'_> {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU reports AVX2.
-            return unsafe { self.cluster_avx2::<D, SHIFT, DIFFUSION, MOMENTS>(near, m, list) };
+            return unsafe { self.cluster_avx2::<D, SHIFT, DIFFUSION>(near, m, list) };
         }
-        self.cluster_packed::<D, SHIFT, DIFFUSION, MOMENTS>(near, m, list)
+        self.cluster_packed::<D, SHIFT, DIFFUSION>(near, m, list)
     }
 
     /// `cluster_packed` compiled with AVX2 (no FMA: the same roundings).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn cluster_avx2<
-        const D: usize,
-        const SHIFT: bool,
-        const DIFFUSION: bool,
-        const MOMENTS: bool,
-    >(
+    fn cluster_avx2<const D: usize, const SHIFT: bool, const DIFFUSION: bool>(
         &self,
         near: &mut Lanes,
         m: [u32; 4],
         list: &[u32],
     ) -> ClusterOut {
-        self.cluster_packed::<D, SHIFT, DIFFUSION, MOMENTS>(near, m, list)
+        self.cluster_packed::<D, SHIFT, DIFFUSION>(near, m, list)
     }
 
     /// `fluid_packed`'s sums with the lanes turned round: lane l is member
@@ -514,12 +500,7 @@ impl Interaction<'_> {
     /// order, which is its own list's. Every operation of a pair is the one
     /// `pairs` does for it, so each lane's sums are that loop's bit for bit.
     #[inline(always)]
-    fn cluster_packed<
-        const D: usize,
-        const SHIFT: bool,
-        const DIFFUSION: bool,
-        const MOMENTS: bool,
-    >(
+    fn cluster_packed<const D: usize, const SHIFT: bool, const DIFFUSION: bool>(
         &self,
         near: &mut Lanes,
         m: [u32; 4],
@@ -541,9 +522,9 @@ impl Interaction<'_> {
         let mut sums = LaneSums::default();
         // The tensor form's and the corrected pressure's moments, in lanes
         // too: a lane that is no pair adds zeros.
-        let mut moments = (MOMENTS && self.viscous == ViscosityModel::LaminarTensor)
+        let mut moments = (self.viscous == ViscosityModel::LaminarTensor)
             .then(viscosity::LaplacianMoments::<F64x4>::default);
-        let mut pressure = (MOMENTS && self.pressure == PressureGradient::Corrected)
+        let mut pressure = (self.pressure == PressureGradient::Corrected)
             .then(|| (momentum::GradientMoments::<F64x4>::default(), [zero; 3]));
         near.gather::<D>(&kernel, self.pos, m, list, SHIFT, |_| true);
         // Every field cut to the gathered length, which the loop's bound
