@@ -49,6 +49,7 @@ pub fn pressure_difference<T: Real>(volume_j: T, p_i: T, p_j: T, inv_rho_i: T, g
 /// in 2D and 0.997 I in 3D, at every resolution, so a pressure-driven flow
 /// needs a gradient 0.8% (2D) steeper than the one that drives it, where a
 /// force-driven one needs none. Solving M x = the sum removes it.
+///
 /// Generic over the lane type, as `viscosity::LaplacianMoments` is.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct GradientMoments<T = f64> {

@@ -54,6 +54,7 @@ const PAIRS3: [(usize, usize); 6] = [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1,
 /// (ŝ_p = ê_a ê_b for the index pair p) and S_c,q = Σ k v_ij,c ŝ_q, the
 /// viscous acceleration is Σ_q x_q S_c,q with G x = (1 on the diagonal
 /// pairs, 0 off it).
+///
 /// Generic over the lane type so that a cluster's four particles sum their
 /// moments in packed lanes (`F64x4`), each lane by its scalar operations.
 #[derive(Debug, Clone, Copy, Default)]
