@@ -188,6 +188,31 @@ pub struct Physics {
     pub shifting: Option<bool>,
     /// The pressure term's form (`pressure plain|corrected`).
     pub pressure: PressureGradient,
+    /// Continuity's form (`continuity plain|corrected`).
+    pub continuity: ContinuityForm,
+}
+
+/// The velocity divergence of the continuity equation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum ContinuityForm {
+    /// Eq. (4): Σ Vⱼ vᵢⱼ·∇ᵢWᵢⱼ, the divergence times the neighbours' second
+    /// moment, which reads a volume source in a divergence-free flow where
+    /// the packing is strained.
+    Plain,
+    /// The velocity moment with the inverse second moment applied
+    /// (`physics::continuity::VelocityMoments`): exact for a linear
+    /// velocity in any packing.
+    Corrected,
+}
+
+impl ContinuityForm {
+    /// The item's word, as the language writes it and a report records it.
+    pub fn words(&self) -> &'static str {
+        match self {
+            ContinuityForm::Plain => "plain",
+            ContinuityForm::Corrected => "corrected",
+        }
+    }
 }
 
 /// The pressure term of the momentum equation.

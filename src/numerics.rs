@@ -54,6 +54,7 @@ impl Params {
             integrator: case.time.integrator,
             viscosity: case.physics.viscosity,
             pressure: case.physics.pressure,
+            continuity: case.physics.continuity,
             wall: case.physics.wall,
             delta: case.physics.diffusion.unwrap_or(0.0),
             sound_reason,

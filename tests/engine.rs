@@ -563,14 +563,91 @@ fn corrected_pressure_term_gives_the_gradient() {
     );
 }
 
+/// A velocity linear in the streamwise coordinate on the plates' lattice
+/// with the rows pressed along x by 10%, the densities uniform: the plain
+/// continuity sum gives the divergence times the neighbours' second moment
+/// M_xx, `continuity corrected` the divergence itself, at every fluid
+/// particle clear of the walls (whose velocity is theirs, 0) and of the
+/// periodic seam (where the velocity jumps).
+#[test]
+fn corrected_continuity_gives_the_divergence() {
+    let (n, cols, g) = (20, 40, 1e-3);
+    // 1/s: small, so the positions barely move in what the rates see.
+    let grad = 1e-3;
+    let ratios = |extra: &str| {
+        let c = plates(n, cols, g, &format!("{extra}\ntime {{ end 1 s }}"));
+        let set = geometry::build(&c).expect("builds");
+        let params = Params::new(&c, &set.domain);
+        let (x0, x1) = set.domain.segments[0].x;
+        let xm = 0.5 * (x0 + x1);
+        let mut state = State::from_particles(&set);
+        for i in 0..state.len() {
+            if state.kind[i] == Kind::Fluid {
+                state.pos[i][0] = xm + 0.9 * (state.pos[i][0] - xm);
+                state.vel[i][0] = grad * (state.pos[i][0] - xm);
+            }
+        }
+        let clear = 2.0 * params.h() + set.domain.dp;
+        let (y0, y1) = (
+            state
+                .pos
+                .iter()
+                .zip(&state.kind)
+                .filter(|(_, k)| **k == Kind::Fluid)
+                .map(|(p, _)| p[1])
+                .fold(f64::INFINITY, f64::min),
+            state
+                .pos
+                .iter()
+                .zip(&state.kind)
+                .filter(|(_, k)| **k == Kind::Fluid)
+                .map(|(p, _)| p[1])
+                .fold(f64::NEG_INFINITY, f64::max),
+        );
+        let (xa, xb) = (xm - 0.9 * (xm - x0), xm + 0.9 * (x1 - xm));
+        let keep: std::collections::HashMap<u32, bool> = (0..state.len())
+            .map(|i| {
+                let [x, y, _] = state.pos[i];
+                let ok = state.kind[i] == Kind::Fluid
+                    && x - xa > clear
+                    && xb - x > clear
+                    && y - y0 > clear
+                    && y1 - y > clear;
+                (state.id[i], ok)
+            })
+            .collect();
+        let rho0 = params.eos.rho0;
+        let mut b = CpuBackend::new(params, set.domain.clone(), state, 0);
+        let r = b.evaluate_rates();
+        // dρ/dt = −ρ ∇·v.
+        let out: Vec<f64> = (0..r.id.len())
+            .filter(|&k| keep[&r.id[k]])
+            .map(|k| r.ddrho[k] / (-rho0 * grad))
+            .collect();
+        assert!(out.len() > 50, "{} particles", out.len());
+        out
+    };
+    let plain = ratios("");
+    let fixed = ratios("physics { continuity corrected }");
+    let mean = plain.iter().sum::<f64>() / plain.len() as f64;
+    let worst = |v: &[f64], target: f64| v.iter().map(|x| (x - target).abs()).fold(0.0, f64::max);
+    let (ep, ef) = (worst(&plain, mean), worst(&fixed, 1.0));
+    eprintln!("plain {mean:.5} (within {ep:.1e}), corrected within {ef:.1e} of 1");
+    assert!(
+        (mean - 1.0).abs() > 1e-3 && ef < 1e-9,
+        "plain {mean} (within {ep:e}), corrected {ef:e} from 1"
+    );
+}
+
 /// The packed pair loop's AVX2 build and its baseline build (`CHAN_NO_AVX2`)
 /// give the same bits, and so do the fluid in clusters of four and every
 /// particle over its own list (`CHAN_NO_CLUSTERS`): every frame and probe of
 /// three short runs that take all of their paths (2D inlet/outlet with
 /// density diffusion and the shift; 2D DBC walls with the artificial
 /// viscosity; a 3D periodic duct, clusters beside the seam that keep their
-/// own lists, with the tensor laminar term and the corrected pressure
-/// term) are byte for byte equal. On a CPU without AVX2 the first two runs
+/// own lists, with the tensor laminar term, the corrected pressure term
+/// and corrected continuity, which the first run has too) are byte for
+/// byte equal. On a CPU without AVX2 the first two runs
 /// take the baseline build.
 #[test]
 fn packed_loop_builds_give_the_same_bits() {
@@ -578,7 +655,8 @@ fn packed_loop_builds_give_the_same_bits() {
         "case io\ndimensions 2\nfluid water { density 1000 kg/m3 viscosity 1e-6 m2/s }\n\
          channel { segment { length 0.6 mm gap 0.3 mm } walls 4 layers }\n\
          inlet { velocity 1e-4 m/s buffer 4 layers }\noutlet { pressure 0 Pa buffer 4 layers }\n\
-         particles { spacing 2e-5 m }\nphysics { diffusion 0.1 }\ntime { end 0.03 s }\n\
+         particles { spacing 2e-5 m }\nphysics { diffusion 0.1 continuity corrected }\n\
+         time { end 0.03 s }\n\
          output \"res\" { vtk every 0.01 s flowrate at x = 0.3 mm }\n",
         "case dbc\ndimensions 2\nfluid water { density 1000 kg/m3 viscosity 1e-6 m2/s }\n\
          channel { segment { length 0.4 mm gap 0.3 mm } walls 4 layers }\nperiodic\nforce 0.01 m/s2\n\
@@ -587,7 +665,8 @@ fn packed_loop_builds_give_the_same_bits() {
          output \"res\" { vtk every 0.001 s flowrate at x = 0.2 mm }\n",
         "case duct\ndimensions 3\nfluid water { density 1000 kg/m3 viscosity 1e-6 m2/s }\n\
          channel { segment { length 0.42 mm square 0.3 mm } walls 4 layers }\nperiodic\nforce 0.01 m/s2\n\
-         particles { spacing 3e-5 m }\nphysics { viscosity laminar tensor pressure corrected }\n\
+         particles { spacing 3e-5 m }\n\
+         physics { viscosity laminar tensor pressure corrected continuity corrected }\n\
          time { end 0.02 s }\noutput \"res\" { vtk every 0.01 s flowrate at x = 0.2 mm }\n",
     ];
     for text in cases {

@@ -330,6 +330,14 @@ const CPU_ONLY: &[(&str, &str)] = &[
         "gradient_moments_lane",
         "one lane of the CPU's packed pressure moments (the clusters of four)",
     ),
+    (
+        "gradient_moments_correct_rows",
+        "GradientMoments::correct for several vectors at one factorisation; the shader's velocity_moments_rate inverts M by its adjugate once",
+    ),
+    (
+        "velocity_moments_lane",
+        "one lane of the CPU's packed velocity moments (the clusters of four)",
+    ),
     ("f64x4_max", "a lane-wise max of the CPU's packed lanes"),
     (
         "timestep_viscous_limit",
@@ -509,6 +517,21 @@ fn probe_gradient_moments() {
         a += s.y * r.yzw;
     }
     out[0] = vec4<f32>(gradient_moments_correct(m, a, u32(inp[0].y)), 0.0);
+}
+
+// inp[0] = (count, dim, 0, 0); per neighbour two rows: (vol, d), (f, vij).
+@compute @workgroup_size(1)
+fn probe_velocity_moments() {
+    var m = mat3x3<f32>();
+    var t = mat3x3<f32>();
+    let n = u32(inp[0].x);
+    for (var k = 0u; k < n; k++) {
+        let r = inp[1u + 2u * k];
+        let s = inp[2u + 2u * k];
+        m += gradient_moments_add(r.x, s.x, r.yzw);
+        t += velocity_moments_add(r.x, s.x, s.yzw, r.yzw);
+    }
+    out[0] = vec4<f32>(velocity_moments_rate(t, m, u32(inp[0].y)), 0.0, 0.0);
 }
 
 @compute @workgroup_size(1)
@@ -1400,6 +1423,91 @@ fn laplacian_moments_match_physics() {
                 tol,
             );
         }
+    }
+}
+
+/// Continuity's correction (`continuity corrected`), against
+/// `VelocityMoments`: a jittered lattice around the particle, a linear
+/// velocity with a uniform part. The GPU sums M and T in f32 (each entry
+/// within (N + 2)U of the sum of its terms' sizes) and takes tr(T adj M)/det,
+/// so the result is within ‖M⁻¹‖(‖δT‖ + κ(M)‖T‖·(M's relative error + the
+/// adjugate's roundings)) times √dim (a trace of dim terms) of the exact one.
+#[test]
+fn velocity_moments_match_physics() {
+    let Some(t) = Terms::new() else { return };
+    let mut x = Numbers(53);
+    for dim in [2usize, 3] {
+        let dp = 2e-5;
+        let h = (dim as f64).sqrt() * dp;
+        let kern = Kernel::new(h, dim);
+        // Volumes 5% above the lattice's (a compressed neighbourhood), so
+        // that M is 1.05 times the lattice's (≈ I in 3D) and the plain sum
+        // clearly off; the corrected one sees no scale of M.
+        let vol = (1.05 * dp.powi(dim as i32)) as f32 as f64;
+        let a = [[0.3, 0.1, -0.2], [0.05, -0.7, 0.4], [0.2, 0.3, 0.9]];
+        let mut cpu_m = GradientMoments::default();
+        let mut cpu_t = continuity::VelocityMoments::default();
+        let mut inp = vec![v4(0.0, dim as f64, 0.0, 0.0)];
+        let mut m64 = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+        let mut m_abs = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+        let mut t_abs = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+        let mut t64 = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+        let (mut plain, mut count) = (0.0f64, 0usize);
+        for d in jittered_lattice(&mut x, dim, dp) {
+            let r2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+            if r2 >= 4.0 * h * h || r2 < 1e-3 * dp * dp {
+                continue;
+            }
+            let f = kern.grad_factor(r2.sqrt()) as f32 as f64;
+            // vᵢⱼ = A (xᵢ − xⱼ) = A d (the uniform part cancels), in f32.
+            let mut vij = [0.0f64; 3];
+            for r in 0..dim {
+                vij[r] = ((0..dim).map(|c| a[r][c] * d[c] * 1e4).sum::<f64>()) as f32 as f64;
+            }
+            if dim == 2 {
+                cpu_m.add::<2>(vol, f, d);
+                cpu_t.add::<2>(vol, f, vij, d);
+            } else {
+                cpu_m.add::<3>(vol, f, d);
+                cpu_t.add::<3>(vol, f, vij, d);
+            }
+            plain += continuity::rate(vol, (0..dim).map(|c| vij[c] * d[c]).sum::<f64>() * f);
+            for r in 0..dim {
+                for c in 0..dim {
+                    let e = -vol * f * d[r] * d[c];
+                    m64[(r, c)] += e;
+                    m_abs[(r, c)] += e.abs();
+                    let e = vol * f * vij[r] * d[c];
+                    t64[(r, c)] += e;
+                    t_abs[(r, c)] += e.abs();
+                }
+            }
+            inp.push(v4(vol, d[0], d[1], d[2]));
+            inp.push(v4(f, vij[0], vij[1], vij[2]));
+            count += 1;
+        }
+        inp[0] = v4(count as f64, dim as f64, 0.0, 0.0);
+        let cpu = cpu_t
+            .rate(&cpu_m, dim)
+            .expect("a jittered lattice is well conditioned");
+        let g = t.run("probe_velocity_moments", &inp, 1, 1);
+        assert_eq!(g[0][1], 1.0, "{dim}D: the GPU found M ill-conditioned");
+        let kappa = condition(m64.clone());
+        let sums = (count as f64 + 2.0) * U;
+        // The adjugate's products (a 2 × 2 minor, then a dot with a column
+        // for the determinant), T adj's dots and the division.
+        let solve = 12.0 * U + DIV;
+        let rel_m = sums * m_abs.norm() / m64.norm();
+        let inv_norm = 1.0 / m64.singular_values().min();
+        let root = (dim as f64).sqrt();
+        let tol = root * inv_norm * (sums * t_abs.norm() + kappa * (rel_m + solve) * t64.norm());
+        close(&format!("{dim}D corrected continuity"), g[0][0], cpu, tol);
+        // The correction matters here: the plain sum is off by more than
+        // the tolerance, and by more than 1e-3 of the result.
+        assert!(
+            (plain - cpu).abs() > (1e-3 * cpu.abs()).max(10.0 * tol),
+            "{dim}D: plain {plain:e}, corrected {cpu:e}, tolerance {tol:e}"
+        );
     }
 }
 

@@ -174,6 +174,10 @@ fn one_evaluation_matches_the_cpu_2d() {
             "physics { pressure corrected }\ntime { end 1 s }",
             "no-slip walls, the pressure term corrected by its second moment",
         ),
+        (
+            "physics { continuity corrected }\ntime { end 1 s }",
+            "no-slip walls, continuity corrected by the second moment",
+        ),
     ] {
         let Some((a, d)) = one_evaluation(&plates(20, 12, extra), 7) else {
             return;
@@ -211,6 +215,16 @@ fn one_evaluation_matches_the_cpu_2d() {
     assert!(
         change > 0.01,
         "the tensor renormalisation changes the accelerations by {change:e}"
+    );
+    // And continuity's correction: it changes the density rates by > 1% of
+    // their max.
+    let (_, change) = compare(
+        &rates("time { end 1 s }"),
+        &rates("physics { continuity corrected }\ntime { end 1 s }"),
+    );
+    assert!(
+        change > 0.01,
+        "continuity's correction changes the density rates by {change:e}"
     );
     // And the pressure correction, in a state with a pressure gradient: it
     // changes the accelerations by more than 1% of their max, and the GPU
@@ -388,6 +402,10 @@ fn one_evaluation_matches_the_cpu_3d() {
         (
             "physics { pressure corrected }\ntime { end 1 s }",
             "no-slip walls, the pressure term corrected by its second moment",
+        ),
+        (
+            "physics { continuity corrected }\ntime { end 1 s }",
+            "no-slip walls, continuity corrected by the second moment",
         ),
     ] {
         let Some((a, d)) = one_evaluation(&duct(10, 12, extra), 11) else {

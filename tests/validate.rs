@@ -467,6 +467,7 @@ fn validate_runs_a_manifest_writes_the_document_and_reuses_finished_runs() {
     for (key, case_has, other) in [
         ("viscous_term", "laminar", "laminar tensor"),
         ("pressure_term", "plain", "corrected"),
+        ("continuity_term", "plain", "corrected"),
     ] {
         assert_eq!(r["case"][key], serde_json::json!(case_has));
         r["case"][key] = serde_json::json!(other);

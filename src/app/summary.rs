@@ -97,7 +97,7 @@ pub fn case_summary(case: &Case) -> String {
     let ph = &case.physics;
     let _ = writeln!(
         o,
-        "  physics    viscosity {}, pressure {}, walls {}, sound {}, diffusion {}, shifting {}",
+        "  physics    viscosity {}, pressure {}, continuity {}, walls {}, sound {}, diffusion {}, shifting {}",
         match ph.viscosity {
             ViscosityModel::Laminar => "laminar".to_string(),
             ViscosityModel::LaminarTensor =>
@@ -107,6 +107,10 @@ pub fn case_summary(case: &Case) -> String {
         match ph.pressure {
             PressureGradient::Plain => "plain",
             PressureGradient::Corrected => "corrected by its second moment",
+        },
+        match ph.continuity {
+            ContinuityForm::Plain => "plain",
+            ContinuityForm::Corrected => "corrected by the second moment",
         },
         match ph.wall {
             WallModel::NoSlip => "noslip",

@@ -2,7 +2,7 @@
 //! particle mass and lattice sum, the blow-up limits. Built from the `Domain`
 //! and the case's settings by `crate::numerics` (the engine never sees the case).
 
-use crate::case::{Integrator, PressureGradient, ViscosityModel, WallModel};
+use crate::case::{ContinuityForm, Integrator, PressureGradient, ViscosityModel, WallModel};
 use crate::physics::eos::Eos;
 use crate::physics::kernel::Kernel;
 use crate::physics::shifting;
@@ -27,6 +27,7 @@ pub struct Params {
     pub integrator: Integrator,
     pub viscosity: ViscosityModel,
     pub pressure: PressureGradient,
+    pub continuity: ContinuityForm,
     pub wall: WallModel,
     /// δ of the density diffusion; 0 = off.
     pub delta: f64,

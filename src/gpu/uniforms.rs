@@ -8,7 +8,7 @@
 //! where both Rust's `repr(C)` and WGSL's uniform layout rules put it
 //! (`tests/gpu.rs` checks the offsets against naga's layout).
 
-use crate::case::{Integrator, PressureGradient, ViscosityModel, WallModel};
+use crate::case::{ContinuityForm, Integrator, PressureGradient, ViscosityModel, WallModel};
 use crate::engine::grid::Grid;
 use crate::engine::Params;
 
@@ -16,6 +16,8 @@ use crate::engine::Params;
 pub const CORRECT_LAPLACIAN: u32 = 1;
 /// `Uniforms::corrections`' bit for the pressure term's second moment.
 pub const CORRECT_PRESSURE: u32 = 2;
+/// `Uniforms::corrections`' bit for continuity's velocity moment.
+pub const CORRECT_CONTINUITY: u32 = 4;
 
 /// A Rust field type and the WGSL type it is uploaded as.
 pub trait WgslType {
@@ -175,7 +177,8 @@ uniform_block! {
         pub slabs_per_cell: u32,
         /// The consistency corrections asked for, bits: CORRECT_LAPLACIAN
         /// (`viscosity laminar tensor`), CORRECT_PRESSURE (`pressure
-        /// corrected`). Also rounds the block to 16 bytes.
+        /// corrected`), CORRECT_CONTINUITY (`continuity corrected`). Also
+        /// rounds the block to 16 bytes.
         pub corrections: u32,
         /// The quantum of the offsets per axis (cell size / 2^30), m.
         pub quantum: [f32; 3],
@@ -270,6 +273,10 @@ impl Uniforms {
                 CORRECT_PRESSURE
             } else {
                 0
+            } | if params.continuity == ContinuityForm::Corrected {
+                CORRECT_CONTINUITY
+            } else {
+                0
             },
             quantum: size.map(|s| (s / super::engine::QUANTA) as f32),
             // The relaxed fraction per second (shifting::rate / dt).
@@ -314,7 +321,7 @@ impl Uniforms {
             );
         }
         s + &format!(
-            "}}\nconst CORRECT_LAPLACIAN: u32 = {CORRECT_LAPLACIAN}u;\nconst CORRECT_PRESSURE: u32 = {CORRECT_PRESSURE}u;\n"
+            "}}\nconst CORRECT_LAPLACIAN: u32 = {CORRECT_LAPLACIAN}u;\nconst CORRECT_PRESSURE: u32 = {CORRECT_PRESSURE}u;\nconst CORRECT_CONTINUITY: u32 = {CORRECT_CONTINUITY}u;\n"
         )
     }
 

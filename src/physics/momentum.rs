@@ -85,8 +85,17 @@ impl GradientMoments {
     /// The pressure acceleration `sum` (Σ s rᵢⱼ) with M⁻¹ applied, or None
     /// where M is ill-conditioned (neighbours on too few sides).
     pub fn correct(&self, sum: [f64; 3], dim: usize) -> Option<[f64; 3]> {
+        self.correct_rows([sum], dim).map(|[x]| x)
+    }
+
+    /// `correct` for each of K vectors, M factored once.
+    pub fn correct_rows<const K: usize>(
+        &self,
+        rows: [[f64; 3]; K],
+        dim: usize,
+    ) -> Option<[[f64; 3]; K]> {
         let l = cholesky::factor(&self.m, dim, 1e-8)?;
-        Some(cholesky::solve(&l, &sum, dim))
+        Some(rows.map(|b| cholesky::solve(&l, &b, dim)))
     }
 }
 

@@ -157,6 +157,7 @@ pub fn write_report(
             shifting: Some(case.relaxes_density()),
             viscous_term: Some(case.physics.viscosity.words()),
             pressure_term: Some(case.physics.pressure.words().to_string()),
+            continuity_term: Some(case.physics.continuity.words().to_string()),
         },
         outcome: result.outcome.clone(),
         stopped_because: stopped_because(result),

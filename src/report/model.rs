@@ -97,6 +97,10 @@ pub struct CaseSummary {
     /// written before it was recorded.
     #[serde(default)]
     pub pressure_term: Option<String>,
+    /// Continuity's form (`plain`, `corrected`); None in reports written
+    /// before it was recorded.
+    #[serde(default)]
+    pub continuity_term: Option<String>,
 }
 
 impl CaseSummary {
@@ -111,6 +115,12 @@ impl CaseSummary {
     /// was recorded ran `plain` (the corrected form came after).
     pub fn pressure_term(&self) -> &str {
         self.pressure_term.as_deref().unwrap_or("plain")
+    }
+
+    /// Continuity's form, in reports old and new: those written before it
+    /// was recorded ran `plain` (the corrected form came after).
+    pub fn continuity_term(&self) -> &str {
+        self.continuity_term.as_deref().unwrap_or("plain")
     }
 
     /// Whether the run packed its particles, in reports old and new.

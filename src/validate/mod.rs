@@ -658,6 +658,7 @@ fn read_back(job: &Job, dir: &Path, work: &Path) -> Option<Report> {
         && r.case.shifted() == job.case.relaxes_density()
         && r.case.viscous_term() == job.case.physics.viscosity.words()
         && r.case.pressure_term() == job.case.physics.pressure.words()
+        && r.case.continuity_term() == job.case.physics.continuity.words()
         && r.simulated_time <= job.case.time.end + 2.0 * r.last_dt
         && r.outcome.finished();
     same.then_some(r)

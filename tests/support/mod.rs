@@ -97,6 +97,7 @@ pub fn case(
             diffusion: None,
             shifting: None,
             pressure: PressureGradient::Plain,
+            continuity: ContinuityForm::Plain,
         },
         time: Time {
             integrator: Integrator::Symplectic,

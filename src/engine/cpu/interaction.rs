@@ -20,7 +20,7 @@ use super::buffers::is_buffer;
 use super::clusters::Lanes;
 use super::near::Near;
 use super::{CpuBackend, Limits, CHUNK};
-use crate::case::{PressureGradient, ViscosityModel, WallModel};
+use crate::case::{ContinuityForm, PressureGradient, ViscosityModel, WallModel};
 use crate::engine::grid::Grid;
 use crate::geometry::Kind;
 use crate::physics::real::{F64x4, Real};
@@ -64,6 +64,7 @@ struct Interaction<'a> {
     c0: f64,
     viscous: ViscosityModel,
     pressure: PressureGradient,
+    continuity: ContinuityForm,
     noslip: bool,
     /// Background pressure of the transport velocity (0 = off).
     pb: f64,
@@ -73,6 +74,13 @@ struct Interaction<'a> {
 }
 
 impl Interaction<'_> {
+    /// Whether the pressure term or continuity is corrected by the
+    /// neighbours' second moment, which is then summed.
+    #[inline(always)]
+    fn second_moment(&self) -> bool {
+        self.pressure == PressureGradient::Corrected || self.continuity == ContinuityForm::Corrected
+    }
+
     /// The neighbours of particle i, in sorted order.
     #[inline]
     fn list(&self, i: usize) -> &[u32] {
@@ -215,10 +223,15 @@ impl Interaction<'_> {
             // pair loop zeroes none of them).
             moments: (self.viscous == ViscosityModel::LaminarTensor)
                 .then(viscosity::LaplacianMoments::default),
-            // `pressure corrected`: the pressure term summed apart with its
-            // second moment, to be corrected after the loop.
-            pressure: (self.pressure == PressureGradient::Corrected)
-                .then(|| (momentum::GradientMoments::default(), [0.0f64; 3])),
+            // `pressure corrected`: the pressure term summed apart, to be
+            // corrected after the loop by the second moment, which
+            // `continuity corrected` applies to the velocity moment.
+            second: self
+                .second_moment()
+                .then(momentum::GradientMoments::default),
+            pressure: (self.pressure == PressureGradient::Corrected).then_some([0.0f64; 3]),
+            velocity: (self.continuity == ContinuityForm::Corrected)
+                .then(continuity::VelocityMoments::default),
             ..Sums::default()
         };
         let n = near.len();
@@ -257,7 +270,9 @@ impl Interaction<'_> {
             visc,
             lap_norm,
             moments,
+            second,
             pressure,
+            velocity,
             dr,
             diff,
             mu_max,
@@ -265,12 +280,17 @@ impl Interaction<'_> {
             mw,
         } = sums;
         let mu_max = mu_max.0.into_iter().fold(0.0f64, f64::max);
+        // The plain sum where the moment is ill-conditioned.
+        let dr = match (&velocity, &second) {
+            (Some(t), Some(m)) => t.rate(m, D).unwrap_or(dr),
+            _ => dr,
+        };
         let ddrho = density_rate(pi.rho, dr, diff);
         // The tensor form where its moments are well conditioned, else
         // (a particle with few neighbours) the trace's.
         let scale = viscosity::renormalisation(lap_norm, D);
         let fixed = moments.and_then(|m| m.finish(D));
-        if let Some((m, ap)) = pressure {
+        if let (Some(m), Some(ap)) = (&second, pressure) {
             // The plain sum where the moment is ill-conditioned.
             let ap = m.correct(ap, D).unwrap_or(ap);
             for c in 0..D {
@@ -327,15 +347,28 @@ impl Interaction<'_> {
         let rho_j = lane(&pj, |p| p.rho);
         let inv_rho_j = lane(&pj, |p| p.inv_rho);
         // The prescribed wall velocity (0) in continuity.
+        let mut vij = [s(0.0); 3];
         let mut vij_d = s(0.0);
         let mut vv = [s(0.0); 3];
         let mut vv_d = s(0.0);
         for c in 0..D {
-            vij_d = vij_d + (s(pi.v[c]) - lane(&pj, |p| p.v[c])) * d[c];
+            vij[c] = s(pi.v[c]) - lane(&pj, |p| p.v[c]);
+            vij_d = vij_d + vij[c] * d[c];
             vv[c] = s(pi.v[c]) - lane(&pj, |p| p.vv[c]);
             vv_d = vv_d + vv[c] * d[c];
         }
         add_lanes(&mut sums.dr, continuity::rate(vol_j, vij_d * f), valid);
+        if let Some(m) = sums.second.as_mut() {
+            for l in 0..valid {
+                m.add::<D>(vol_j.0[l], f.0[l], nd[l]);
+            }
+        }
+        if let Some(t) = sums.velocity.as_mut() {
+            for l in 0..valid {
+                let vij_l = [vij[0].0[l], vij[1].0[l], vij[2].0[l]];
+                t.add::<D>(vol_j.0[l], f.0[l], vij_l, nd[l]);
+            }
+        }
         if self.pb > 0.0 {
             let ws = shifting::pair(s(pi.vol), vol_j, f);
             for c in 0..D {
@@ -370,10 +403,7 @@ impl Interaction<'_> {
         // The pressure term of the sums below: the symmetric one, or none
         // where the corrected one is summed apart.
         let sp = match sums.pressure.as_mut() {
-            Some((m, ap)) => {
-                for l in 0..valid {
-                    m.add::<D>(vol_j.0[l], f.0[l], nd[l]);
-                }
+            Some(ap) => {
                 let sd = momentum::pressure_difference(vol_j, s(pi.p), p_j, s(pi.inv_rho), f);
                 for c in 0..D {
                     add_lanes(&mut ap[c], sd * d[c], valid);
@@ -436,6 +466,13 @@ struct LaneSums {
     a: [F64x4; 3],
     visc: [F64x4; 3],
     sh: [F64x4; 3],
+}
+
+/// A cluster's sums for the corrections, lane l for member l (as `Sums`).
+struct LaneCorrections {
+    second: momentum::GradientMoments<F64x4>,
+    pressure: Option<[F64x4; 3]>,
+    velocity: Option<continuity::VelocityMoments<F64x4>>,
 }
 
 /// What a cluster's pass gives each of its four particles.
@@ -520,12 +557,18 @@ impl Interaction<'_> {
         let grad_i: [F64x4; 3] = [0, 1, 2].map(|c| lane(&pi, |p| p.grad[c]));
         let zero = s(0.0);
         let mut sums = LaneSums::default();
-        // The tensor form's and the corrected pressure's moments, in lanes
-        // too: a lane that is no pair adds zeros.
+        // The tensor form's moments and the corrections' second and
+        // velocity moments, in lanes too: a lane that is no pair adds zeros.
         let mut moments = (self.viscous == ViscosityModel::LaminarTensor)
             .then(viscosity::LaplacianMoments::<F64x4>::default);
-        let mut pressure = (self.pressure == PressureGradient::Corrected)
-            .then(|| (momentum::GradientMoments::<F64x4>::default(), [zero; 3]));
+        // One option for all three: the default loop tests one per
+        // neighbour (three cost it 2% more instructions).
+        let mut cor = self.second_moment().then(|| LaneCorrections {
+            second: momentum::GradientMoments::<F64x4>::default(),
+            pressure: (self.pressure == PressureGradient::Corrected).then_some([zero; 3]),
+            velocity: (self.continuity == ContinuityForm::Corrected)
+                .then(continuity::VelocityMoments::<F64x4>::default),
+        });
         near.gather::<D>(&kernel, self.pos, m, list, SHIFT, |_| true);
         // Every field cut to the gathered length, which the loop's bound
         // then covers: no bounds check inside it.
@@ -546,15 +589,26 @@ impl Interaction<'_> {
             let rho_j = s(pj.rho);
             let inv_rho_j = s(pj.inv_rho);
             // The prescribed wall velocity (0) in continuity.
+            let mut vij = [zero; 3];
             let mut vij_d = zero;
             let mut vv = [zero; 3];
             let mut vv_d = zero;
             for c in 0..D {
-                vij_d = vij_d + (v_i[c] - s(pj.v[c])) * d[c];
+                vij[c] = v_i[c] - s(pj.v[c]);
+                vij_d = vij_d + vij[c] * d[c];
                 vv[c] = v_i[c] - s(pj.vv[c]);
                 vv_d = vv_d + vv[c] * d[c];
             }
             sums.dr = sums.dr + continuity::rate(vol_j, vij_d * f);
+            // The corrected pressure's term, or None for the symmetric one.
+            let mut diff_sum = None;
+            if let Some(c) = cor.as_mut() {
+                c.second.add::<D>(vol_j, f, d);
+                if let Some(t) = c.velocity.as_mut() {
+                    t.add::<D>(vol_j, f, vij, d);
+                }
+                diff_sum = c.pressure.as_mut();
+            }
             if SHIFT {
                 let w = wts[k];
                 let ws = shifting::pair(vol_i, vol_j, f);
@@ -575,10 +629,9 @@ impl Interaction<'_> {
                 sums.diff = sums.diff + t;
             }
             let p_j = s(pj.p);
-            let sp = match pressure.as_mut() {
-                Some((mo, ap)) => {
+            let sp = match diff_sum {
+                Some(ap) => {
                     let sd = momentum::pressure_difference(vol_j, p_i, p_j, inv_rho_i, f);
-                    mo.add::<D>(vol_j, f, d);
                     for c in 0..D {
                         ap[c] = ap[c] + sd * d[c];
                     }
@@ -624,7 +677,7 @@ impl Interaction<'_> {
             // A masked lane's 0 changes no maximum (they are ≥ 0).
             sums.mu_max = sums.mu_max.max(mask.keep(mu));
         }
-        self.finish_lanes::<D>(&pi, &sums, moments.as_ref(), pressure.as_ref())
+        self.finish_lanes::<D>(&pi, &sums, moments.as_ref(), cor.as_ref())
     }
 
     /// Each lane of a cluster finished as `fluid_packed` finishes its
@@ -637,7 +690,7 @@ impl Interaction<'_> {
         pi: &[&Props; 4],
         sums: &LaneSums,
         moments: Option<&viscosity::LaplacianMoments<F64x4>>,
-        pressure: Option<&(momentum::GradientMoments<F64x4>, [F64x4; 3])>,
+        cor: Option<&LaneCorrections>,
     ) -> ClusterOut {
         let mut out = ClusterOut::default();
         for l in 0..4 {
@@ -649,7 +702,9 @@ impl Interaction<'_> {
                     visc: lane3(&sums.visc),
                     lap_norm: sums.lap_norm.0[l],
                     moments: moments.map(|mo| mo.lane(l)),
-                    pressure: pressure.map(|(mo, ap)| (mo.lane(l), lane3(ap))),
+                    second: cor.map(|c| c.second.lane(l)),
+                    pressure: cor.and_then(|c| c.pressure.as_ref()).map(lane3),
+                    velocity: cor.and_then(|c| c.velocity.as_ref()).map(|t| t.lane(l)),
                     dr: sums.dr.0[l],
                     diff: sums.diff.0[l],
                     // The lane's maximum (≥ 0) and zeros: the same fold.
@@ -697,7 +752,12 @@ struct Sums {
     visc: [f64; 3],
     lap_norm: f64,
     moments: Option<viscosity::LaplacianMoments>,
-    pressure: Option<(momentum::GradientMoments, [f64; 3])>,
+    /// The neighbours' second moment (`pressure corrected` or `continuity
+    /// corrected`), the pressure differences' sum (`pressure corrected`)
+    /// and the velocity moment (`continuity corrected`).
+    second: Option<momentum::GradientMoments>,
+    pressure: Option<[f64; 3]>,
+    velocity: Option<continuity::VelocityMoments>,
     /// Continuity's sum, and the density diffusion's.
     dr: f64,
     diff: f64,
@@ -781,6 +841,7 @@ impl CpuBackend {
             c0: eos.c0,
             viscous: prm.viscosity,
             pressure: prm.pressure,
+            continuity: prm.continuity,
             noslip,
             pb: prm.background_pressure(),
             #[cfg(target_arch = "x86_64")]

@@ -35,8 +35,13 @@ fn interact_one(i: u32) -> vec2<f32> {
     // `pressure corrected`: the pressure term summed apart with its second
     // moment (momentum::GradientMoments).
     let corrected = (P.corrections & CORRECT_PRESSURE) != 0u;
+    // `continuity corrected`: the velocity moment, with the same second
+    // moment (continuity::VelocityMoments).
+    let continuity_corrected = (P.corrections & CORRECT_CONTINUITY) != 0u;
+    let second = corrected || continuity_corrected;
     var ap = vec3<f32>(0.0);
     var gm = mat3x3<f32>();
+    var tv = mat3x3<f32>();
     var dr = 0.0;
     var diff = 0.0;
     var mu_max = 0.0;
@@ -71,9 +76,16 @@ fn interact_one(i: u32) -> vec2<f32> {
         let inv_rho_j = 1.0 / rho_j;
         let vol_j = m_j * inv_rho_j;
         let f = kernel_grad_factor(sqrt(r2));
-        dr += continuity_rate(vol_j, dot(vi.xyz - vj.xyz, d), f);
+        let vij = vi.xyz - vj.xyz;
+        dr += continuity_rate(vol_j, dot(vij, d), f);
         if (!fluid_i) {
             continue;
+        }
+        if (second) {
+            gm += gradient_moments_add(vol_j, f, d);
+        }
+        if (continuity_corrected) {
+            tv += velocity_moments_add(vol_j, f, vij, d);
         }
         if (pb > 0.0) {
             sh += shifting_pair(vol_i, vol_j, f) * d;
@@ -94,7 +106,6 @@ fn interact_one(i: u32) -> vec2<f32> {
         // summed apart.
         var sp = 0.0;
         if (corrected) {
-            gm += gradient_moments_add(vol_j, f, d);
             ap += momentum_pressure_difference(vol_j, p_i, pvj.w, inv_rho_i, f) * d;
         } else {
             sp = momentum_pressure_split(m_j, p_over_i, pvj.w * inv_rho_j, inv_rho_i, inv_rho_j, f);
@@ -117,11 +128,18 @@ fn interact_one(i: u32) -> vec2<f32> {
         }
         mu_max = max(mu_max, abs(h * vv_d * inv_r2e));
     }
-    let ddrho = rho_i * dr + diff;
     if (!fluid_i) {
-        rate[i] = vec4<f32>(0.0, 0.0, 0.0, ddrho);
+        rate[i] = vec4<f32>(0.0, 0.0, 0.0, rho_i * dr + diff);
         return vec2<f32>(0.0, mu_max);
     }
+    // The plain sum where the moment is ill-conditioned.
+    if (continuity_corrected) {
+        let fixed_dr = velocity_moments_rate(tv, gm, P.dimension);
+        if (fixed_dr.y == 1.0) {
+            dr = fixed_dr.x;
+        }
+    }
+    let ddrho = rho_i * dr + diff;
     // The tensor form where its moments are well conditioned, else the trace's.
     var fixed = vec4<f32>(0.0);
     if (tensor) {

@@ -220,6 +220,37 @@ fn gradient_moments_correct(m: mat3x3<f32>, a: vec3<f32>, dim: u32) -> vec3<f32>
     return adj * a / det;
 }
 
+// One neighbour's share of T = Σ Vⱼ F vᵢⱼ rᵢⱼᵀ (VelocityMoments::add): row a,
+// column b holds (vᵢⱼ)ₐ (rᵢⱼ)_b, so column b is (rᵢⱼ)_b vᵢⱼ.
+fn velocity_moments_add(vol_j: f32, f: f32, vij: vec3<f32>, d: vec3<f32>) -> mat3x3<f32> {
+    let w = vol_j * f;
+    return mat3x3<f32>(w * d.x * vij, w * d.y * vij, w * d.z * vij);
+}
+
+// tr(T M⁻¹), continuity's corrected sum (VelocityMoments::rate), as (sum, 1),
+// or (0, 0) where M is ill-conditioned (gradient_moments_correct's test).
+// 2D takes the xy blocks.
+fn velocity_moments_rate(t: mat3x3<f32>, m: mat3x3<f32>, dim: u32) -> vec2<f32> {
+    if (dim == 2u) {
+        let det = m[0].x * m[1].y - m[1].x * m[0].y;
+        let diag = m[0].x * m[1].y;
+        if (!(m[0].x > 0.0 && m[1].y > 0.0 && det > 1e-8 * diag)) {
+            return vec2<f32>(0.0);
+        }
+        // M⁻¹ = [[m11, −m01], [−m01, m00]] / det.
+        let tr = t[0].x * m[1].y - (t[1].x + t[0].y) * m[1].x + t[1].y * m[0].x;
+        return vec2<f32>(tr / det, 1.0);
+    }
+    let det = determinant(m);
+    let diag = m[0].x * m[1].y * m[2].z;
+    if (!(m[0].x > 0.0 && m[1].y > 0.0 && m[2].z > 0.0 && det > 1e-8 * diag)) {
+        return vec2<f32>(0.0);
+    }
+    // M's adjugate (as in gradient_moments_correct), then the trace of T adj.
+    let p = t * mat3x3<f32>(cross(m[1], m[2]), cross(m[2], m[0]), cross(m[0], m[1]));
+    return vec2<f32>((p[0].x + p[1].y + p[2].z) / det, 1.0);
+}
+
 // Monaghan's s of −mⱼ Πᵢⱼ ∇ᵢWᵢⱼ = s rᵢⱼ, Πᵢⱼ = −α c0 μᵢⱼ / ρ̄ᵢⱼ for approaching
 // pairs, μᵢⱼ = h vᵢⱼ·rᵢⱼ/(rᵢⱼ² + η²) (viscosity::artificial).
 fn viscosity_artificial(m_j: f32, alpha: f32, c0: f32, h: f32, vij_dot_rij: f32, r2_eta2: f32,

@@ -81,6 +81,7 @@ pub(super) const PHYSICS: Block = Block {
         "diffusion",
         "shifting",
         "pressure",
+        "continuity",
     ],
 };
 pub(super) const TIME: Block = Block {

@@ -1,10 +1,11 @@
 //! `physics { viscosity laminar [tensor]|artificial α  boundary noslip|dbc
 //! sound auto|<speed>  diffusion off|δ  shifting on|off  pressure
-//! plain|corrected }`, every item
-//! optional.
+//! plain|corrected  continuity plain|corrected }`, every item optional.
 
 use super::ItemsSeen;
-use crate::case::{Physics, PressureGradient, SoundSpeed, ViscosityModel, WallModel};
+use crate::case::{
+    ContinuityForm, Physics, PressureGradient, SoundSpeed, ViscosityModel, WallModel,
+};
 use crate::lang::check::vocab::{self, PHYSICS};
 use crate::lang::check::Checker;
 use crate::lang::syntax::{self, Rule};
@@ -20,6 +21,7 @@ fn default_physics() -> Physics {
         diffusion: None,
         shifting: None,
         pressure: PressureGradient::Plain,
+        continuity: ContinuityForm::Plain,
     }
 }
 
@@ -43,6 +45,7 @@ impl Checker {
                 Rule::diffusion_item => "diffusion",
                 Rule::shifting_item => "shifting",
                 Rule::pressure_form => "pressure",
+                Rule::continuity_form => "continuity",
                 Rule::unknown_physics => {
                     self.unknown_keyword(item, &PHYSICS);
                     continue;
@@ -107,6 +110,13 @@ impl Checker {
                         PressureGradient::Corrected
                     } else {
                         PressureGradient::Plain
+                    };
+                }
+                Rule::continuity_form => {
+                    physics.continuity = if syntax::argument(item).as_rule() == Rule::k_corrected {
+                        ContinuityForm::Corrected
+                    } else {
+                        ContinuityForm::Plain
                     };
                 }
                 _ => {}
