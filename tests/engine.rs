@@ -497,6 +497,38 @@ fn tensor_laplacian_removes_the_sliding_rows_bias() {
     );
 }
 
+/// One evaluation on the 20-across periodic plates' lattice, 40 long, with
+/// `set_up` given the state, the parameters and the segment's ends in x:
+/// `value` of the rates of each fluid particle that `keep` holds (given its
+/// position after `set_up`, the parameters and the ends).
+fn plates_evaluation(
+    extra: &str,
+    set_up: impl Fn(&mut State, &Params, [f64; 2]),
+    keep: impl Fn([f64; 3], &Params, [f64; 2]) -> bool,
+    value: impl Fn(&chan::engine::Rates, usize, &Params) -> f64,
+) -> Vec<f64> {
+    let c = plates(20, 40, 1e-3, &format!("{extra}\ntime {{ end 1 s }}"));
+    let set = geometry::build(&c).expect("builds");
+    let params = Params::new(&c, &set.domain);
+    let (x0, x1) = set.domain.segments[0].x;
+    let mut state = State::from_particles(&set);
+    set_up(&mut state, &params, [x0, x1]);
+    let kept: std::collections::HashMap<u32, bool> = (0..state.len())
+        .map(|i| {
+            let fluid = state.kind[i] == Kind::Fluid;
+            (state.id[i], fluid && keep(state.pos[i], &params, [x0, x1]))
+        })
+        .collect();
+    let mut b = CpuBackend::new(params.clone(), set.domain.clone(), state, 0);
+    let r = b.evaluate_rates();
+    let out: Vec<f64> = (0..r.id.len())
+        .filter(|&k| kept[&r.id[k]])
+        .map(|k| value(&r, k, &params))
+        .collect();
+    assert!(out.len() > 50, "{} particles", out.len());
+    out
+}
+
 /// A streamwise linear pressure on the plates' lattice, fluid at rest: the
 /// plain pressure term gives the neighbours' second moment M_xx times the
 /// gradient (0.992 on this lattice, wall rows included, whose pressures the
@@ -506,37 +538,25 @@ fn tensor_laplacian_removes_the_sliding_rows_bias() {
 #[test]
 fn corrected_pressure_term_gives_the_gradient() {
     use chan::physics::kernel::Kernel;
-    let (n, cols, g) = (20, 40, 1e-3);
+    let g = 1e-3;
     // Pa/m. What the errors leave scales with it (the densities it takes
     // change the volumes, a second-order term): 1.2e-5 at 1e-3 Pa/m.
     let grad = 1e-5;
     let ratios = |extra: &str| {
-        let c = plates(n, cols, g, &format!("{extra}\ntime {{ end 1 s }}"));
-        let set = geometry::build(&c).expect("builds");
-        let params = Params::new(&c, &set.domain);
-        let (x0, x1) = set.domain.segments[0].x;
-        let xm = 0.5 * (x0 + x1);
-        let mut state = State::from_particles(&set);
-        for i in 0..state.len() {
-            state.drho[i] = params.eos.drho(grad * (state.pos[i][0] - xm));
-        }
-        let clear = 2.0 * params.h() + set.domain.dp;
-        let fluid: std::collections::HashMap<u32, bool> = (0..state.len())
-            .map(|i| {
-                let x = state.pos[i][0];
-                let keep = state.kind[i] == Kind::Fluid && x - x0 > clear && x1 - x > clear;
-                (state.id[i], keep)
-            })
-            .collect();
-        let rho0 = params.eos.rho0;
-        let mut b = CpuBackend::new(params, set.domain.clone(), state, 0);
-        let r = b.evaluate_rates();
-        let out: Vec<f64> = (0..r.id.len())
-            .filter(|&k| fluid[&r.id[k]])
-            .map(|k| (r.acc[k][0] - g) * rho0 / -grad)
-            .collect();
-        assert!(out.len() > 100, "{} particles", out.len());
-        out
+        plates_evaluation(
+            extra,
+            |state, params, [x0, x1]| {
+                let xm = 0.5 * (x0 + x1);
+                for i in 0..state.len() {
+                    state.drho[i] = params.eos.drho(grad * (state.pos[i][0] - xm));
+                }
+            },
+            |[x, _, _], params, [x0, x1]| {
+                let clear = 2.0 * params.h() + params.dp;
+                x - x0 > clear && x1 - x > clear
+            },
+            |r, k, params| (r.acc[k][0] - g) * params.eos.rho0 / -grad,
+        )
     };
     // M_xx of the lattice, from the kernel.
     let h = 2f64.sqrt();
@@ -566,73 +586,47 @@ fn corrected_pressure_term_gives_the_gradient() {
 /// A velocity linear in the streamwise coordinate on the plates' lattice
 /// with the rows pressed along x by 10%, the densities uniform: the plain
 /// continuity sum gives the divergence times the neighbours' second moment
-/// M_xx, `continuity corrected` the divergence itself, at every fluid
-/// particle clear of the walls (whose velocity is theirs, 0) and of the
-/// periodic seam (where the velocity jumps).
+/// M_xx (1.109 here: the volumes are the unpressed lattice's),
+/// `continuity corrected` the divergence itself, at every fluid particle
+/// clear of the walls (whose velocity is theirs, 0) and of the periodic
+/// seam (where the velocity jumps).
 #[test]
 fn corrected_continuity_gives_the_divergence() {
-    let (n, cols, g) = (20, 40, 1e-3);
-    // 1/s: small, so the positions barely move in what the rates see.
+    // 1/s.
     let grad = 1e-3;
     let ratios = |extra: &str| {
-        let c = plates(n, cols, g, &format!("{extra}\ntime {{ end 1 s }}"));
-        let set = geometry::build(&c).expect("builds");
-        let params = Params::new(&c, &set.domain);
-        let (x0, x1) = set.domain.segments[0].x;
-        let xm = 0.5 * (x0 + x1);
-        let mut state = State::from_particles(&set);
-        for i in 0..state.len() {
-            if state.kind[i] == Kind::Fluid {
-                state.pos[i][0] = xm + 0.9 * (state.pos[i][0] - xm);
-                state.vel[i][0] = grad * (state.pos[i][0] - xm);
-            }
-        }
-        let clear = 2.0 * params.h() + set.domain.dp;
-        let (y0, y1) = (
-            state
-                .pos
-                .iter()
-                .zip(&state.kind)
-                .filter(|(_, k)| **k == Kind::Fluid)
-                .map(|(p, _)| p[1])
-                .fold(f64::INFINITY, f64::min),
-            state
-                .pos
-                .iter()
-                .zip(&state.kind)
-                .filter(|(_, k)| **k == Kind::Fluid)
-                .map(|(p, _)| p[1])
-                .fold(f64::NEG_INFINITY, f64::max),
-        );
-        let (xa, xb) = (xm - 0.9 * (xm - x0), xm + 0.9 * (x1 - xm));
-        let keep: std::collections::HashMap<u32, bool> = (0..state.len())
-            .map(|i| {
-                let [x, y, _] = state.pos[i];
-                let ok = state.kind[i] == Kind::Fluid
-                    && x - xa > clear
-                    && xb - x > clear
-                    && y - y0 > clear
-                    && y1 - y > clear;
-                (state.id[i], ok)
-            })
-            .collect();
-        let rho0 = params.eos.rho0;
-        let mut b = CpuBackend::new(params, set.domain.clone(), state, 0);
-        let r = b.evaluate_rates();
-        // dρ/dt = −ρ ∇·v.
-        let out: Vec<f64> = (0..r.id.len())
-            .filter(|&k| keep[&r.id[k]])
-            .map(|k| r.ddrho[k] / (-rho0 * grad))
-            .collect();
-        assert!(out.len() > 50, "{} particles", out.len());
-        out
+        plates_evaluation(
+            extra,
+            |state, _, [x0, x1]| {
+                let xm = 0.5 * (x0 + x1);
+                for i in 0..state.len() {
+                    if state.kind[i] == Kind::Fluid {
+                        state.pos[i][0] = xm + 0.9 * (state.pos[i][0] - xm);
+                        state.vel[i][0] = grad * (state.pos[i][0] - xm);
+                    }
+                }
+            },
+            |[x, y, _], params, [x0, x1]| {
+                // The fluid spans y = dp/2 .. 20 dp − dp/2 and, pressed,
+                // x0 + 0.05 L .. x1 − 0.05 L.
+                let clear = 2.0 * params.h() + params.dp;
+                let (xa, xb) = (x0 + 0.05 * (x1 - x0), x1 - 0.05 * (x1 - x0));
+                let gap = 20.0 * params.dp;
+                x - xa > clear && xb - x > clear && y > clear && gap - y > clear
+            },
+            // dρ/dt = −ρ ∇·v.
+            |r, k, params| r.ddrho[k] / (-params.eos.rho0 * grad),
+        )
     };
     let plain = ratios("");
     let fixed = ratios("physics { continuity corrected }");
     let mean = plain.iter().sum::<f64>() / plain.len() as f64;
     let worst = |v: &[f64], target: f64| v.iter().map(|x| (x - target).abs()).fold(0.0, f64::max);
     let (ep, ef) = (worst(&plain, mean), worst(&fixed, 1.0));
-    eprintln!("plain {mean:.5} (within {ep:.1e}), corrected within {ef:.1e} of 1");
+    eprintln!(
+        "plain {mean:.5} (within {ep:.1e}) over {} particles, corrected within {ef:.1e} of 1",
+        plain.len()
+    );
     assert!(
         (mean - 1.0).abs() > 1e-3 && ef < 1e-9,
         "plain {mean} (within {ep:e}), corrected {ef:e} from 1"

@@ -282,11 +282,11 @@ const CPU_ONLY: &[(&str, &str)] = &[
     ),
     (
         "cholesky_factor",
-        "the shader's solves are written out in mirror_fit_solve, laplacian_moments_finish and gradient_moments_correct",
+        "the shader's solves are written out in mirror_fit_solve, laplacian_moments_finish and gradient_moments_adjugate",
     ),
     (
         "cholesky_solve",
-        "the shader's solves are written out in mirror_fit_solve, laplacian_moments_finish and gradient_moments_correct",
+        "the shader's solves are written out in mirror_fit_solve, laplacian_moments_finish and gradient_moments_adjugate",
     ),
     (
         "f64x4_from_fn",
@@ -352,6 +352,10 @@ const WGSL_ONLY: &[(&str, &str)] = &[
     (
         "mirror_fit_solve",
         "the solve inside MirrorFit::finish (physics::cholesky there)",
+    ),
+    (
+        "gradient_moments_adjugate",
+        "M's inverse times its determinant, which GradientMoments::correct and VelocityMoments::rate take by Cholesky (physics::cholesky)",
     ),
     (
         "laplacian_pairs",

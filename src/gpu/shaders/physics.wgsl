@@ -197,27 +197,43 @@ fn gradient_moments_add(vol_j: f32, f: f32, d: vec3<f32>) -> mat3x3<f32> {
     return mat3x3<f32>(w * d.x * d, w * d.y * d, w * d.z * d);
 }
 
-// M⁻¹ a, or a where M is ill-conditioned: its determinant over the product
+// M's adjugate and determinant (2D: the xy block's, its z row and column
+// 0), det = 0 where M is ill-conditioned: its determinant over the product
 // of its diagonal at most 1e-8 (GradientMoments::correct's Cholesky test,
-// the same ratio). 2D solves the xy block.
-fn gradient_moments_correct(m: mat3x3<f32>, a: vec3<f32>, dim: u32) -> vec3<f32> {
+// the same ratio).
+struct Adjugate {
+    adj: mat3x3<f32>,
+    det: f32,
+}
+
+fn gradient_moments_adjugate(m: mat3x3<f32>, dim: u32) -> Adjugate {
     if (dim == 2u) {
         let det = m[0].x * m[1].y - m[1].x * m[0].y;
         let diag = m[0].x * m[1].y;
         if (!(m[0].x > 0.0 && m[1].y > 0.0 && det > 1e-8 * diag)) {
-            return a;
+            return Adjugate(mat3x3<f32>(), 0.0);
         }
-        return vec3<f32>(m[1].y * a.x - m[1].x * a.y, m[0].x * a.y - m[0].y * a.x, 0.0) / det;
+        let adj = mat3x3<f32>(vec3<f32>(m[1].y, -m[0].y, 0.0), vec3<f32>(-m[1].x, m[0].x, 0.0),
+            vec3<f32>(0.0));
+        return Adjugate(adj, det);
     }
     let det = determinant(m);
     let diag = m[0].x * m[1].y * m[2].z;
     if (!(m[0].x > 0.0 && m[1].y > 0.0 && m[2].z > 0.0 && det > 1e-8 * diag)) {
-        return a;
+        return Adjugate(mat3x3<f32>(), 0.0);
     }
     // The inverse's rows are the cross products of M's columns over det;
     // M is symmetric, so they are its columns too.
-    let adj = mat3x3<f32>(cross(m[1], m[2]), cross(m[2], m[0]), cross(m[0], m[1]));
-    return adj * a / det;
+    return Adjugate(mat3x3<f32>(cross(m[1], m[2]), cross(m[2], m[0]), cross(m[0], m[1])), det);
+}
+
+// M⁻¹ a, or a where M is ill-conditioned. 2D solves the xy block.
+fn gradient_moments_correct(m: mat3x3<f32>, a: vec3<f32>, dim: u32) -> vec3<f32> {
+    let inv = gradient_moments_adjugate(m, dim);
+    if (inv.det == 0.0) {
+        return a;
+    }
+    return inv.adj * a / inv.det;
 }
 
 // One neighbour's share of T = Σ Vⱼ F vᵢⱼ rᵢⱼᵀ (VelocityMoments::add): row a,
@@ -228,27 +244,14 @@ fn velocity_moments_add(vol_j: f32, f: f32, vij: vec3<f32>, d: vec3<f32>) -> mat
 }
 
 // tr(T M⁻¹), continuity's corrected sum (VelocityMoments::rate), as (sum, 1),
-// or (0, 0) where M is ill-conditioned (gradient_moments_correct's test).
-// 2D takes the xy blocks.
+// or (0, 0) where M is ill-conditioned. 2D takes the xy blocks.
 fn velocity_moments_rate(t: mat3x3<f32>, m: mat3x3<f32>, dim: u32) -> vec2<f32> {
-    if (dim == 2u) {
-        let det = m[0].x * m[1].y - m[1].x * m[0].y;
-        let diag = m[0].x * m[1].y;
-        if (!(m[0].x > 0.0 && m[1].y > 0.0 && det > 1e-8 * diag)) {
-            return vec2<f32>(0.0);
-        }
-        // M⁻¹ = [[m11, −m01], [−m01, m00]] / det.
-        let tr = t[0].x * m[1].y - (t[1].x + t[0].y) * m[1].x + t[1].y * m[0].x;
-        return vec2<f32>(tr / det, 1.0);
-    }
-    let det = determinant(m);
-    let diag = m[0].x * m[1].y * m[2].z;
-    if (!(m[0].x > 0.0 && m[1].y > 0.0 && m[2].z > 0.0 && det > 1e-8 * diag)) {
+    let inv = gradient_moments_adjugate(m, dim);
+    if (inv.det == 0.0) {
         return vec2<f32>(0.0);
     }
-    // M's adjugate (as in gradient_moments_correct), then the trace of T adj.
-    let p = t * mat3x3<f32>(cross(m[1], m[2]), cross(m[2], m[0]), cross(m[0], m[1]));
-    return vec2<f32>((p[0].x + p[1].y + p[2].z) / det, 1.0);
+    let p = t * inv.adj;
+    return vec2<f32>((p[0].x + p[1].y + p[2].z) / inv.det, 1.0);
 }
 
 // Monaghan's s of −mⱼ Πᵢⱼ ∇ᵢWᵢⱼ = s rᵢⱼ, Πᵢⱼ = −α c0 μᵢⱼ / ρ̄ᵢⱼ for approaching
