@@ -192,8 +192,9 @@ impl Interaction<'_> {
     /// lanes by the same formulas as one pair's, then added to the sums one
     /// neighbour after another in list order, so every sum is bit for bit
     /// the one-pair-at-a-time loop's. The optional terms with a branch or a
-    /// tensor of their own (the artificial viscosity, the tensor form's and
-    /// the corrected pressure's moments) are taken lane by lane.
+    /// tensor of their own (the artificial viscosity, the tensor form's
+    /// moments, the corrections' second and velocity moments) are taken
+    /// lane by lane.
     #[inline(always)]
     fn fluid_packed<const D: usize>(
         &self,
@@ -600,14 +601,15 @@ impl Interaction<'_> {
                 vv_d = vv_d + vv[c] * d[c];
             }
             sums.dr = sums.dr + continuity::rate(vol_j, vij_d * f);
-            // The corrected pressure's term, or None for the symmetric one.
-            let mut diff_sum = None;
+            // The pressure differences' sum (`pressure corrected`), or None
+            // for the symmetric term.
+            let mut differences = None;
             if let Some(c) = cor.as_mut() {
                 c.second.add::<D>(vol_j, f, d);
                 if let Some(t) = c.velocity.as_mut() {
                     t.add::<D>(vol_j, f, vij, d);
                 }
-                diff_sum = c.pressure.as_mut();
+                differences = c.pressure.as_mut();
             }
             if SHIFT {
                 let w = wts[k];
@@ -629,7 +631,7 @@ impl Interaction<'_> {
                 sums.diff = sums.diff + t;
             }
             let p_j = s(pj.p);
-            let sp = match diff_sum {
+            let sp = match differences {
                 Some(ap) => {
                     let sd = momentum::pressure_difference(vol_j, p_i, p_j, inv_rho_i, f);
                     for c in 0..D {
